@@ -1,0 +1,43 @@
+# charanim's tasks, for humans and CI alike. `make help` lists them.
+PY ?= python3
+PIP ?= $(PY) -m pip
+
+.DEFAULT_GOAL := help
+.PHONY: help install dev lint fmt test test-rust test-py bench bench-rust bench-py stubtest
+
+help: ## list the targets
+	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  %-12s %s\n", $$1, $$2}'
+
+install: ## build and install charanim (Rust extension included) with its test tools
+	$(PIP) install --quiet --upgrade pip
+	$(PIP) install --quiet -e ".[test]"
+
+lint: ## cargo fmt --check, clippy -D warnings, ruff check and ruff format --check
+	cargo fmt --all -- --check
+	cargo clippy --workspace --all-targets -- -D warnings
+	$(PY) -m ruff check python tests benches
+	$(PY) -m ruff format --check python tests benches
+
+fmt: ## format Rust and Python sources in place
+	cargo fmt --all
+	$(PY) -m ruff format python tests benches
+	$(PY) -m ruff check --fix python tests benches
+
+test-rust: ## cargo test for the Rust crates
+	cargo test --workspace
+
+test-py: ## pytest
+	$(PY) -m pytest
+
+stubtest: ## check that _core.pyi matches the compiled module
+	$(PY) -m mypy.stubtest charanim._core
+
+test: install lint test-rust test-py stubtest ## install, lint and run every test (what CI runs)
+
+bench-rust: ## criterion benchmarks of the Rust core
+	cargo bench --workspace
+
+bench-py: ## Python benchmarks (benches/)
+	$(PY) benches/run.py
+
+bench: bench-rust bench-py ## every benchmark

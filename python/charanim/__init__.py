@@ -1,0 +1,19 @@
+"""charanim: make the person in a single picture move with 3D motion-capture data.
+
+An implementation of Hornung, Dekkers & Kobbelt, "Character Animation from 2D
+Pictures and 3D Motion Data" (ACM TOG 26(1), 2007). The data flows one way::
+
+    picture + 2D joints + BVH clip
+      -> camera and start pose          (charanim.camera, paper §5)
+      -> fitted layered mesh + textures (a saved character, paper §6)
+      -> per-frame deformed meshes      (ASAP, paper §7)
+      -> frames -> video
+"""
+
+from __future__ import annotations
+
+from charanim import errors
+from charanim._core import __version__
+from charanim.errors import CharanimError
+
+__all__ = ["CharanimError", "__version__", "errors"]

@@ -1,0 +1,14 @@
+//! `charanim._core`: thin PyO3 bindings over `charanim-core`. Each binding converts,
+//! calls the core, converts back; no algorithm lives here. Errors are mapped in
+//! [`errors`], one Python exception per core variant.
+
+use pyo3::prelude::*;
+
+#[allow(dead_code)] // used by the kernels' bindings
+mod errors;
+
+#[pymodule]
+fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("__version__", charanim_core::VERSION)?;
+    Ok(())
+}
