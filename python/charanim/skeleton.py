@@ -101,4 +101,13 @@ def mirror_name(name: str) -> str:
 #: For each index of :data:`JOINTS`, the index of its mirror joint (left/right swapped).
 MIRROR: Final[tuple[int, ...]] = tuple(INDEX[mirror_name(n)] for n in JOINTS)
 
-__all__ = ["ALL_JOINTS", "BONES", "EXTRA_JOINTS", "INDEX", "JOINTS", "MIRROR", "PARENT", "mirror_name"]
+__all__ = [
+    "ALL_JOINTS",
+    "BONES",
+    "EXTRA_JOINTS",
+    "INDEX",
+    "JOINTS",
+    "MIRROR",
+    "PARENT",
+    "mirror_name",
+]

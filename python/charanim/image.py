@@ -1,0 +1,140 @@
+"""Reading pictures and masks safely.
+
+Every picture enters charanim through :func:`read_image`, which refuses corrupt,
+empty and oversized files with an :class:`~charanim.errors.ImageError` naming the
+file, and always returns the same layout: an (H, W, 4) uint8 RGBA array.
+"""
+
+from __future__ import annotations
+
+import os
+import warnings
+from pathlib import Path
+
+import numpy as np
+from PIL import Image, UnidentifiedImageError
+
+from charanim.errors import ImageError
+
+#: Largest picture accepted, in pixels (width x height): 64 megapixels, e.g. 8000 x 8000.
+#: Larger pictures are refused before they are decoded, so a hostile file cannot
+#: exhaust memory; downscale them first.
+MAX_PIXELS = 64_000_000
+
+
+def _open(path: str | os.PathLike[str], max_pixels: int) -> Image.Image:
+    p = Path(path)
+    if not p.is_file():
+        raise ImageError(f"{p}: no such picture file")
+    if p.stat().st_size == 0:
+        raise ImageError(f"{p}: the file is empty")
+    try:
+        img = Image.open(p)
+    except UnidentifiedImageError as exc:
+        raise ImageError(f"{p}: not a picture in a known format (corrupt or wrong file?)") from exc
+    except OSError as exc:
+        raise ImageError(f"{p}: cannot be read: {exc}") from exc
+    w, h = img.size
+    if w <= 0 or h <= 0:
+        raise ImageError(f"{p}: the picture has no pixels ({w}x{h})")
+    if w * h > max_pixels:
+        raise ImageError(
+            f"{p}: {w}x{h} = {w * h} pixels is over the limit of {max_pixels} pixels; "
+            "downscale the picture first"
+        )
+    return img
+
+
+def image_size(path: str | os.PathLike[str], *, max_pixels: int = MAX_PIXELS) -> tuple[int, int]:
+    """Return ``(width, height)`` of a picture without decoding its pixels."""
+    return _open(path, max_pixels).size
+
+
+def read_image(path: str | os.PathLike[str], *, max_pixels: int = MAX_PIXELS) -> np.ndarray:
+    """Read a picture as RGBA.
+
+    Parameters
+    ----------
+    path : path-like
+        A PNG, JPEG or any format Pillow reads. EXIF orientation is applied.
+    max_pixels : int
+        Refuse pictures with more pixels than this (see :data:`MAX_PIXELS`).
+
+    Returns
+    -------
+    rgba : (H, W, 4) uint8 array
+        Pictures without alpha get an opaque alpha channel.
+
+    Raises
+    ------
+    ImageError
+        Missing, empty, corrupt, truncated or oversized file.
+    """
+    from PIL import ImageOps
+
+    img = _open(path, max_pixels)
+    try:
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore", Image.DecompressionBombWarning)
+            img = ImageOps.exif_transpose(img)
+            img.load()
+            rgba = np.asarray(img.convert("RGBA"), dtype=np.uint8)
+    except (OSError, ValueError, SyntaxError) as exc:
+        raise ImageError(f"{Path(path)}: the picture data is corrupt or truncated: {exc}") from exc
+    return np.ascontiguousarray(rgba)
+
+
+def read_mask(
+    path: str | os.PathLike[str],
+    *,
+    size: tuple[int, int] | None = None,
+    max_pixels: int = MAX_PIXELS,
+) -> np.ndarray:
+    """Read a mask as a float coverage in [0, 1].
+
+    A mask is a grey picture (any non-zero value is foreground, scaled by 1/255) or an
+    RGBA picture whose alpha is used.
+
+    Parameters
+    ----------
+    path : path-like
+    size : (width, height), optional
+        The size of the picture the mask belongs to; a mismatch raises.
+
+    Returns
+    -------
+    mask : (H, W) float32 array
+    """
+    img = _open(path, max_pixels)
+    if size is not None and tuple(img.size) != tuple(size):
+        raise ImageError(
+            f"{Path(path)}: mask is {img.size[0]}x{img.size[1]} but the picture is "
+            f"{size[0]}x{size[1]}"
+        )
+    try:
+        img.load()
+        if "A" in img.getbands():
+            arr = np.asarray(img.getchannel("A"), dtype=np.float32)
+        else:
+            arr = np.asarray(img.convert("L"), dtype=np.float32)
+    except (OSError, ValueError, SyntaxError) as exc:
+        raise ImageError(f"{Path(path)}: the mask data is corrupt or truncated: {exc}") from exc
+    return arr / 255.0
+
+
+def write_png(path: str | os.PathLike[str], image: np.ndarray) -> None:
+    """Write an (H, W, 3|4) uint8 array as PNG atomically (temp file + rename)."""
+    p = Path(path)
+    arr = np.ascontiguousarray(image)
+    if arr.dtype != np.uint8 or arr.ndim != 3 or arr.shape[2] not in (3, 4):
+        raise ImageError(f"{p}: expected an (H, W, 3|4) uint8 image, got {arr.dtype} {arr.shape}")
+    tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
+    try:
+        Image.fromarray(arr).save(tmp, format="PNG")
+        os.replace(tmp, p)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+__all__ = ["MAX_PIXELS", "image_size", "read_image", "read_mask", "write_png"]
