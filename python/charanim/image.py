@@ -30,14 +30,21 @@ def _open(path: str | os.PathLike[str], max_pixels: int) -> Image.Image:
         raise ImageError(f"{p}: the file is empty")
     try:
         img = Image.open(p)
+    except Image.DecompressionBombError as exc:
+        raise ImageError(
+            f"{p}: the picture is over the limit of {max_pixels} pixels ({exc}); "
+            "downscale the picture first"
+        ) from exc
     except UnidentifiedImageError as exc:
         raise ImageError(f"{p}: not a picture in a known format (corrupt or wrong file?)") from exc
     except OSError as exc:
         raise ImageError(f"{p}: cannot be read: {exc}") from exc
     w, h = img.size
     if w <= 0 or h <= 0:
+        img.close()
         raise ImageError(f"{p}: the picture has no pixels ({w}x{h})")
     if w * h > max_pixels:
+        img.close()
         raise ImageError(
             f"{p}: {w}x{h} = {w * h} pixels is over the limit of {max_pixels} pixels; "
             "downscale the picture first"
@@ -47,7 +54,8 @@ def _open(path: str | os.PathLike[str], max_pixels: int) -> Image.Image:
 
 def image_size(path: str | os.PathLike[str], *, max_pixels: int = MAX_PIXELS) -> tuple[int, int]:
     """Return ``(width, height)`` of a picture without decoding its pixels."""
-    return _open(path, max_pixels).size
+    with _open(path, max_pixels) as img:
+        return img.size
 
 
 def read_image(path: str | os.PathLike[str], *, max_pixels: int = MAX_PIXELS) -> np.ndarray:
@@ -72,13 +80,12 @@ def read_image(path: str | os.PathLike[str], *, max_pixels: int = MAX_PIXELS) ->
     """
     from PIL import ImageOps
 
-    img = _open(path, max_pixels)
     try:
-        with warnings.catch_warnings():
+        with _open(path, max_pixels) as img, warnings.catch_warnings():
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
-            img = ImageOps.exif_transpose(img)
             img.load()
-            rgba = np.asarray(img.convert("RGBA"), dtype=np.uint8)
+            upright = ImageOps.exif_transpose(img)
+            rgba = np.asarray(upright.convert("RGBA"), dtype=np.uint8)
     except (OSError, ValueError, SyntaxError) as exc:
         raise ImageError(f"{Path(path)}: the picture data is corrupt or truncated: {exc}") from exc
     return np.ascontiguousarray(rgba)
@@ -105,12 +112,16 @@ def read_mask(
     -------
     mask : (H, W) float32 array
     """
-    img = _open(path, max_pixels)
-    if size is not None and tuple(img.size) != tuple(size):
-        raise ImageError(
-            f"{Path(path)}: mask is {img.size[0]}x{img.size[1]} but the picture is "
-            f"{size[0]}x{size[1]}"
-        )
+    with _open(path, max_pixels) as img:
+        if size is not None and tuple(img.size) != tuple(size):
+            raise ImageError(
+                f"{Path(path)}: mask is {img.size[0]}x{img.size[1]} but the picture is "
+                f"{size[0]}x{size[1]}"
+            )
+        return _mask_values(img, path)
+
+
+def _mask_values(img: Image.Image, path: str | os.PathLike[str]) -> np.ndarray:
     try:
         img.load()
         if "A" in img.getbands():
