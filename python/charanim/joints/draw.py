@@ -35,8 +35,9 @@ def draw_joints(
     Each placed joint is joined to its nearest placed ancestor in
     :data:`charanim.skeleton.PARENT` (so a missing ``spine`` joins ``neck`` to ``pelvis``).
     A bone takes the colour of its child's side: the character's left, right, or the centre
-    line. Active joints are filled discs, inactive ones rings. Lines are antialiased, and
-    their width, the discs and the labels scale with the picture's size.
+    line. Active joints are filled discs, inactive ones rings. Lines are antialiased; their
+    width, the discs and the labels scale with the figure's extent (at least a quarter of the
+    picture's larger side). Labels are put on the outer side of each joint.
 
     Parameters
     ----------
@@ -80,14 +81,21 @@ def draw_joints(
 
     colours = {"l": colour(color_left), "r": colour(color_right), "c": colour(color_centre)}
     outline = colour((20, 20, 20))
-    size = max(width, height)
-    thickness = max(1, round(size / 250))
-    radius = max(2, round(size / 110))
-    font_scale = max(0.3, size / 1400)
-    font_thickness = max(1, round(size / 700))
-
     out = np.ascontiguousarray(image).copy()
     points = joints.joints
+    if not points:
+        return out
+    # Size the marks by the figure, so that a small person in a wide picture stays readable,
+    # but never below a quarter of the picture nor above the whole of it.
+    pts = np.array(list(points.values()))
+    extent = float(np.max(pts.max(axis=0) - pts.min(axis=0)))
+    size = min(max(width, height), max(extent, 0.25 * max(width, height)))
+    thickness = max(1, round(size / 250))
+    radius = max(2, round(size / 110))
+    font_scale = max(0.35, size / 1000)
+    font_thickness = max(1, round(size / 500))
+    centre_x = float(np.median(pts[:, 0]))
+
     for name, xy in points.items():
         parent = PARENT[name]
         while parent is not None and parent not in points:
@@ -108,7 +116,12 @@ def draw_joints(
     if labels:
         font = cv2.FONT_HERSHEY_SIMPLEX
         for name, (x, y) in points.items():
-            org = (round(x + 1.5 * radius), round(y - 0.5 * radius))
+            # Side joints' labels go outward, away from the body's centre line, where they
+            # overlap least; centre joints' labels go to the right.
+            (w, _), _ = cv2.getTextSize(name, font, font_scale, font_thickness)
+            left = _side(name) != "c" and x < centre_x - radius
+            tx = x - 1.5 * radius - w if left else x + 1.5 * radius
+            org = (round(min(max(tx, 0.0), width - w)), round(y - 0.5 * radius))
             cv2.putText(out, name, org, font, font_scale, outline, font_thickness + 2, cv2.LINE_AA)
             cv2.putText(
                 out, name, org, font, font_scale, colours[_side(name)], font_thickness, cv2.LINE_AA
