@@ -2,7 +2,6 @@
 
 from __future__ import annotations
 
-import cv2
 import numpy as np
 
 from charanim.errors import ImageError, JointsError
@@ -63,6 +62,8 @@ def draw_joints(
     JointsError
         If ``joints`` were placed on a picture of a different size.
     """
+    import cv2  # here, so that `import charanim` does not load OpenCV
+
     if not isinstance(image, np.ndarray) or image.dtype != np.uint8:
         raise ImageError("draw_joints: image must be a uint8 numpy array")
     if image.ndim != 3 or image.shape[2] not in (3, 4):

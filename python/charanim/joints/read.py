@@ -76,7 +76,7 @@ def read_joints(
     coco = is_coco(data)
     if (person is not None or image is not None) and not coco:
         raise JointsError(f"{source}: person= and image= apply only to COCO files")
-    if isinstance(data, dict) and "format" in data:
+    if isinstance(data, dict) and ("format" in data or "joints" in data):
         return Joints2D.from_json(data, source=source)
     if is_char_cfg(data):
         return joints_from_char_cfg(data, source=source)
