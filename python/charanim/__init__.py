@@ -15,5 +15,6 @@ from __future__ import annotations
 from charanim import errors
 from charanim._core import __version__
 from charanim.errors import CharanimError
+from charanim.joints import Joints2D, read_joints, write_joints
 
-__all__ = ["CharanimError", "__version__", "errors"]
+__all__ = ["CharanimError", "Joints2D", "__version__", "errors", "read_joints", "write_joints"]
