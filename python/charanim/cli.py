@@ -39,13 +39,15 @@ def _joints_for(picture_arg: str, joints: str | None) -> Path:
         return Path(joints)
     if picture_arg in data.characters() and not Path(picture_arg).exists():
         return data.character_joints(picture_arg)
-    guess = Path(picture_arg).with_suffix(".joints.json")
-    if guess.is_file():
-        return guess
+    picture = Path(picture_arg)
+    candidates = [picture.with_suffix(".joints.json"), picture.parent / "joints.json"]
+    for guess in candidates:
+        if guess.is_file():
+            return guess
     raise InputError(
         f"no joints given for {picture_arg}: pass --joints FILE (charanim.joints/1 JSON, an "
         "AnimatedDrawings char_cfg.yaml or COCO keypoints), or put them in "
-        f"{guess.name} beside the picture"
+        f"{candidates[0].name} or joints.json beside the picture"
     )
 
 
@@ -147,7 +149,9 @@ def build_parser() -> argparse.ArgumentParser:
         "frame whose pose best matches the picture's 2D joints.",
     )
     fit.add_argument("picture", help="the picture (or a bundled character's name)")
-    fit.add_argument("--joints", help="2D joints file (default: the picture's NAME.joints.json)")
+    fit.add_argument(
+        "--joints", help="2D joints file (default: NAME.joints.json or joints.json beside it)"
+    )
     fit.add_argument("--motion", required=True, help="BVH clip (or a bundled clip's name)")
     fit.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     fit.add_argument("--overlay", metavar="OUT.png", help="draw the joints and the fitted pose")
