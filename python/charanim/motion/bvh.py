@@ -1,0 +1,551 @@
+"""Reading Biovision Hierarchy (BVH) motion files.
+
+A BVH file has two parts (Meredith & Maddock, "Motion Capture File Formats Explained",
+2001, §2.2; Biovision's original description):
+
+* ``HIERARCHY``: a tree of ``ROOT``/``JOINT`` blocks, each with an ``OFFSET x y z`` from
+  its parent and a ``CHANNELS n name...`` line, and leaf ``End Site`` blocks holding only
+  an ``OFFSET``;
+* ``MOTION``: ``Frames: F``, ``Frame Time: dt`` and then one line per frame holding the
+  values of every channel, in the order the CHANNELS lines appear in the hierarchy.
+
+:func:`read_bvh` reads what real exporters write: any channel count and rotation order
+per joint, position channels on any joint (they replace its OFFSET), End Sites, CRLF, LF
+or both in one file, scientific notation, frame times such as ``.0083333``. The MOTION
+block is parsed in blocks of a few MiB with numpy, so memory stays close to the size of
+the resulting ``(F, C)`` array. Anything malformed raises :class:`~charanim.errors.BVHError`
+naming the file and the line.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import re
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from charanim.errors import BVHError
+from charanim.motion.kinematics import FloatArray, forward_kinematics
+
+#: The channel names BVH defines (matched case-insensitively, stored in this spelling).
+CHANNEL_NAMES = (
+    "Xposition",
+    "Yposition",
+    "Zposition",
+    "Xrotation",
+    "Yrotation",
+    "Zrotation",
+)
+_CHANNEL_BY_LOWER = {c.lower(): c for c in CHANNEL_NAMES}
+
+#: Suffix of the name given to an End Site: ``"Head/End"`` is the End Site below ``Head``.
+END_SITE_SUFFIX = "/End"
+
+_BLOCK_BYTES = 1 << 20  # MOTION is parsed in blocks of about this many bytes
+_FRAMES_RE = re.compile(rb"^\s*frames\s*:\s*(\S*)\s*$", re.IGNORECASE)
+_FRAME_TIME_RE = re.compile(rb"^\s*frame\s+time\s*:\s*(\S*)\s*$", re.IGNORECASE)
+
+
+@dataclass(frozen=True, eq=False)
+class BVH:
+    """The raw content of a BVH file: its skeleton and its channel values.
+
+    End Sites are joints too, named ``"<parent>/End"``, with no channels, so every
+    per-joint array covers them.
+
+    Attributes
+    ----------
+    name : str
+        The file's name (e.g. ``"walk.bvh"``), used in messages.
+    joint_names : tuple of J str
+        Joint names in file order (depth first; parents before children).
+    parents : (J,) int array
+        Index of each joint's parent, ``-1`` for a root.
+    offsets : (J, 3) float array
+        Each joint's OFFSET from its parent, in file units.
+    channels : tuple of J tuples of str
+        Each joint's channel names in file order, spelled as in :data:`CHANNEL_NAMES`.
+    channel_start : (J,) int array
+        Column of :attr:`motion` holding each joint's first channel.
+    is_end_site : (J,) bool array
+        True for End Sites.
+    frame_time : float
+        Seconds per frame.
+    motion : (F, C) float array
+        The channel values of every frame (rotations in degrees).
+    """
+
+    name: str
+    joint_names: tuple[str, ...]
+    parents: NDArray[np.intp]
+    offsets: FloatArray
+    channels: tuple[tuple[str, ...], ...]
+    channel_start: NDArray[np.intp]
+    is_end_site: NDArray[np.bool_]
+    frame_time: float
+    motion: FloatArray
+    _index: dict[str, int] = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "_index", {n: i for i, n in enumerate(self.joint_names)})
+        for a in (self.parents, self.offsets, self.channel_start, self.is_end_site, self.motion):
+            a.flags.writeable = False
+
+    @property
+    def n_frames(self) -> int:
+        """Number of frames F."""
+        return int(self.motion.shape[0])
+
+    @property
+    def n_channels(self) -> int:
+        """Number of channels C (columns of :attr:`motion`)."""
+        return int(self.motion.shape[1])
+
+    def index(self, joint: str) -> int:
+        """Index of a joint (or End Site) by name; ``KeyError`` if absent."""
+        return self._index[joint]
+
+    def children(self, joint: int) -> list[int]:
+        """Indices of the direct children of joint ``joint``, in file order."""
+        return [int(c) for c in np.flatnonzero(self.parents == joint)]
+
+    def forward_kinematics(self) -> tuple[FloatArray, FloatArray]:
+        """World positions and orientations of every joint, in the file's own axes.
+
+        Returns
+        -------
+        positions : (F, J, 3) float array
+            World joint positions in file units (End Sites included).
+        rotations : (F, J, 3, 3) float array
+            World joint orientations; an End Site has its parent's.
+        """
+        return forward_kinematics(
+            self.parents, self.offsets, self.channels, self.channel_start, self.motion
+        )
+
+
+def read_bvh(path: str | os.PathLike[str]) -> BVH:
+    """Read a BVH file.
+
+    Parameters
+    ----------
+    path : str or path-like
+        The file.
+
+    Returns
+    -------
+    BVH
+        The hierarchy and the ``(F, C)`` channel values.
+
+    Raises
+    ------
+    BVHError
+        If the file cannot be read or is malformed; the message reads
+        ``"<file> line <n>: <what is wrong>"``.
+    """
+    path = Path(path)
+    name = path.name
+    try:
+        f = path.open("rb")
+    except OSError as e:
+        raise BVHError(f"{name}: cannot open {path}: {e.strerror or e}") from None
+    with f:
+        try:
+            file_size = os.fstat(f.fileno()).st_size
+            return _Reader(f, name, file_size).read()
+        except OSError as e:
+            raise BVHError(f"{name}: cannot read {path}: {e.strerror or e}") from None
+
+
+class _Reader:
+    """One pass over a BVH file: the hierarchy line by line, then MOTION in blocks."""
+
+    def __init__(self, f, name: str, file_size: int) -> None:
+        self.f = f
+        self.name = name
+        self.file_size = file_size
+        self.line_no = 0
+
+    def error(self, line: int, message: str) -> BVHError:
+        return BVHError(f"{self.name} line {line}: {message}")
+
+    def _readline(self) -> bytes | None:
+        raw = self.f.readline()
+        if not raw:
+            return None
+        self.line_no += 1
+        if self.line_no == 1 and raw.startswith(b"\xef\xbb\xbf"):
+            raw = raw[3:]
+        return raw
+
+    # -- HIERARCHY ---------------------------------------------------------------------
+
+    def _hierarchy_tokens(self) -> tuple[list[tuple[str, int]], int]:
+        """Tokens of the hierarchy up to the MOTION line, and that line's number."""
+        tokens: list[tuple[str, int]] = []
+        depth = 0
+        while True:
+            raw = self._readline()
+            if raw is None:
+                last = max(self.line_no, 1)
+                if not tokens:
+                    raise self.error(last, "empty file (missing HIERARCHY)")
+                if tokens[0][0].upper() != "HIERARCHY":
+                    raise self.error(tokens[0][1], f"missing HIERARCHY (found '{tokens[0][0]}')")
+                raise self.error(last, "no MOTION section")
+            words = raw.decode("utf-8", errors="replace").split()
+            if not words:
+                continue
+            head = words[0].upper()
+            if head == "MOTION":
+                if len(words) > 1:
+                    raise self.error(self.line_no, f"unexpected '{words[1]}' after MOTION")
+                return tokens, self.line_no
+            if depth == 0 and tokens and head not in ("ROOT", "{", "}", "HIERARCHY"):
+                # the hierarchy is closed: only another ROOT or MOTION may follow. Stopping
+                # here keeps a file without MOTION from being tokenised in full.
+                if tokens[0][0].upper() != "HIERARCHY":
+                    raise self.error(tokens[0][1], f"missing HIERARCHY (found '{tokens[0][0]}')")
+                raise self.error(
+                    self.line_no, f"no MOTION section (expected MOTION, found '{words[0][:40]}')"
+                )
+            depth += words.count("{") - words.count("}")
+            i = 0
+            while i < len(words):
+                w = words[i]
+                if w.upper() in ("ROOT", "JOINT"):
+                    rest = words[i + 1 :]
+                    brace = bool(rest) and rest[-1] == "{"
+                    if brace:
+                        rest = rest[:-1]
+                    tokens.append((w.upper(), self.line_no))
+                    tokens.append((" ".join(rest), self.line_no))
+                    if brace:
+                        tokens.append(("{", self.line_no))
+                    break
+                if w.upper() == "CHANNELS":
+                    # the channel list is the rest of the line; a sentinel marks its end
+                    tokens.append(("CHANNELS", self.line_no))
+                    tokens.extend((x, self.line_no) for x in words[i + 1 :])
+                    tokens.append(("\n", self.line_no))
+                    break
+                tokens.append((w, self.line_no))
+                i += 1
+
+    def _parse_hierarchy(self, tokens: list[tuple[str, int]], motion_line: int):
+        names: list[str] = []
+        parents: list[int] = []
+        offsets: list[tuple[float, float, float]] = []
+        channels: list[tuple[str, ...]] = []
+        end_site: list[bool] = []
+        seen: dict[str, int] = {}
+        pos = 0
+
+        def peek() -> tuple[str, int]:
+            if pos < len(tokens):
+                return tokens[pos]
+            return ("", motion_line)
+
+        def take(what: str) -> tuple[str, int]:
+            nonlocal pos
+            if pos >= len(tokens):
+                raise self.error(
+                    motion_line, f"unbalanced braces: hierarchy ends before {what} (at MOTION)"
+                )
+            tok = tokens[pos]
+            pos += 1
+            return tok
+
+        def expect(word: str) -> int:
+            tok, line = take(f"'{word}'")
+            if tok.upper() != word.upper():
+                raise self.error(line, f"expected '{word}', found '{tok}'")
+            return line
+
+        def number(tok: str, line: int, what: str) -> float:
+            try:
+                v = float(tok)
+            except ValueError:
+                raise self.error(line, f"{what}: '{tok}' is not a number") from None
+            if not math.isfinite(v):
+                raise self.error(line, f"{what}: '{tok}' is not finite")
+            return v
+
+        def joint_body(index: int, joint_name: str) -> None:
+            nonlocal pos
+            expect("{")
+            have_offset = False
+            while True:
+                tok, line = take(f"'}}' closing {joint_name}")
+                key = tok.upper()
+                if key == "}":
+                    break
+                if key == "OFFSET":
+                    vals = []
+                    for _ in range(3):
+                        t, ln = take("the OFFSET values")
+                        vals.append(number(t, ln, f"OFFSET of {joint_name}"))
+                    offsets[index] = (vals[0], vals[1], vals[2])
+                    have_offset = True
+                elif key == "CHANNELS":
+                    if end_site[index]:
+                        raise self.error(line, "an End Site has no CHANNELS")
+                    listed = []
+                    while peek()[0] != "\n":
+                        listed.append(take("")[0])
+                    pos += 1
+                    channels[index] = self._channels(listed, line, joint_name)
+                elif key in ("JOINT", "END") and not end_site[index]:
+                    if key == "JOINT":
+                        child_name, cline = take("a joint name")
+                        if not child_name:
+                            raise self.error(cline, "JOINT without a name")
+                    else:
+                        site, cline = take("'Site'")
+                        if site.upper() != "SITE":
+                            raise self.error(cline, f"expected 'End Site', found 'End {site}'")
+                        child_name = joint_name + END_SITE_SUFFIX
+                        k = 2
+                        while child_name in seen:
+                            child_name = f"{joint_name}{END_SITE_SUFFIX}{k}"
+                            k += 1
+                    add(child_name, index, cline, key == "END")
+                elif key == "ROOT":
+                    raise self.error(line, f"unbalanced braces: ROOT inside {joint_name}")
+                else:
+                    raise self.error(line, f"unexpected '{tok}' in {joint_name}")
+            if not have_offset:
+                raise self.error(line, f"{joint_name} has no OFFSET")
+
+        def add(joint_name: str, parent: int, line: int, is_end: bool) -> None:
+            if joint_name in seen:
+                raise self.error(line, f"duplicate joint name '{joint_name}'")
+            index = len(names)
+            seen[joint_name] = index
+            names.append(joint_name)
+            parents.append(parent)
+            offsets.append((0.0, 0.0, 0.0))
+            channels.append(())
+            end_site.append(is_end)
+            joint_body(index, joint_name)
+
+        if not tokens or tokens[0][0].upper() != "HIERARCHY":
+            first = tokens[0] if tokens else ("MOTION", motion_line)
+            raise self.error(first[1], f"missing HIERARCHY (file starts with '{first[0]}')")
+        pos = 1
+        while pos < len(tokens):
+            tok, line = take("ROOT")
+            if tok == "}":
+                raise self.error(line, "unbalanced braces: '}' without a matching '{'")
+            if tok != "ROOT":
+                raise self.error(line, f"expected 'ROOT', found '{tok}'")
+            root_name, rline = take("a root name")
+            if not root_name:
+                raise self.error(rline, "ROOT without a name")
+            add(root_name, -1, rline, False)
+        if not names:
+            raise self.error(motion_line, "the hierarchy has no ROOT")
+        return names, parents, offsets, channels, end_site
+
+    def _channels(self, listed: list[str], line: int, joint_name: str) -> tuple[str, ...]:
+        if not listed:
+            raise self.error(line, "bad CHANNELS line: no channel count")
+        try:
+            n = int(listed[0])
+        except ValueError:
+            raise self.error(
+                line, f"bad CHANNELS line: channel count '{listed[0]}' is not an integer"
+            ) from None
+        got = listed[1:]
+        if n < 0 or n != len(got):
+            raise self.error(line, f"bad CHANNELS line: declares {n} channels but lists {len(got)}")
+        out = []
+        for c in got:
+            canon = _CHANNEL_BY_LOWER.get(c.lower())
+            if canon is None:
+                raise self.error(line, f"unknown channel '{c}' on {joint_name}")
+            if canon in out:
+                raise self.error(line, f"channel '{canon}' repeated on {joint_name}")
+            out.append(canon)
+        return tuple(out)
+
+    # -- MOTION ------------------------------------------------------------------------
+
+    def _header_line(self, regex: re.Pattern[bytes], what: str) -> bytes:
+        while True:
+            raw = self._readline()
+            if raw is None:
+                raise self.error(max(self.line_no, 1), f"expected '{what}', found end of file")
+            if raw.strip():
+                break
+        m = regex.match(raw)
+        if m is None:
+            text = raw.decode("utf-8", errors="replace").strip()
+            raise self.error(self.line_no, f"expected '{what}', found '{text[:40]}'")
+        return m.group(1)
+
+    def read(self) -> BVH:
+        tokens, motion_line = self._hierarchy_tokens()
+        names, parents, offsets, channels, end_site = self._parse_hierarchy(tokens, motion_line)
+        counts = [len(c) for c in channels]
+        starts = np.concatenate(([0], np.cumsum(counts)[:-1])).astype(np.intp)
+        n_channels = int(sum(counts))
+        if n_channels == 0:
+            raise self.error(motion_line, "the hierarchy declares no channels")
+
+        raw = self._header_line(_FRAMES_RE, "Frames: <count>")
+        try:
+            n_frames = int(raw)
+        except ValueError:
+            raise self.error(
+                self.line_no, f"frame count '{raw.decode(errors='replace')}' is not an integer"
+            ) from None
+        if n_frames <= 0:
+            raise self.error(self.line_no, f"zero frames (Frames: {n_frames})")
+        frames_line = self.line_no
+        # every value takes at least two bytes ("0 "), so a count the file cannot hold is
+        # rejected before allocating for it
+        if n_frames * n_channels > self.file_size // 2 + 1:
+            raise self.error(
+                frames_line,
+                f"Frames: {n_frames} x {n_channels} channels is more than the file can hold "
+                "(truncated motion?)",
+            )
+        raw = self._header_line(_FRAME_TIME_RE, "Frame Time: <seconds>")
+        text = raw.decode(errors="replace")
+        try:
+            frame_time = float(text)
+        except ValueError:
+            raise self.error(self.line_no, f"frame time '{text}' is not a number") from None
+        if not (math.isfinite(frame_time) and frame_time > 0):
+            raise self.error(self.line_no, f"frame time {text} is not a positive number")
+
+        motion = _MotionParser(self, n_frames, n_channels).parse()
+        return BVH(
+            name=self.name,
+            joint_names=tuple(names),
+            parents=np.asarray(parents, dtype=np.intp),
+            offsets=np.asarray(offsets, dtype=np.float64).reshape(-1, 3),
+            channels=tuple(channels),
+            channel_start=starts,
+            is_end_site=np.asarray(end_site, dtype=bool),
+            frame_time=frame_time,
+            motion=motion,
+        )
+
+
+class _MotionParser:
+    """The frame lines, parsed block by block into a preallocated (F, C) array."""
+
+    def __init__(self, reader: _Reader, n_frames: int, n_channels: int) -> None:
+        self.r = reader
+        self.n_frames = n_frames
+        self.n_channels = n_channels
+        self.out = np.empty(n_frames * n_channels, dtype=np.float64)
+        self.frames = 0  # frames parsed so far
+        self.next_line = reader.line_no + 1  # file line number of the next line to parse
+        self.last_frame_line = reader.line_no
+
+    def parse(self) -> FloatArray:
+        f = self.r.f
+        carry = b""
+        while True:
+            block = f.read(_BLOCK_BYTES)
+            if not block:
+                break
+            block = carry + block
+            cut = block.rfind(b"\n")
+            if cut < 0:
+                carry = block
+                continue
+            carry = block[cut + 1 :]
+            self._lines(block[: cut + 1])
+        if carry:
+            self._lines(carry)
+        if self.frames < self.n_frames:
+            raise self.r.error(
+                self.last_frame_line + 1,
+                f"truncated motion: Frames: {self.n_frames} declared but the file ends after "
+                f"{self.frames} frames",
+            )
+        return self.out.reshape(self.n_frames, self.n_channels)
+
+    def _lines(self, chunk: bytes) -> None:
+        """Parse whole lines (``chunk`` ends with a newline or at the end of the file)."""
+        buf = np.frombuffer(chunk, dtype=np.uint8)
+        newline = np.flatnonzero(buf == 10)
+        line_start = np.concatenate(([0], newline + 1))
+        if line_start[-1] == len(buf):
+            line_start = line_start[:-1]
+        first_line = self.next_line
+        self.next_line += len(line_start)
+        ws = buf <= 32  # space, tab, CR, LF and other control bytes separate values
+        token_start = np.empty_like(ws)
+        token_start[0] = not ws[0]
+        np.greater(ws[:-1], ws[1:], out=token_start[1:])
+        del ws
+        counts = np.add.reduceat(token_start, line_start, dtype=np.intp)
+        del token_start
+        frame_lines = np.flatnonzero(counts)  # blank lines are skipped
+        if len(frame_lines) == 0:
+            return
+        wrong = np.flatnonzero(counts[frame_lines] != self.n_channels)
+        room = self.n_frames - self.frames
+        if len(frame_lines) > room and (len(wrong) == 0 or wrong[0] >= room):
+            raise self.r.error(
+                first_line + int(frame_lines[room]),
+                f"more frame lines than Frames: {self.n_frames} declares",
+            )
+        if len(wrong):
+            k = int(frame_lines[wrong[0]])
+            raise self.r.error(
+                first_line + k,
+                f"expected {self.n_channels} values, got {int(counts[k])}",
+            )
+        n_values = len(frame_lines) * self.n_channels
+        try:
+            values = np.fromstring(chunk, dtype=np.float64, sep=" ")
+        except ValueError:
+            values = None
+        if values is None or len(values) != n_values:
+            self._find_bad_token(chunk, first_line)
+            raise self.r.error(first_line, "cannot parse the frame values")  # pragma: no cover
+        bad = np.flatnonzero(~np.isfinite(values))
+        if len(bad):
+            line_k = int(frame_lines[bad[0] // self.n_channels])
+            column = int(bad[0] % self.n_channels)
+            token = _line_text(chunk, line_start, line_k).split()[column]
+            raise self.r.error(
+                first_line + line_k,
+                f"value {column + 1} ('{token}') is not finite",
+            )
+        start = self.frames * self.n_channels
+        self.out[start : start + n_values] = values
+        self.frames += len(frame_lines)
+        self.last_frame_line = first_line + int(frame_lines[-1])
+
+    def _find_bad_token(self, chunk: bytes, first_line: int) -> None:
+        """Slow path, only on a parse failure: name the line and value that failed."""
+        for k, line in enumerate(chunk.split(b"\n")):
+            for column, tok in enumerate(line.split()):
+                try:
+                    ok = len(np.fromstring(tok, dtype=np.float64, sep=" ")) == 1
+                except ValueError:
+                    ok = False
+                if not ok:
+                    text = tok.decode("utf-8", errors="replace")
+                    raise self.r.error(
+                        first_line + k, f"value {column + 1} ('{text[:40]}') is not a number"
+                    )
+
+
+def _line_text(chunk: bytes, line_start: NDArray[np.intp], k: int) -> str:
+    end = int(line_start[k + 1]) if k + 1 < len(line_start) else len(chunk)
+    return chunk[int(line_start[k]) : end].decode("utf-8", errors="replace")
+
+
+__all__ = ["BVH", "CHANNEL_NAMES", "END_SITE_SUFFIX", "read_bvh"]
