@@ -16,5 +16,14 @@ from charanim import errors
 from charanim._core import __version__
 from charanim.errors import CharanimError
 from charanim.joints import Joints2D, read_joints, write_joints
+from charanim.motion import load_motion
 
-__all__ = ["CharanimError", "Joints2D", "__version__", "errors", "read_joints", "write_joints"]
+__all__ = [
+    "CharanimError",
+    "Joints2D",
+    "__version__",
+    "errors",
+    "load_motion",
+    "read_joints",
+    "write_joints",
+]
