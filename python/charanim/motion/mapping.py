@@ -10,7 +10,7 @@ The automatic matcher (:func:`map_skeleton`) reads names first, structure second
   ``mixamorig:`` or a ``Bip01`` prefix is dropped) and a side marker is taken from its
   start or end: ``Left``/``L``/``l``/``left_``, ``Right``/``R``/``r``, also glued on
   (``lhand``). The remaining words name a body part, with synonyms (upper arm: ``Arm``,
-  ``UpperArm``, ``Shoulder``; forearm: ``ForeArm``, ``LowerArm``, ``Elbow``; thigh:
+  ``UpperArm``, ``Shoulder``, ``Shldr``; forearm: ``ForeArm``, ``LowerArm``, ``Elbow``; thigh:
   ``UpLeg``, ``Thigh``, ``UpperLeg``, ``Hip``; shin: ``Leg``, ``Shin``, ``LowerLeg``,
   ``Knee``; foot: ``Foot``, ``Ankle``; hand: ``Hand``, ``Wrist``).
 * Limbs are found from their end: the wrist is the topmost hand/wrist joint of a side;
@@ -130,7 +130,7 @@ _CENTRE = {
 }
 _LIMB = {
     "clavicle": {"collar", "clavicle", "collarbone", "scapula"},
-    "upperarm": {"arm", "upperarm", "uparm", "humerus"},
+    "upperarm": {"arm", "upperarm", "uparm", "humerus", "shldr"},
     "forearm": {"forearm", "lowerarm", "loarm", "lowarm", "elbow"},
     "hand": {"hand", "wrist"},
     "thigh": {"upleg", "upperleg", "thigh", "hip", "femur"},
