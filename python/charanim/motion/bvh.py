@@ -12,13 +12,16 @@ A BVH file has two parts (Meredith & Maddock, "Motion Capture File Formats Expla
 :func:`read_bvh` reads what real exporters write: any channel count and rotation order
 per joint, position channels on any joint (they replace its OFFSET), End Sites, CRLF, LF
 or both in one file, scientific notation, frame times such as ``.0083333``. The MOTION
-block is parsed in blocks of a few MiB with numpy, so memory stays close to the size of
-the resulting ``(F, C)`` array. Anything malformed raises :class:`~charanim.errors.BVHError`
+block is parsed in blocks of 1 MiB by numpy's C reader into a preallocated ``(F, C)``
+array, so the peak memory stays close to that array's size (about the file's size); a
+block that fails is re-read by a vectorised checker that counts the values on every line
+and names the first bad one. Anything malformed raises :class:`~charanim.errors.BVHError`
 naming the file and the line.
 """
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import re
@@ -476,13 +479,40 @@ class _MotionParser:
 
     def _lines(self, chunk: bytes) -> None:
         """Parse whole lines (``chunk`` ends with a newline or at the end of the file)."""
+        first_line = self.next_line
+        self.next_line += chunk.count(b"\n") + (0 if chunk.endswith(b"\n") else 1)
+        values = self._fast(chunk)
+        if values is None:
+            values = self._checked(chunk, first_line)
+        if len(values) == 0:
+            return
+        start = self.frames * self.n_channels
+        self.out[start : start + values.size] = values.ravel()
+        self.frames += len(values)
+        self.last_frame_line = first_line + chunk.count(b"\n", 0, len(chunk.rstrip()))
+
+    def _fast(self, chunk: bytes) -> FloatArray | None:
+        """numpy's C reader; None where anything is off (the checked path then says what)."""
+        if not chunk.strip():
+            return np.empty((0, self.n_channels))
+        try:
+            values = np.loadtxt(io.BytesIO(chunk), dtype=np.float64, comments=None, ndmin=2)
+        except ValueError:
+            return None
+        ok = (
+            values.shape[1] == self.n_channels
+            and self.frames + len(values) <= self.n_frames
+            and np.isfinite(values).all()
+        )
+        return values if ok else None
+
+    def _checked(self, chunk: bytes, first_line: int) -> FloatArray:
+        """Count the values on every line (vectorised), then parse; raise naming the line."""
         buf = np.frombuffer(chunk, dtype=np.uint8)
         newline = np.flatnonzero(buf == 10)
         line_start = np.concatenate(([0], newline + 1))
         if line_start[-1] == len(buf):
             line_start = line_start[:-1]
-        first_line = self.next_line
-        self.next_line += len(line_start)
         ws = buf <= 32  # space, tab, CR, LF and other control bytes separate values
         token_start = np.empty_like(ws)
         token_start[0] = not ws[0]
@@ -492,7 +522,7 @@ class _MotionParser:
         del token_start
         frame_lines = np.flatnonzero(counts)  # blank lines are skipped
         if len(frame_lines) == 0:
-            return
+            return np.empty((0, self.n_channels))
         wrong = np.flatnonzero(counts[frame_lines] != self.n_channels)
         room = self.n_frames - self.frames
         if len(frame_lines) > room and (len(wrong) == 0 or wrong[0] >= room):
@@ -513,7 +543,7 @@ class _MotionParser:
             values = None
         if values is None or len(values) != n_values:
             self._find_bad_token(chunk, first_line)
-            raise self.r.error(first_line, "cannot parse the frame values")  # pragma: no cover
+            raise self.r.error(first_line, "cannot parse the frame values")
         bad = np.flatnonzero(~np.isfinite(values))
         if len(bad):
             line_k = int(frame_lines[bad[0] // self.n_channels])
@@ -523,10 +553,7 @@ class _MotionParser:
                 first_line + line_k,
                 f"value {column + 1} ('{token}') is not finite",
             )
-        start = self.frames * self.n_channels
-        self.out[start : start + n_values] = values
-        self.frames += len(frame_lines)
-        self.last_frame_line = first_line + int(frame_lines[-1])
+        return values.reshape(-1, self.n_channels)
 
     def _find_bad_token(self, chunk: bytes, first_line: int) -> None:
         """Slow path, only on a parse failure: name the line and value that failed."""
