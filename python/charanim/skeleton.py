@@ -6,7 +6,8 @@ left arm, which appears on the right of a picture of someone facing the camera).
 Where each joint sits, so that a person clicking on a picture and a BVH clip agree:
 
 ============  =======================================================================
-``pelvis``    centre of the pelvis, midway between the two hip joints (a BVH root)
+``pelvis``    centre of the pelvis, midway between the two hip joints (near a BVH root,
+              which in CMU clips sits higher, at the lower back)
 ``spine``     the chest: centre of the torso at the bottom of the rib cage, about
               halfway between ``pelvis`` and ``neck``
 ``neck``      base of the neck, between the shoulders (where the neck meets the torso)
@@ -18,6 +19,11 @@ Where each joint sits, so that a person clicking on a picture and a BVH clip agr
 ``*_knee``    the knee
 ``*_ankle``   the ankle
 ============  =======================================================================
+
+On a BVH clip (:mod:`charanim.motion.mapping`), ``pelvis`` is the midpoint of the two hip
+joints, ``neck`` the point of the root-to-head chain level with the two shoulder joints,
+``spine`` the point halfway along that chain between them, and ``head`` the midpoint of
+the head joint and its End Site (the crown, ``head_top``).
 
 Optional extras, used where present: ``head_top`` (the crown of the head), ``*_hand``
 (the tip of the hand), ``*_toe`` (the tip of the foot).
