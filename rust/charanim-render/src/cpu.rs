@@ -1,0 +1,349 @@
+//! The CPU reference rasteriser: the renderer's conventions (see the crate docs) written
+//! out plainly, used when no wgpu adapter can be had and as the oracle the GPU backend is
+//! tested against.
+//!
+//! Per triangle: snap the vertices to 1/256 pixel, orient the triangle, then walk the rows
+//! of its bounding box. On each row the span of covered pixel centres is the intersection of
+//! the three edges' half-lines, found exactly with integer arithmetic (the edge functions are
+//! affine in the column), so no pixel outside the triangle is visited and the top-left rule is
+//! exact. Texture coordinates are affine planes evaluated incrementally along the span.
+
+use crate::{
+    check_frame, check_setup, draw_order, premultiplied_color, unpremultiply_in_place, Background,
+    Frame, Image, Result, SUBPIXEL,
+};
+
+/// A texture with premultiplied alpha, kept as floats-to-be: bytes, row-major RGBA.
+struct Texture {
+    width: i64,
+    height: i64,
+    rgba: Vec<u8>,
+}
+
+/// The CPU backend: premultiplied textures and background made once, one frame buffer
+/// reused across frames.
+pub struct CpuRenderer {
+    width: u32,
+    height: u32,
+    textures: Vec<Texture>,
+    /// The premultiplied background every frame starts from.
+    base: Vec<u8>,
+    /// The premultiplied frame being drawn.
+    frame: Vec<u8>,
+}
+
+impl CpuRenderer {
+    /// A CPU renderer of `width x height` frames; see [`crate::Renderer::new`].
+    pub fn new(
+        width: u32,
+        height: u32,
+        textures: Vec<Image>,
+        background: Background,
+    ) -> Result<Self> {
+        check_setup(width, height, &textures, &background)?;
+        let n = width as usize * height as usize * 4;
+        let base = match &background {
+            Background::Transparent => vec![0; n],
+            Background::Color(c) => premultiplied_color(*c).repeat(n / 4),
+            Background::Image(img) => img.premultiplied(),
+        };
+        let textures = textures
+            .iter()
+            .map(|t| Texture {
+                width: t.width as i64,
+                height: t.height as i64,
+                rgba: t.premultiplied(),
+            })
+            .collect();
+        Ok(Self {
+            width,
+            height,
+            textures,
+            frame: base.clone(),
+            base,
+        })
+    }
+
+    /// Output width in pixels.
+    pub fn width(&self) -> u32 {
+        self.width
+    }
+
+    /// Output height in pixels.
+    pub fn height(&self) -> u32 {
+        self.height
+    }
+
+    /// Draw one frame; returns `height * width * 4` bytes of straight-alpha RGBA.
+    pub fn render(&mut self, frame: &Frame<'_>) -> Result<Vec<u8>> {
+        let mut out = self.render_premultiplied(frame)?.to_vec();
+        unpremultiply_in_place(&mut out);
+        Ok(out)
+    }
+
+    /// Draw one frame and return the premultiplied frame buffer itself.
+    pub fn render_premultiplied(&mut self, frame: &Frame<'_>) -> Result<&[u8]> {
+        check_frame(frame, self.textures.len())?;
+        self.frame.copy_from_slice(&self.base);
+        let target = Target {
+            width: self.width as i64,
+            height: self.height as i64,
+            rgba: &mut self.frame,
+        };
+        let mut target = target;
+        for layer in &frame.layers {
+            let tex = &self.textures[layer.texture];
+            for t in draw_order(layer.triangles.len(), layer.depth) {
+                let tri = layer.triangles[t as usize];
+                let p = tri.map(|i| layer.positions[i as usize]);
+                let uv = tri.map(|i| layer.uvs[i as usize]);
+                draw_triangle(&mut target, tex, p, uv);
+            }
+        }
+        Ok(&self.frame)
+    }
+}
+
+/// The premultiplied frame being drawn into.
+struct Target<'a> {
+    width: i64,
+    height: i64,
+    rgba: &'a mut [u8],
+}
+
+/// A vertex in fixed point: pixel centres at multiples of [`SUBPIXEL`].
+#[derive(Clone, Copy)]
+struct Fixed {
+    x: i64,
+    y: i64,
+}
+
+fn snap(p: [f32; 2]) -> Fixed {
+    // Round to nearest, ties to even, like the rasterisers' float-to-fixed conversion.
+    let s = SUBPIXEL as f64;
+    Fixed {
+        x: (p[0] as f64 * s).round_ties_even() as i64,
+        y: (p[1] as f64 * s).round_ties_even() as i64,
+    }
+}
+
+/// One edge `a -> b` of a triangle oriented so that its inside is where `E >= 0`:
+/// `E(p) = (b.x - a.x) (p.y - a.y) - (b.y - a.y) (p.x - a.x)`.
+struct Edge {
+    /// E at the first column of the current row.
+    row: i64,
+    /// Change of E per column (one pixel, `SUBPIXEL` units).
+    step_x: i64,
+    /// Change of E per row.
+    step_y: i64,
+    /// 0 for a top or left edge (a centre on it is inside), -1 otherwise.
+    bias: i64,
+}
+
+impl Edge {
+    fn new(a: Fixed, b: Fixed, x0: i64, y0: i64) -> Self {
+        let (dx, dy) = (b.x - a.x, b.y - a.y);
+        // With y down and E >= 0 inside, a top edge runs in +x with dy == 0 and a left
+        // edge runs upwards (dy < 0).
+        let top_left = (dy == 0 && dx > 0) || dy < 0;
+        Self {
+            row: dx * (y0 - a.y) - dy * (x0 - a.x),
+            step_x: -dy * SUBPIXEL,
+            step_y: dx * SUBPIXEL,
+            bias: if top_left { 0 } else { -1 },
+        }
+    }
+
+    /// Narrow the column span `[lo, hi]` (offsets from the row's first column) to where
+    /// `row + i * step_x + bias >= 0`.
+    fn clip(&self, lo: &mut i64, hi: &mut i64) {
+        let e = self.row + self.bias;
+        let s = self.step_x;
+        if s > 0 {
+            // i >= ceil(-e / s)
+            *lo = (*lo).max((-e).div_euclid(s) + i64::from((-e).rem_euclid(s) != 0));
+        } else if s < 0 {
+            // i <= floor(e / -s)
+            *hi = (*hi).min(e.div_euclid(-s));
+        } else if e < 0 {
+            *hi = *lo - 1;
+        }
+    }
+}
+
+/// An affine function of the pixel position: `value = at_origin + dx * x + dy * y`.
+#[derive(Clone, Copy)]
+struct Plane {
+    at_origin: f64,
+    dx: f64,
+    dy: f64,
+}
+
+impl Plane {
+    fn new(p: &[[f64; 2]; 3], f: [f64; 3], det: f64) -> Self {
+        let (x0, y0) = (p[0][0], p[0][1]);
+        let (e1x, e1y) = (p[1][0] - x0, p[1][1] - y0);
+        let (e2x, e2y) = (p[2][0] - x0, p[2][1] - y0);
+        let (f1, f2) = (f[1] - f[0], f[2] - f[0]);
+        let dx = (f1 * e2y - f2 * e1y) / det;
+        let dy = (f2 * e1x - f1 * e2x) / det;
+        Self {
+            at_origin: f[0] - dx * x0 - dy * y0,
+            dx,
+            dy,
+        }
+    }
+
+    fn at(&self, x: f64, y: f64) -> f64 {
+        self.at_origin + self.dx * x + self.dy * y
+    }
+}
+
+fn draw_triangle(target: &mut Target<'_>, tex: &Texture, p: [[f32; 2]; 3], uv: [[f32; 2]; 3]) {
+    let mut v = p.map(snap);
+    let (mut p, mut uv) = (p, uv);
+    let area = (v[1].x - v[0].x) * (v[2].y - v[0].y) - (v[1].y - v[0].y) * (v[2].x - v[0].x);
+    if area == 0 {
+        return;
+    }
+    if area < 0 {
+        v.swap(1, 2);
+        p.swap(1, 2);
+        uv.swap(1, 2);
+    }
+
+    // Bounding box in pixels whose centres can be inside, clipped to the frame.
+    let min_x = v.iter().map(|q| q.x).min().unwrap_or(0);
+    let max_x = v.iter().map(|q| q.x).max().unwrap_or(0);
+    let min_y = v.iter().map(|q| q.y).min().unwrap_or(0);
+    let max_y = v.iter().map(|q| q.y).max().unwrap_or(0);
+    let col0 = (min_x + SUBPIXEL - 1).div_euclid(SUBPIXEL).max(0);
+    let col1 = max_x.div_euclid(SUBPIXEL).min(target.width - 1);
+    let row0 = (min_y + SUBPIXEL - 1).div_euclid(SUBPIXEL).max(0);
+    let row1 = max_y.div_euclid(SUBPIXEL).min(target.height - 1);
+    if col0 > col1 || row0 > row1 {
+        return;
+    }
+
+    // The three edges, each opposite one vertex, evaluated at the box's top-left centre.
+    let (x0, y0) = (col0 * SUBPIXEL, row0 * SUBPIXEL);
+    let mut edges = [
+        Edge::new(v[1], v[2], x0, y0),
+        Edge::new(v[2], v[0], x0, y0),
+        Edge::new(v[0], v[1], x0, y0),
+    ];
+
+    // uv planes in pixels. Like GPUs, interpolate over the unsnapped vertices (snapping moves
+    // a vertex by up to 1/512 pixel, which matters where a texture is minified); a triangle
+    // that is degenerate before snapping but not after uses the snapped ones.
+    let mut pf = p.map(|q| [q[0] as f64, q[1] as f64]);
+    let mut det = (pf[1][0] - pf[0][0]) * (pf[2][1] - pf[0][1])
+        - (pf[1][1] - pf[0][1]) * (pf[2][0] - pf[0][0]);
+    if det.abs() < 1e-9 * (1.0 + pf.iter().flatten().map(|c| c.abs()).fold(0.0, f64::max)) {
+        let s = SUBPIXEL as f64;
+        pf = v.map(|q| [q.x as f64 / s, q.y as f64 / s]);
+        det = area.abs() as f64 / (s * s);
+    }
+    let pu = Plane::new(&pf, uv.map(|t| t[0] as f64), det);
+    let pv = Plane::new(&pf, uv.map(|t| t[1] as f64), det);
+
+    let width = target.width as usize;
+    for row in row0..=row1 {
+        let (mut lo, mut hi) = (0, col1 - col0);
+        for e in &edges {
+            e.clip(&mut lo, &mut hi);
+        }
+        if lo <= hi {
+            let (c_lo, c_hi) = (col0 + lo, col0 + hi);
+            let y = row as f64;
+            let mut u = pu.at(c_lo as f64, y);
+            let mut w = pv.at(c_lo as f64, y);
+            let start = (row as usize * width + c_lo as usize) * 4;
+            let end = (row as usize * width + c_hi as usize + 1) * 4;
+            for dst in target.rgba[start..end].chunks_exact_mut(4) {
+                let src = sample_bilinear(tex, u as f32, w as f32);
+                blend_over(dst, src);
+                u += pu.dx;
+                w += pv.dx;
+            }
+        }
+        for e in &mut edges {
+            e.row += e.step_y;
+        }
+    }
+}
+
+/// Bilinear sample of a premultiplied texture at texel coordinates `(u, v)` (texel centres
+/// at integers), clamp-to-edge; channels in `[0, 255]`.
+#[inline]
+fn sample_bilinear(tex: &Texture, u: f32, v: f32) -> [f32; 4] {
+    let (fu, fv) = (u.floor(), v.floor());
+    let (tx, ty) = (u - fu, v - fv);
+    let (iu, iv) = (fu as i64, fv as i64);
+    let x0 = iu.clamp(0, tex.width - 1) as usize;
+    let x1 = (iu + 1).clamp(0, tex.width - 1) as usize;
+    let y0 = iv.clamp(0, tex.height - 1) as usize;
+    let y1 = (iv + 1).clamp(0, tex.height - 1) as usize;
+    let w = tex.width as usize;
+    let px = |x: usize, y: usize| {
+        let i = (y * w + x) * 4;
+        &tex.rgba[i..i + 4]
+    };
+    let (a, b, c, d) = (px(x0, y0), px(x1, y0), px(x0, y1), px(x1, y1));
+    let mut out = [0.0f32; 4];
+    for k in 0..4 {
+        let top = a[k] as f32 + (b[k] as f32 - a[k] as f32) * tx;
+        let bottom = c[k] as f32 + (d[k] as f32 - c[k] as f32) * tx;
+        out[k] = top + (bottom - top) * ty;
+    }
+    out
+}
+
+/// Premultiplied "over" of `src` (channels in `[0, 255]`) onto the 8-bit `dst`, rounded.
+#[inline]
+fn blend_over(dst: &mut [u8], src: [f32; 4]) {
+    let keep = 1.0 - src[3] / 255.0;
+    for k in 0..4 {
+        let out = src[k] + dst[k] as f32 * keep;
+        dst[k] = (out + 0.5).clamp(0.0, 255.0) as u8;
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn edge_clip_is_exact() {
+        // E(i) = 5 - 2 i >= 0  ->  i <= 2
+        let e = Edge {
+            row: 5,
+            step_x: -2,
+            step_y: 0,
+            bias: 0,
+        };
+        let (mut lo, mut hi) = (0, 10);
+        e.clip(&mut lo, &mut hi);
+        assert_eq!((lo, hi), (0, 2));
+        // E(i) = -5 + 2 i > 0 (bias -1)  ->  i >= 3
+        let e = Edge {
+            row: -5,
+            step_x: 2,
+            step_y: 0,
+            bias: -1,
+        };
+        let (mut lo, mut hi) = (0, 10);
+        e.clip(&mut lo, &mut hi);
+        assert_eq!((lo, hi), (3, 10));
+        // E(i) = -4 + 2 i > 0  ->  i >= 3 (i = 2 lies on the edge, not top-left)
+        let e = Edge {
+            row: -4,
+            step_x: 2,
+            step_y: 0,
+            bias: -1,
+        };
+        let (mut lo, mut hi) = (0, 10);
+        e.clip(&mut lo, &mut hi);
+        assert_eq!((lo, hi), (3, 10));
+    }
+}
