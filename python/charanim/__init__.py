@@ -14,12 +14,14 @@ from __future__ import annotations
 
 from charanim import errors
 from charanim._core import __version__
+from charanim.deform import Deformer
 from charanim.errors import CharanimError
 from charanim.joints import Joints2D, read_joints, write_joints
 from charanim.motion import load_motion
 
 __all__ = [
     "CharanimError",
+    "Deformer",
     "Joints2D",
     "__version__",
     "errors",

@@ -5,6 +5,7 @@
 //! (`triangulate`), stored as layered meshes (`mesh`) and deformed per frame by the
 //! prefactored ARAP / ASAP solver (`deform`).
 
+pub mod deform;
 pub mod error;
 
 pub use error::{CoreError, Result};

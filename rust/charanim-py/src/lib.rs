@@ -6,9 +6,11 @@ use pyo3::prelude::*;
 
 #[allow(dead_code)] // used by the kernels' bindings
 mod errors;
+mod deform;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", charanim_core::VERSION)?;
+    m.add_class::<deform::PyDeformer>()?;
     Ok(())
 }
