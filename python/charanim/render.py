@@ -1,0 +1,260 @@
+"""Draw a character's layered, textured triangle meshes into video frames (paper §5).
+
+A :class:`Renderer` is bound to one output size and one texture per layer: build it once,
+then call :meth:`Renderer.render` per frame with each layer's deformed vertex positions.
+It draws with wgpu (in Rust) on whatever adapter there is -- a GPU, or Mesa's software
+Vulkan (lavapipe, Debian package ``mesa-vulkan-drivers``) where there is none -- and falls
+back to a CPU rasteriser with the same rules when no adapter can be had (it says so once,
+through the ``charanim.render`` logger).
+
+Conventions
+-----------
+* Positions are in output pixels, x right, y down, and the centre of the top-left pixel
+  is ``(0, 0)``, as everywhere in charanim; uvs are in texture pixels, same rule. A
+  vertex at ``(x, y)`` with uv ``(x, y)`` maps a texture 1:1.
+* A pixel is drawn when its centre lies inside a triangle (top-left rule on edges, so
+  triangles sharing an edge draw it once); textures are sampled bilinearly at the pixel
+  centre, clamped to the edge, without mipmaps.
+* Textures have straight alpha (as read from a PNG) and are premultiplied once; layers
+  are composited with premultiplied "over", back to front in the order given. Within a
+  layer triangles are drawn in index order, or from the largest ``depth`` (farthest) to the
+  smallest, ties in index order.
+* Frames come back as ``(H, W, 4)`` uint8 RGBA with **straight** alpha. Over an opaque
+  background alpha is 255; with ``transparent=True`` there is no background and alpha is
+  the layers' coverage.
+"""
+
+from __future__ import annotations
+
+import logging
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from charanim import _core
+from charanim.errors import InputError
+
+__all__ = ["BACKENDS", "DEFAULT_BACKGROUND", "Renderer"]
+
+log = logging.getLogger(__name__)
+
+#: The values ``backend`` accepts.
+BACKENDS = ("auto", "gpu", "cpu")
+
+#: The background when none is given and ``transparent`` is false: opaque black.
+DEFAULT_BACKGROUND = (0, 0, 0, 255)
+
+# Kept equal to the Rust renderer's limit (rust/charanim-render/src/lib.rs, MAX_COORDINATE).
+_MAX_COORDINATE = 1_048_576.0
+
+_fallback_reported = False
+
+
+def _rgba_image(value: Any, name: str, size: tuple[int, int] | None = None) -> NDArray[np.uint8]:
+    """``value`` as a C-contiguous ``(H, W, 4)`` uint8 array; ``(H, W, 3)`` gains alpha 255."""
+    arr = np.asarray(value)
+    if arr.dtype != np.uint8:
+        raise InputError(f"{name} must be a uint8 array of shape (H, W, 4), got {arr.dtype}")
+    if arr.ndim != 3 or arr.shape[2] not in (3, 4) or arr.shape[0] == 0 or arr.shape[1] == 0:
+        raise InputError(f"{name} must have shape (H, W, 4) with H, W > 0, got {arr.shape}")
+    if arr.shape[2] == 3:
+        arr = np.concatenate([arr, np.full((*arr.shape[:2], 1), 255, np.uint8)], axis=2)
+    if size is not None and arr.shape[:2] != (size[1], size[0]):
+        raise InputError(
+            f"{name} is {arr.shape[1]}x{arr.shape[0]} pixels but the output is {size[0]}x{size[1]}"
+        )
+    return np.ascontiguousarray(arr)
+
+
+def _colour(value: Any, name: str) -> tuple[int, int, int, int]:
+    items = list(value) if isinstance(value, Sequence | np.ndarray) else []
+    if len(items) not in (3, 4) or not all(
+        isinstance(v, int | np.integer) and not isinstance(v, bool) and 0 <= v <= 255 for v in items
+    ):
+        raise InputError(
+            f"{name} must be an (H, W, 4) uint8 image or an RGB(A) colour of 3 or 4 integers "
+            f"in 0..255, got {value!r}"
+        )
+    c = [int(v) for v in items]
+    return (c[0], c[1], c[2], c[3] if len(c) == 4 else 255)
+
+
+def _points(value: ArrayLike, name: str, n: int | None = None) -> NDArray[np.float32]:
+    """``(V, 2)`` finite coordinates within the renderer's range, as float32."""
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        raise InputError(f"{name} must be a real array of shape (V, 2), got {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] != 2:
+        raise InputError(f"{name} must have shape (V, 2), got {arr.shape}")
+    if n is not None and arr.shape[0] != n:
+        raise InputError(f"{name} has {arr.shape[0]} rows for {n} positions; give one per vertex")
+    bad = ~(np.isfinite(arr) & (np.abs(arr) <= _MAX_COORDINATE)).all(axis=1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise InputError(
+            f"{name} row {i} is {arr[i].tolist()}: coordinates must be finite and within "
+            f"±{_MAX_COORDINATE:g} pixels"
+        )
+    return np.ascontiguousarray(arr, dtype=np.float32)
+
+
+def _triangles(value: ArrayLike, name: str, n_vertices: int) -> NDArray[np.uint32]:
+    arr = np.asarray(value)
+    if arr.size == 0 and (arr.ndim == 1 or arr.shape[-1:] == (3,)):
+        return np.zeros((0, 3), np.uint32)  # no triangles, whatever the dtype
+    if arr.dtype.kind not in "iu":
+        raise InputError(f"{name} must be an integer array of shape (T, 3), got {arr.dtype}")
+    if arr.ndim != 2 or arr.shape[1] != 3:
+        raise InputError(f"{name} must have shape (T, 3), got {arr.shape}")
+    bad = ((arr < 0) | (arr >= n_vertices)).any(axis=1)
+    if bad.any():
+        t = int(np.argmax(bad))
+        raise InputError(
+            f"{name} row {t} is {arr[t].tolist()}, an index out of range for {n_vertices} vertices"
+        )
+    return np.ascontiguousarray(arr, dtype=np.uint32)
+
+
+def _depth(value: ArrayLike | None, name: str, n_triangles: int) -> NDArray[np.float32] | None:
+    if value is None:
+        return None
+    arr = np.asarray(value)
+    if arr.dtype.kind not in "iuf":
+        raise InputError(f"{name} must be a real array of shape (T,), got {arr.dtype}")
+    if arr.shape != (n_triangles,):
+        raise InputError(
+            f"{name} must have shape ({n_triangles},), one per triangle, got {arr.shape}"
+        )
+    if not np.isfinite(arr).all():
+        t = int(np.argmax(~np.isfinite(arr)))
+        raise InputError(f"{name} of triangle {t} is {arr[t]}, not finite")
+    return np.ascontiguousarray(arr, dtype=np.float32)
+
+
+class Renderer:
+    """Draws frames of ``width x height`` pixels from layered textured triangle meshes.
+
+    Parameters
+    ----------
+    width, height : int
+        Output size in pixels.
+    textures : list of (h, w, 4) uint8 arrays
+        One straight-alpha RGBA texture per layer (``(h, w, 3)`` is taken as opaque);
+        uploaded once.
+    background : (height, width, 4) uint8 array or RGB(A) colour, optional
+        Laid down under the first layer; default :data:`DEFAULT_BACKGROUND`.
+    transparent : bool
+        Leave the background out: the frame starts transparent and alpha is coverage.
+    backend : {"auto", "gpu", "cpu"}
+        ``"auto"`` draws with wgpu when an adapter can be had and with the CPU rasteriser
+        otherwise; ``"gpu"`` raises when there is no adapter.
+
+    Examples
+    --------
+    >>> r = Renderer(64, 48, [texture], background=(255, 255, 255))  # doctest: +SKIP
+    >>> frame = r.render([(positions, uvs, triangles, None)])  # doctest: +SKIP
+    """
+
+    def __init__(
+        self,
+        width: int,
+        height: int,
+        textures: Sequence[ArrayLike],
+        *,
+        background: ArrayLike | Sequence[int] | None = None,
+        transparent: bool = False,
+        backend: str = "auto",
+    ) -> None:
+        for name, v in (("width", width), ("height", height)):
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or not 0 < v < 2**31:
+                raise InputError(f"{name} must be a positive integer, got {v!r}")
+        if backend not in BACKENDS:
+            raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+        if isinstance(textures, np.ndarray | str) or not isinstance(textures, Sequence):
+            raise InputError("textures must be a list of (h, w, 4) uint8 arrays, one per layer")
+        size = (int(width), int(height))
+        texs = [_rgba_image(t, f"textures[{i}]") for i, t in enumerate(textures)]
+        colour: tuple[int, int, int, int] | None = None
+        image: NDArray[np.uint8] | None = None
+        if transparent:
+            if background is not None:
+                raise InputError("give a background or transparent=True, not both")
+        elif background is None:
+            colour = DEFAULT_BACKGROUND
+        elif np.ndim(background) == 3:
+            image = _rgba_image(background, "background", size)
+        else:
+            colour = _colour(background, "background")
+        self._inner = _core.Renderer(size[0], size[1], texs, colour, image, backend)
+        self._n_textures = len(texs)
+        reason = self._inner.fallback_reason
+        global _fallback_reported
+        if reason is not None and not _fallback_reported:
+            _fallback_reported = True
+            log.warning("charanim.render: no GPU adapter, rendering on the CPU (%s)", reason)
+
+    @property
+    def width(self) -> int:
+        """Output width in pixels."""
+        return self._inner.width
+
+    @property
+    def height(self) -> int:
+        """Output height in pixels."""
+        return self._inner.height
+
+    @property
+    def backend(self) -> str:
+        """``"gpu"`` (wgpu, on a GPU or lavapipe) or ``"cpu"`` (the reference rasteriser)."""
+        return self._inner.backend
+
+    @property
+    def adapter_info(self) -> str:
+        """The device drawing the frames, e.g. ``"llvmpipe (LLVM 15.0.6, 256 bits) (Vulkan,
+        Cpu, ...)"``."""
+        return self._inner.adapter_info
+
+    @property
+    def fallback_reason(self) -> str | None:
+        """Why ``backend="auto"`` ended up on the CPU, or ``None``."""
+        return self._inner.fallback_reason
+
+    def render(self, layers: Sequence[Sequence[Any]]) -> NDArray[np.uint8]:
+        """Draw one frame.
+
+        Parameters
+        ----------
+        layers : list of (positions, uvs, triangles, depth) tuples
+            One per texture, back to front; layer ``i`` samples ``textures[i]``.
+            ``positions`` : (V, 2) float, output pixels; ``uvs`` : (V, 2) float, texture
+            pixels; ``triangles`` : (T, 3) int; ``depth`` : (T,) float or None, larger is
+            farther and drawn first. The depth may be left out (a 3-tuple).
+
+        Returns
+        -------
+        (height, width, 4) uint8 array
+            Straight-alpha RGBA.
+        """
+        if isinstance(layers, np.ndarray | str) or not isinstance(layers, Sequence):
+            raise InputError("layers must be a list of (positions, uvs, triangles, depth) tuples")
+        if len(layers) != self._n_textures:
+            raise InputError(
+                f"got {len(layers)} layers for {self._n_textures} textures; give one per texture"
+            )
+        args = []
+        for i, layer in enumerate(layers):
+            if not isinstance(layer, Sequence) or len(layer) not in (3, 4):
+                raise InputError(
+                    f"layers[{i}] must be a (positions, uvs, triangles[, depth]) tuple"
+                )
+            positions = _points(layer[0], f"layers[{i}].positions")
+            uvs = _points(layer[1], f"layers[{i}].uvs", len(positions))
+            tris = _triangles(layer[2], f"layers[{i}].triangles", len(positions))
+            depth = _depth(layer[3] if len(layer) == 4 else None, f"layers[{i}].depth", len(tris))
+            args.append((i, positions, uvs, tris, depth))
+        return self._inner.render(args)
+
+    def __repr__(self) -> str:
+        return f"Renderer({self.width}x{self.height}, backend={self.backend!r})"
