@@ -14,17 +14,20 @@ from __future__ import annotations
 
 from charanim import errors
 from charanim._core import __version__
+from charanim.camera import CameraFit, fit_camera
 from charanim.deform import Deformer
 from charanim.errors import CharanimError
 from charanim.joints import Joints2D, read_joints, write_joints
 from charanim.motion import load_motion
 
 __all__ = [
+    "CameraFit",
     "CharanimError",
     "Deformer",
     "Joints2D",
     "__version__",
     "errors",
+    "fit_camera",
     "load_motion",
     "read_joints",
     "write_joints",

@@ -1,0 +1,572 @@
+"""Camera and start-pose determination (paper §5).
+
+For every frame of a clip, a camera ``P = K R(α, β, γ) [I | -C]`` with the intrinsics of
+paper eq. 2 is fitted to the user's 2D joints by Levenberg-Marquardt over the 7 unknowns
+``(f, α, β, γ, Cx, Cy, Cz)``; the frame with the least reprojection error becomes the start
+pose ``X_o``. Beyond the paper:
+
+* several starts per frame, the camera placed on a circle around the pose at the paper's safe
+  distance of 5 bounding-box diagonals and looking at it (the paper's single start is yaw 0);
+* all frames and starts are solved as one batch (:mod:`charanim.camera.lm`): a coarse pass of
+  a few iterations over every (frame, start) pair, then the best start of every frame runs to
+  convergence, and finally every start of the few best frames does, so that the reported frame
+  is the arg-min over frames of the converged per-frame fits;
+* a check for left and right swapped in the picture (a refit with the 2D labels exchanged);
+* a fixed field of view, inactive joints (paper §5) and robust losses.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from charanim.camera import lm
+from charanim.camera.model import (
+    DEFAULT_FOV_DEG,
+    N_PARAMS,
+    base_focal,
+    camera_matrices,
+    effective_fov_deg,
+    principal_point,
+    project,
+    residuals_and_jacobian,
+    rotation,
+)
+from charanim.errors import InputError
+from charanim.skeleton import INDEX, JOINTS, mirror_name
+
+F64 = NDArray[np.float64]
+
+#: Paper eq. 3: the camera starts this many bounding-box diagonals away from the root.
+START_DISTANCE = 5.0  # the paper's start; ours is placed by _place instead
+#: Starts per frame (the best after the closed-form placement) that get a coarse pass ...
+COARSE_STARTS = 2
+#: ... of this many iterations.
+COARSE_ITERATIONS = 4
+#: After the coarse pass, this fraction of the frames (at least RANK_MIN_FRAMES), those of
+#: least cost, is ranked by running its best start on ...
+RANK_FRACTION = 0.25
+RANK_MIN_FRAMES = 16
+#: ... with this iteration limit and these tolerances.
+RANK_ITERATIONS = 25
+RANK_TOL = {"xtol": 1e-6, "ftol": 1e-4, "gtol": 1e-6}
+#: Frames whose every start is also tried ...
+REFINE_FRAMES = 4
+#: ... for this many iterations (at the loose tolerance) ...
+EXPLORE_ITERATIONS = 25
+#: ... and candidates (frame, start) that are run to full convergence.
+POLISH = 3
+#: A step that brings a joint closer to the camera plane than this fraction of the
+#: skeleton's bounding-box diagonal is rejected.
+MIN_DEPTH = 1e-3
+#: ``swap_suspected`` when the swapped fit's RMS is below this fraction of the fit's RMS ...
+SWAP_RATIO = 0.7
+#: ... and at least this many pixels better.
+SWAP_MIN_GAIN_PX = 2.0
+#: Default robust-loss scale, as a fraction of the diagonal of the 2D joints' bounding box.
+DEFAULT_LOSS_SCALE = 0.05
+MIN_JOINTS = 4
+
+
+@dataclass(frozen=True, eq=False)
+class CameraFit:
+    """The fitted camera and start pose (paper §5).
+
+    Attributes
+    ----------
+    K : (3, 3) float array
+        Intrinsics, ``[[δ, 0, px], [0, δ, py], [0, 0, 1]]``.
+    R : (3, 3) float array
+        World-to-camera rotation (``det R = +1``; the camera looks along its ``+z``).
+    C : (3,) float array
+        Camera centre in world coordinates.
+    P : (3, 4) float array
+        ``K R [I | -C]``: homogeneous world points to homogeneous pixels.
+    focal_factor : float
+        The paper's ``f`` (1 when the field of view is fixed).
+    fov_deg : float
+        Effective horizontal field of view in degrees.
+    start_frame : int
+        Index into the clip of the best-fitting pose ``X_o``.
+    rms_px : float
+        Root mean square over the used joints of the pixel distance between fitted and given
+        joints.
+    per_joint_px : dict of str to float
+        Pixel distance of each used joint.
+    converged : bool
+        Whether the winning LM problem met a convergence test (not merely ran out of
+        iterations).
+    iterations : int
+        LM iterations spent on the winning problem.
+    frame_rms_px : (F,) float array
+        Best RMS of every frame of the clip (inf where no start kept the pose in front).
+    swap_suspected : bool
+        The picture fits much better with left and right exchanged.
+    swapped_rms_px : float or None
+        RMS of the fit with left and right exchanged (None when not checked).
+    joints_used : tuple of str
+        The joints in the residuals (active, with a 2D position).
+    reprojected : dict of str to (float, float)
+        Every joint of the start pose projected by ``P``.
+    loss : str
+        The loss that was minimised.
+    """
+
+    K: F64
+    R: F64
+    C: F64
+    P: F64
+    focal_factor: float
+    fov_deg: float
+    start_frame: int
+    rms_px: float
+    per_joint_px: dict[str, float]
+    converged: bool
+    iterations: int
+    frame_rms_px: F64
+    swap_suspected: bool
+    swapped_rms_px: float | None
+    joints_used: tuple[str, ...]
+    reprojected: dict[str, tuple[float, float]] = field(default_factory=dict)
+    loss: str = "linear"
+
+    def project(self, X: ArrayLike) -> F64:
+        """Project world points ``X (..., 3)`` to pixels ``(..., 2)`` with :attr:`P`."""
+        return project(self.P, X)
+
+    def to_json(self) -> dict[str, Any]:
+        """A JSON-serialisable dict (the contract of ``charanim fit --json``)."""
+        return {
+            "start_frame": int(self.start_frame),
+            "P": self.P.tolist(),
+            "K": self.K.tolist(),
+            "R": self.R.tolist(),
+            "C": self.C.tolist(),
+            "focal_factor": float(self.focal_factor),
+            "fov_deg": float(self.fov_deg),
+            "rms_px": float(self.rms_px),
+            "converged": bool(self.converged),
+            "iterations": int(self.iterations),
+            "per_joint_px": {k: float(v) for k, v in self.per_joint_px.items()},
+            "reprojected": {k: [float(v[0]), float(v[1])] for k, v in self.reprojected.items()},
+            "joints_used": list(self.joints_used),
+            "swap_suspected": bool(self.swap_suspected),
+            "swapped_rms_px": None if self.swapped_rms_px is None else float(self.swapped_rms_px),
+            "loss": self.loss,
+        }
+
+
+@dataclass
+class _Best:
+    params: F64  # (7,)
+    frame: int
+    cost: float
+    sq: float
+    converged: bool
+    iterations: int
+    frame_sq: F64  # (F,)
+
+
+def _place(p0: F64, Xrel: F64, obs: F64, delta0: float, pp: tuple[float, float], diag: F64) -> F64:
+    """Complete each start camera in closed form: keep its yaw, and choose the roll about its
+    viewing axis (within ±45°), its distance and its sideways offset so that the pose, seen
+    under weak perspective, matches the 2D joints best (a 2D similarity fit).
+
+    Parameters
+    ----------
+    p0 : (B, 7) float array
+        Start parameters with ``f`` and the angles set and ``C`` at the pose's centre; updated
+        in place (``γ`` and ``C``).
+    Xrel : (B, J, 3) float array
+        The pose of each start about its centre.
+    obs : (J, 2) float array
+    diag : (B,) float array
+        Bounding-box diagonal of each pose; the camera stays at least this far away.
+
+    Returns
+    -------
+    cost : (B,) float array
+        Squared pixel residual of the weak-perspective fit, used to rank the starts.
+    """
+    R = rotation(p0[:, 1], p0[:, 2], p0[:, 3])
+    q = (Xrel @ R.transpose(0, 2, 1))[..., :2]  # (B, J, 2) camera-frame x, y about the centre
+    qm = q.mean(axis=1)
+    qc = q - qm[:, None]
+    om = obs.mean(axis=0)
+    oc = obs - om
+    qq = np.einsum("bjk,bjk->b", qc, qc)
+    oo = float(np.sum(oc * oc))
+    # Best complex scale k = s e^{iφ} mapping qc to oc (y down, so φ turns x towards y).
+    kr = np.einsum("bjk,jk->b", qc, oc) / qq
+    ki = np.einsum("bj,j->b", qc[..., 0], oc[:, 1]) - np.einsum("bj,j->b", qc[..., 1], oc[:, 0])
+    ki = ki / qq
+    phi = np.clip(np.arctan2(ki, kr), -np.pi / 4, np.pi / 4)
+    s = np.cos(phi) * kr + np.sin(phi) * ki  # best scale at the clipped angle
+    s_abs = np.sqrt(oo / qq)
+    s = np.maximum(s, 0.25 * s_abs)  # a start seen from the wrong side keeps a sane size
+    cost = oo - 2.0 * s * (np.cos(phi) * kr + np.sin(phi) * ki) * qq + s * s * qq
+    p0[:, 3] += phi
+    cph, sph = np.cos(phi), np.sin(phi)
+    t = om - s[:, None] * np.stack([cph * qm[:, 0] - sph * qm[:, 1],
+                                    sph * qm[:, 0] + cph * qm[:, 1]], -1)  # fmt: skip
+    z = np.maximum(delta0 / s, diag)
+    cam = np.stack([(t[:, 0] - pp[0]) * z / delta0, (t[:, 1] - pp[1]) * z / delta0, z], -1)
+    R = rotation(p0[:, 1], p0[:, 2], p0[:, 3])
+    p0[:, 4:7] -= np.einsum("bji,bj->bi", R, cam)
+    return cost
+
+
+def start_parameters(
+    obs: F64, X: F64, delta0: float, pp: tuple[float, float], yaw_starts: int
+) -> tuple[F64, F64, NDArray[np.intp], F64]:
+    """Starting cameras for every (frame, yaw) pair.
+
+    The paper (eq. 3) starts with ``R = Id`` and ``C = (0, 0, 5d)``. Here every frame gets
+    ``yaw_starts`` cameras on a circle of yaws around the pose's bounding-box centre, looking
+    at it (yaw 0 is the paper's direction), with ``f = 1``; :func:`_place` then sets each
+    one's roll, distance and offset in closed form.
+
+    Parameters
+    ----------
+    obs : (J, 2) float array
+    X : (F, J, 3) float array
+    delta0 : float
+        Focal length in pixels at ``f = 1``.
+    pp : (float, float)
+        Principal point.
+    yaw_starts : int
+
+    Returns
+    -------
+    p0 : (F * S, 7) float array
+        Start parameters, frame-major (problem ``b`` is frame ``b // S``, yaw ``b % S``).
+    wp_cost : (F * S,) float array
+        Weak-perspective cost of each start (for ranking).
+    frame_of : (F * S,) int array
+    diag : (F * S,) float array
+        Bounding-box diagonal of each problem's pose.
+    """
+    F = X.shape[0]
+    S = yaw_starts
+    lo, hi = X.min(axis=1), X.max(axis=1)
+    diag = np.linalg.norm(hi - lo, axis=1)  # (F,)
+    diag = np.where(diag > 0, diag, 1.0)
+    centre = 0.5 * (lo + hi)  # bbox centre of the used joints, per frame
+    yaw = 2.0 * np.pi * np.arange(S) / S
+    frame_of = np.repeat(np.arange(F), S)
+    p0 = np.zeros((F * S, N_PARAMS))
+    p0[:, 0] = 1.0
+    p0[:, 2] = np.tile(yaw, F)
+    p0[:, 4:7] = centre[frame_of]
+    wp_cost = _place(p0, X[frame_of] - centre[frame_of, None], obs, delta0, pp, diag[frame_of])
+    return p0, wp_cost, frame_of, diag[frame_of]
+
+
+def _solve(
+    obs: F64,
+    X: F64,
+    width: float,
+    height: float,
+    fov0: float,
+    fixed_fov: bool,
+    loss: str,
+    scale: float,
+    yaw_starts: int,
+    max_iter: int,
+) -> _Best:
+    """Batched LM over (frame, yaw start) pairs; ``obs (J, 2)``, ``X (F, J, 3)``.
+
+    1. every (frame, yaw) start is completed in closed form (:func:`start_parameters`) and
+       ranked by its weak-perspective cost;
+    2. the best ``COARSE_STARTS`` starts of every frame get ``COARSE_ITERATIONS`` iterations;
+    3. the best of those per frame runs on to a loose tolerance (``RANK_TOL``), which ranks
+       the frames (``frame_rms_px``);
+    4. every other start of the ``REFINE_FRAMES`` best frames is run to the loose tolerance;
+    5. the ``POLISH`` best (frame, start) candidates run to full convergence, and the best
+       of them is the answer.
+    """
+    F = X.shape[0]
+    S = yaw_starts
+    delta0 = base_focal(width, fov0)
+    pp = principal_point(width, height)
+
+    p0, wp_cost, frame_of, diag_b = start_parameters(obs, X, delta0, pp, S)
+    x_scale = np.ones((F * S, N_PARAMS))
+    x_scale[:, 4:7] = diag_b[:, None]
+    min_depth = MIN_DEPTH * diag_b
+    free = 1 if fixed_fov else 0
+
+    def fun(params, idx, jacobian=True):
+        return residuals_and_jacobian(params, X[frame_of[idx]], obs, delta0, pp, jacobian)
+
+    opts = {"free": free, "min_depth": min_depth, "loss": loss, "scale": scale}
+
+    def run(idx, state, max_it, **tol):
+        if state is None:
+            state = lm.start(fun, p0[idx], index=idx, min_depth=min_depth, loss=loss, scale=scale)
+        lm.levenberg_marquardt(
+            fun, state, index=idx, x_scale=x_scale[idx], max_iter=max_it, **opts, **tol
+        )  # fmt: skip
+        return state
+
+    # 2. Coarse pass over the most promising starts of every frame.
+    k1 = min(COARSE_STARTS, S)
+    order = np.argsort(wp_cost.reshape(F, S), axis=1, kind="stable")[:, :k1]
+    coarse_idx = (np.arange(F)[:, None] * S + order).ravel()
+    coarse = run(coarse_idx, None, min(COARSE_ITERATIONS, max_iter), **RANK_TOL)
+    # 3. The best of them per frame; the most promising frames go on to a loose tolerance.
+    best_k = np.argmin(coarse.cost.reshape(F, k1), axis=1)
+    pick = np.arange(F) * k1 + best_k
+    rank = coarse.take(pick)
+    rank_idx = coarse_idx[pick]
+    n_rank = min(F, max(RANK_MIN_FRAMES, int(np.ceil(RANK_FRACTION * F))))
+    sel = np.argsort(rank.cost, kind="stable")[:n_rank]
+    sub = rank.take(sel)
+    run(rank_idx[sel], sub, min(RANK_ITERATIONS, max_iter), **RANK_TOL)
+    rank.put(sel, sub)
+    frame_cost = rank.cost
+
+    # 4. Every other start of the best few frames, also to the loose tolerance.
+    top = np.argsort(frame_cost, kind="stable")[: min(REFINE_FRAMES, F)]
+    others = (top[:, None] * S + np.arange(S)[None, :]).ravel()
+    others = others[~np.isin(others, rank_idx)]
+    states = [rank]
+    idxs = [rank_idx]
+    if len(others):
+        states.append(run(others, None, min(EXPLORE_ITERATIONS, max_iter), **RANK_TOL))
+        idxs.append(others)
+    pool = lm.LMState.concat(states)
+    pool_idx = np.concatenate(idxs)
+
+    # 5. The best few candidates overall, to full convergence.
+    polish = np.argsort(pool.cost, kind="stable")[: min(POLISH, len(pool.cost))]
+    fin = pool.take(polish)
+    run(pool_idx[polish], fin, max_iter)
+    pool.put(polish, fin)
+
+    # Per frame, the best candidate (frames outside the top few keep their ranking fit).
+    pool_frame = frame_of[pool_idx]
+    order = np.lexsort((pool.cost, pool_frame))
+    first = order[np.r_[True, pool_frame[order][1:] != pool_frame[order][:-1]]]
+    frame_sq = np.full(F, np.inf)
+    frame_sq[pool_frame[first]] = pool.sq[first]
+    win = polish[int(np.argmin(fin.cost))]
+    return _Best(
+        params=pool.params[win].copy(),
+        frame=int(pool_frame[win]),
+        cost=float(pool.cost[win]),
+        sq=float(pool.sq[win]),
+        converged=bool(pool.converged[win]),
+        iterations=int(pool.iterations[win]),
+        frame_sq=frame_sq,
+    )
+
+
+def _as_names(names: Iterable[str]) -> tuple[str, ...]:
+    if isinstance(names, str):
+        raise InputError("names must be a sequence of joint names, not a string")
+    out = tuple(names)
+    if not out or not all(isinstance(n, str) for n in out):
+        raise InputError("names must be a non-empty sequence of joint names")
+    if len(set(out)) != len(out):
+        raise InputError("names must not repeat a joint")
+    return out
+
+
+def _active_mask(active: Any, names: tuple[str, ...]) -> NDArray[np.bool_]:
+    J = len(names)
+    if active is None:
+        return np.ones(J, dtype=bool)
+    if isinstance(active, str):
+        raise InputError("active must be a (J,) bool mask or a collection of joint names")
+    items = list(active)
+    if items and all(isinstance(a, str) for a in items):
+        unknown = [a for a in items if a not in names]
+        if unknown:
+            raise InputError(f"active names unknown joints: {unknown}")
+        return np.array([n in set(items) for n in names])
+    mask = np.asarray(items)
+    if mask.shape != (J,) or mask.dtype != np.bool_:
+        raise InputError(
+            f"active must be a ({J},) bool mask or a collection of joint names, "
+            f"got shape {mask.shape} dtype {mask.dtype}"
+        )
+    return mask.copy()
+
+
+def fit_camera(
+    joints_2d: Any,
+    poses: Any,
+    image_size: tuple[float, float] | None = None,
+    *,
+    names: Sequence[str] = JOINTS,
+    active: Any = None,
+    fov_deg: float | None = None,
+    loss: str = "linear",
+    loss_scale_px: float | None = None,
+    yaw_starts: int = 8,
+    check_swap: bool = True,
+    max_iter: int = 100,
+) -> CameraFit:
+    """Fit the camera and pick the start pose of a clip for a picture's 2D joints (paper §5).
+
+    Parameters
+    ----------
+    joints_2d : (J, 2) float array or Joints2D
+        Pixel positions of the joints ``names`` (x right, y down); NaN marks a missing joint.
+        An object with ``to_array(names)`` (a :class:`charanim.joints.Joints2D`) is accepted:
+        its ``active_mask(names)`` also deactivates joints and its ``width``/``height`` are the
+        default ``image_size``.
+    poses : (F, J, 3) or (J, 3) float array or Motion
+        World positions (Y up) of the same joints in every frame of the clip. An object with
+        ``positions`` (a :class:`charanim.motion.Motion`, canonical joint order) is accepted.
+    image_size : (width, height)
+        Picture size in pixels.
+    names : sequence of str
+        Joint names of the rows of ``joints_2d`` and ``poses`` (default the canonical
+        :data:`charanim.skeleton.JOINTS`).
+    active : (J,) bool array or collection of str, optional
+        Joints to use; inactive joints are left out of the residuals (paper §5).
+    fov_deg : float, optional
+        Fix the horizontal field of view ``φ`` (degrees) and leave the focal factor out of the
+        unknowns (6 instead of 7). By default ``φ = 22.5°`` (π/8) and ``f`` is fitted.
+    loss : {"linear", "huber", "soft_l1"}
+        Loss on each joint's pixel distance; the robust ones down-weight a badly placed joint.
+    loss_scale_px : float, optional
+        Pixel distance where a robust loss turns robust (default 5 % of the diagonal of the
+        2D joints' bounding box).
+    yaw_starts : int
+        Starting cameras per frame, evenly spaced in yaw around the pose.
+    check_swap : bool
+        Also fit with the picture's left and right labels exchanged and report
+        ``swap_suspected``.
+    max_iter : int
+        LM iteration limit per problem.
+
+    Returns
+    -------
+    CameraFit
+        Non-convergence is reported in ``converged``, not raised.
+
+    Raises
+    ------
+    InputError
+        Malformed shapes, NaN in ``poses``, fewer than 4 usable joints, collinear 2D joints,
+        a bad image size or option.
+    """
+    names = _as_names(names)
+    J = len(names)
+    file_active = None
+    if hasattr(joints_2d, "to_array"):
+        if image_size is None and hasattr(joints_2d, "width"):
+            image_size = (joints_2d.width, joints_2d.height)
+        if hasattr(joints_2d, "active_mask"):
+            file_active = np.asarray(joints_2d.active_mask(names), dtype=bool)
+        joints_2d = joints_2d.to_array(names)
+    if hasattr(poses, "positions"):
+        unknown = [n for n in names if n not in INDEX]
+        if unknown:
+            raise InputError(f"poses: a Motion holds canonical joints only, not {unknown}")
+        poses = np.asarray(poses.positions)[:, [INDEX[n] for n in names]]
+
+    obs_all = np.array(joints_2d, dtype=np.float64)
+    if obs_all.shape != (J, 2):
+        raise InputError(f"joints_2d must have shape ({J}, 2) for {J} names, got {obs_all.shape}")
+    X = np.array(poses, dtype=np.float64)
+    if X.ndim == 2:
+        X = X[None]
+    if X.ndim != 3 or X.shape[1:] != (J, 3) or X.shape[0] == 0:
+        raise InputError(f"poses must have shape (F, {J}, 3) or ({J}, 3), got {np.shape(poses)}")
+    if not np.all(np.isfinite(X)):
+        raise InputError("poses contains NaN or inf")
+    if image_size is None:
+        raise InputError("image_size is required: (width, height) in pixels")
+    try:
+        size = np.asarray(image_size, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise InputError(f"image_size must be (width, height), got {image_size!r}") from None
+    if size.shape != (2,) or not np.all(np.isfinite(size)) or np.any(size < 1):
+        raise InputError(f"image_size must be (width, height) >= 1 pixel, got {image_size!r}")
+    width, height = float(size[0]), float(size[1])
+    if fov_deg is not None and not (np.isfinite(fov_deg) and 0.0 < fov_deg < 180.0):
+        raise InputError(f"fov_deg must be in (0, 180) degrees, got {fov_deg!r}")
+    if loss not in lm.LOSSES:
+        raise InputError(f"loss must be one of {lm.LOSSES}, got {loss!r}")
+    if loss_scale_px is not None and not (np.isfinite(loss_scale_px) and loss_scale_px > 0):
+        raise InputError(f"loss_scale_px must be positive, got {loss_scale_px!r}")
+    if not isinstance(yaw_starts, int | np.integer) or yaw_starts < 1:
+        raise InputError(f"yaw_starts must be a positive integer, got {yaw_starts!r}")
+    if not isinstance(max_iter, int | np.integer) or max_iter < 1:
+        raise InputError(f"max_iter must be a positive integer, got {max_iter!r}")
+
+    act = _active_mask(active, names)
+    if file_active is not None:
+        act &= file_active
+    finite = np.all(np.isfinite(obs_all), axis=1)
+    usable = act & finite
+    n_used = int(usable.sum())
+    if n_used < MIN_JOINTS:
+        raise InputError(
+            f"joints_2d: need at least {MIN_JOINTS} usable joints (active, with finite "
+            f"positions), got {n_used}"
+        )
+    pts = obs_all[usable]
+    sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
+    if sv[0] <= 1e-9 * max(width, height) or sv[1] <= 1e-6 * sv[0]:
+        raise InputError("joints_2d are collinear or coincident: the camera is undetermined")
+
+    fixed = fov_deg is not None
+    fov0 = float(fov_deg) if fixed else DEFAULT_FOV_DEG
+    if loss_scale_px is None:
+        extent = np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))
+        loss_scale_px = DEFAULT_LOSS_SCALE * float(extent)
+    scale = float(loss_scale_px)
+    args = (width, height, fov0, fixed, loss, scale, int(yaw_starts), int(max_iter))
+
+    best = _solve(pts, X[:, usable], *args)
+
+    swapped_rms = None
+    swap = False
+    used_idx = np.flatnonzero(usable)
+    rms = float(np.sqrt(best.sq / n_used))
+    if check_swap:
+        mirror = np.array([names.index(m) if (m := mirror_name(n)) in names else i
+                           for i, n in enumerate(names)])  # fmt: skip
+        usable_sw = usable[mirror]
+        if usable_sw.sum() >= MIN_JOINTS:
+            sw = _solve(obs_all[mirror][usable_sw], X[:, usable_sw], *args)
+            swapped_rms = float(np.sqrt(sw.sq / int(usable_sw.sum())))
+            swap = bool(swapped_rms < SWAP_RATIO * rms and rms - swapped_rms > SWAP_MIN_GAIN_PX)
+
+    K, R, C, P = camera_matrices(best.params, width, height, fov0)
+    pose = X[best.frame]
+    proj = project(P, pose)
+    err = np.linalg.norm(proj[used_idx] - obs_all[used_idx], axis=1)
+    with np.errstate(invalid="ignore"):
+        frame_rms = np.sqrt(best.frame_sq / n_used)
+    return CameraFit(
+        K=K,
+        R=R,
+        C=C,
+        P=P,
+        focal_factor=float(best.params[0]),
+        fov_deg=effective_fov_deg(float(best.params[0]), fov0),
+        start_frame=best.frame,
+        rms_px=rms,
+        per_joint_px={names[j]: float(e) for j, e in zip(used_idx, err, strict=True)},
+        converged=best.converged,
+        iterations=best.iterations,
+        frame_rms_px=frame_rms,
+        swap_suspected=swap,
+        swapped_rms_px=swapped_rms,
+        joints_used=tuple(names[j] for j in used_idx),
+        reprojected={n: (float(proj[j, 0]), float(proj[j, 1])) for j, n in enumerate(names)},
+        loss=loss,
+    )
+
+
+__all__ = ["CameraFit", "fit_camera"]
