@@ -79,7 +79,7 @@ def test_fit_fixed_fov_and_inactive(capsys):
 def test_fit_errors_are_messages_not_tracebacks(tmp_path, capsys):
     assert main(["fit", str(tmp_path / "none.png"), "--motion", "walk_cmu131_01"]) == 2
     err = capsys.readouterr().err
-    assert err.startswith("charanim: error: no joints given for")
+    assert err.startswith("charanim: error: ") and "none.png: no such picture file" in err
     assert main(["fit", "ad_char1", "--motion", "nosuchclip"]) == 2
     assert "nosuchclip" in capsys.readouterr().err
     assert main(["fit", "ad_char1", "--motion", "walk_cmu131_01", "--inactive", "tail"]) == 2
