@@ -4,17 +4,20 @@
 __version__: str
 
 # --- charanim.deform (rust/charanim-py/src/deform.rs) ---
+from typing import final
+
 import numpy as np
 from numpy.typing import NDArray
 
+@final
 class Deformer:
-    def __init__(
-        self,
+    def __new__(
+        cls,
         rest_vertices: NDArray[np.float64],
         triangles: NDArray[np.int64],
         handle_indices: NDArray[np.int64],
         handle_weight: float | None = None,
-    ) -> None: ...
+    ) -> Deformer: ...
     def solve(
         self,
         handle_positions: NDArray[np.float64],

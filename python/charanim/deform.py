@@ -131,7 +131,7 @@ class Deformer:
                 "at least 2 handles are needed (a similarity is fixed by two points), "
                 f"got {handles.shape[0]}"
             )
-        uniq, first, counts = np.unique(handles, return_index=True, return_counts=True)
+        uniq, counts = np.unique(handles, return_counts=True)
         if (counts > 1).any():
             v = int(uniq[np.argmax(counts > 1)])
             again = np.flatnonzero(handles == v)

@@ -20,17 +20,41 @@ H = np.array([0, 15])
         (V[:, :1], T, H, {}, InputError, r"rest_vertices must have shape \(V, 2\), got \(16, 1\)"),
         (V.astype(complex), T, H, {}, InputError, "rest_vertices must be a real numeric array"),
         (np.zeros((0, 2)), T, H, {}, InputError, "rest_vertices is empty"),
-        (np.where(np.arange(16)[:, None] == 3, np.nan, V), T, H, {}, InputError,
-         "rest_vertices 3 is not finite"),
+        (
+            np.where(np.arange(16)[:, None] == 3, np.nan, V),
+            T,
+            H,
+            {},
+            InputError,
+            "rest_vertices 3 is not finite",
+        ),
         (V, T.astype(float), H, {}, InputError, "triangles must be an integer array"),
         (V, T[:, :2], H, {}, InputError, r"triangles must have shape \(T, 3\), got \(18, 2\)"),
         (V, T[:0], H, {}, InputError, "triangles is empty"),
-        (V, np.where(np.arange(18)[:, None] == 2, 99, T), H, {}, InputError,
-         "triangles 2 refers to vertex .*out of range for 16 rest vertices"),
-        (V, np.where(np.arange(18)[:, None] == 4, -1, T), H, {}, InputError,
-         "triangles 4 refers to vertex"),
-        (V, np.concatenate([T, [[1, 1, 5]]]), H, {}, InputError,
-         r"triangles 18 repeats a vertex: \[1, 1, 5\]"),
+        (
+            V,
+            np.where(np.arange(18)[:, None] == 2, 99, T),
+            H,
+            {},
+            InputError,
+            "triangles 2 refers to vertex .*out of range for 16 rest vertices",
+        ),
+        (
+            V,
+            np.where(np.arange(18)[:, None] == 4, -1, T),
+            H,
+            {},
+            InputError,
+            "triangles 4 refers to vertex",
+        ),
+        (
+            V,
+            np.concatenate([T, [[1, 1, 5]]]),
+            H,
+            {},
+            InputError,
+            r"triangles 18 repeats a vertex: \[1, 1, 5\]",
+        ),
         (V, T, [0], {}, InputError, "at least 2 handles are needed .*got 1"),
         (V, T, [[0, 1]], {}, InputError, r"handle_indices must have shape \(H,\)"),
         (V, T, [0.0, 1.0], {}, InputError, "handle_indices must be an integer array"),
@@ -66,7 +90,7 @@ def test_degenerate_rest_triangles_are_named(move, match):
 
 def test_unconstrained_component_is_named():
     v2, t2 = grid(3, 3)
-    v = np.concatenate([V, v2 + [10.0, 0.0]])
+    v = np.concatenate([V, v2 + np.array([10.0, 0.0])])
     t = np.concatenate([T, t2 + 16])
     with pytest.raises(
         NumericalError,
@@ -98,8 +122,11 @@ def deformer():
         (np.array([[0.0, 0.0], [np.inf, 1.0]]), None, "handle_positions 1 is not finite"),
         (V[H].astype(str), None, "handle_positions must be a real numeric array"),
         (V[H], V[T][1:], r"target_triangles must have shape \(18, 3, 2\), got \(17, 3, 2\)"),
-        (V[H], np.where(np.arange(18)[:, None, None] == 4, np.nan, V[T]),
-         "target_triangles 4 is not finite"),
+        (
+            V[H],
+            np.where(np.arange(18)[:, None, None] == 4, np.nan, V[T]),
+            "target_triangles 4 is not finite",
+        ),
     ],
 )
 def test_bad_frames(deformer, q, targets, match):
@@ -124,7 +151,11 @@ def test_bad_batches(deformer, q, targets, match):
     ("tris", "handles", "match"),
     [
         (np.where(np.arange(18)[:, None] == 2, 2**40, T), H, "triangles 2 refers to vertex"),
-        (np.where(np.arange(18)[:, None] == 1, -7, T), H, r"triangles 1 holds a negative index \(-7\)"),
+        (
+            np.where(np.arange(18)[:, None] == 1, -7, T),
+            H,
+            r"triangles 1 holds a negative index \(-7\)",
+        ),
         (T, np.array([0, 2**62]), "handle_indices 1 is vertex 4611686018427387904"),
         (T, np.array([3, 3]), "handle_indices 1 repeats vertex 3"),
         (T, np.array([3]), "at least 2 handles"),
