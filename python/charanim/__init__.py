@@ -18,6 +18,7 @@ from charanim.camera import CameraFit, fit_camera
 from charanim.deform import Deformer
 from charanim.errors import CharanimError
 from charanim.joints import Joints2D, read_joints, write_joints
+from charanim.mesh import Layer, LayeredMesh, triangulate, triangulate_layers
 from charanim.motion import load_motion
 
 __all__ = [
@@ -25,10 +26,14 @@ __all__ = [
     "CharanimError",
     "Deformer",
     "Joints2D",
+    "Layer",
+    "LayeredMesh",
     "__version__",
     "errors",
     "fit_camera",
     "load_motion",
     "read_joints",
+    "triangulate",
+    "triangulate_layers",
     "write_joints",
 ]

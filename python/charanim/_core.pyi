@@ -37,3 +37,49 @@ class Deformer:
     def handle_indices(self) -> NDArray[np.int64]: ...
     @property
     def handle_weight(self) -> float | None: ...
+
+# --- charanim.mesh (rust/charanim-py/src/triangulate.rs) ---
+
+def triangulate(
+    outline: list[NDArray[np.float64]],
+    holes: list[NDArray[np.float64]],
+    points: NDArray[np.float64],
+    segments: NDArray[np.int64],
+    min_angle_deg: float,
+    max_area: float | None,
+    max_vertices: int | None,
+) -> tuple[
+    NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], list[NDArray[np.int64]], bool
+]: ...
+def triangulate_layers(
+    layers: list[
+        tuple[
+            list[NDArray[np.float64]],
+            list[NDArray[np.float64]],
+            NDArray[np.float64],
+            NDArray[np.int64],
+        ]
+    ],
+    min_angle_deg: float,
+    max_area: float | None,
+    max_vertices: int | None,
+) -> tuple[
+    tuple[
+        NDArray[np.float64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+        NDArray[np.int64],
+    ],
+    list[NDArray[np.int64]],
+    list[list[NDArray[np.int64]]],
+    bool,
+    int,
+    bool,
+]: ...
+def mesh_vertex_layers(
+    vertices: NDArray[np.float64],
+    triangles: NDArray[np.int64],
+    triangle_layer: NDArray[np.int64],
+    n_layers: int,
+) -> tuple[NDArray[np.int64], NDArray[np.int64]]: ...

@@ -7,6 +7,8 @@
 
 pub mod deform;
 pub mod error;
+pub mod mesh;
+pub mod triangulate;
 
 pub use error::{CoreError, Result};
 

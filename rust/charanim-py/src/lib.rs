@@ -7,10 +7,14 @@ use pyo3::prelude::*;
 #[allow(dead_code)] // used by the kernels' bindings
 mod errors;
 mod deform;
+mod triangulate;
 
 #[pymodule]
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", charanim_core::VERSION)?;
     m.add_class::<deform::PyDeformer>()?;
+    m.add_function(wrap_pyfunction!(triangulate::triangulate, m)?)?;
+    m.add_function(wrap_pyfunction!(triangulate::triangulate_layers, m)?)?;
+    m.add_function(wrap_pyfunction!(triangulate::mesh_vertex_layers, m)?)?;
     Ok(())
 }
