@@ -73,12 +73,12 @@ def fit_overlay(picture: np.ndarray, joints: Joints2D, fit: CameraFit) -> np.nda
         f"start frame {fit.start_frame}   RMS {fit.rms_px:.1f} px   "
         f"fov {fit.fov_deg:.0f} deg" + ("" if fit.converged else "   NOT CONVERGED")
     )
-    font_scale = max(0.5, max(big_w, big_h) / 1500)
-    org = (10, int(30 * font_scale) + 8)
-    cv2.putText(out, caption, org, cv2.FONT_HERSHEY_SIMPLEX, font_scale, (0, 0, 0), 4, cv2.LINE_AA)
-    cv2.putText(
-        out, caption, org, cv2.FONT_HERSHEY_SIMPLEX, font_scale, (255, 255, 255), 1, cv2.LINE_AA
-    )
+    font, font_scale = cv2.FONT_HERSHEY_SIMPLEX, max(0.5, max(big_w, big_h) / 1600)
+    weight = max(1, round(font_scale * 1.5))
+    (tw, th), base = cv2.getTextSize(caption, font, font_scale, weight)
+    bar = min(big_h, th + base + 12)
+    out[:bar, : min(big_w, tw + 16)] = (out[:bar, : min(big_w, tw + 16)] * 0.3).astype(np.uint8)
+    cv2.putText(out, caption, (8, th + 6), font, font_scale, (255, 255, 255), weight, cv2.LINE_AA)
     return out
 
 
