@@ -79,7 +79,6 @@ fn torso_and_arm() -> Vec<Region> {
 
 fn check_layers(layers: &[Region], opts: &RefineOptions) {
     let lt = triangulate_layers(layers, opts).unwrap();
-    eprintln!("{} rounds, {} vertices", lt.rounds, lt.mesh.num_vertices());
     let m = &lt.mesh;
     assert!(lt.refinement_complete);
     assert!(!lt.constraints_kept, "needed the fallback round");
