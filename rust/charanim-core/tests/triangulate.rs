@@ -318,11 +318,6 @@ fn humanoid_with_bones_keeps_every_bone() {
         let tri = triangulate(&region, &o).unwrap();
         assert!(tri.refinement_complete);
         check(&region, &o, &tri);
-        eprintln!(
-            "humanoid: {} vertices, {} triangles",
-            tri.vertices.len(),
-            tri.triangles.len()
-        );
         for (j, &v) in joints.iter().enumerate() {
             assert_eq!(tri.vertices[tri.input_index[v]], region.points[j]);
         }
