@@ -74,7 +74,6 @@ fn humanoid() -> (Region, Vec<usize>) {
         [-15.0, 140.0],
         [-15.0, 100.0],
     ]);
-    // outline points 11 and 12 nearly coincide with the head circle start; drop the joins
     let joints: Vec<[f64; 2]> = vec![
         [0.0, 95.0],   // 0 pelvis
         [0.0, 130.0],  // 1 spine
