@@ -382,7 +382,7 @@ def _active_mask(active: Any, names: tuple[str, ...]) -> NDArray[np.bool_]:
     if active is None:
         return np.ones(J, dtype=bool)
     if isinstance(active, str):
-        raise InputError("active must be a (J,) bool mask or a collection of joint names")
+        raise InputError(f"active must be a ({J},) bool mask or a collection of joint names")
     items = list(active)
     if items and all(isinstance(a, str) for a in items):
         unknown = [a for a in items if a not in names]

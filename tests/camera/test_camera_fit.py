@@ -1,0 +1,314 @@
+"""Camera and start-pose determination (paper §5) on synthetic ground truth from real clips."""
+
+from __future__ import annotations
+
+import json
+
+import numpy as np
+import pytest
+from camera_synth import clips, mirror_distance, picture, pose_error, random_camera
+
+from charanim.camera import CameraFit, fit_camera, project
+from charanim.errors import InputError
+from charanim.skeleton import INDEX, JOINTS, MIRROR
+
+SIZE = (640, 480)
+
+
+def _clip(name="walk_cmu131_01"):
+    return clips()[name]
+
+
+def test_noise_free_single_frame_recovers_p_exactly():
+    rng = np.random.default_rng(0)
+    for name in ("walk_cmu131_01", "dab_fair", "jump_fair"):
+        clip = _clip(name)
+        pose = clip[len(clip) // 3]
+        P, info = random_camera(rng, pose)
+        x = project(P, pose)
+        fit = fit_camera(x, pose, SIZE)
+        assert isinstance(fit, CameraFit)
+        assert fit.converged
+        assert fit.rms_px < 1e-6
+        assert fit.start_frame == 0
+        # Same projection matrix up to scale, same K, R, C.
+        np.testing.assert_allclose(fit.P / fit.P[2, 3], P / P[2, 3], rtol=1e-6, atol=1e-9)
+        np.testing.assert_allclose(fit.K, info["K"], rtol=1e-6)
+        np.testing.assert_allclose(fit.R, info["R"], atol=1e-6)
+        np.testing.assert_allclose(fit.C, info["C"], atol=1e-6 * np.ptp(pose[:, 1]))
+        assert np.linalg.det(fit.R) == pytest.approx(1.0)
+        assert fit.fov_deg == pytest.approx(info["fov"], rel=1e-6)
+
+
+def test_200_random_cameras_recover_pose_and_reach_the_noise_level():
+    """Any yaw, pitch ±30°, roll ±5°, FOV 20–60°, the figure 40–80 % of a 640 x 480 picture,
+    1–3 % pixel noise; clips subsampled to every 4th frame. Success: the chosen frame's pose is
+    within 10 % of the figure height of the true pose (mean joint distance, translation
+    removed) and the RMS is at most 1.5x the noise RMS."""
+    rng = np.random.default_rng(2007)
+    all_clips = list(clips().values())
+    ok = 0
+    n = 200
+    for case in range(n):
+        clip = all_clips[case % len(all_clips)]
+        frame = int(rng.integers(len(clip)))
+        obs, _, noise_rms, _ = picture(rng, clip[frame])
+        fit = fit_camera(obs, clip, SIZE, check_swap=False)
+        good = pose_error(clip[fit.start_frame], clip[frame]) < 0.10
+        ok += good and fit.rms_px <= 1.5 * noise_rms
+    assert ok >= 0.95 * n, f"{ok}/{n} recovered"
+
+
+def test_start_frame_is_the_argmin_of_frame_rms():
+    rng = np.random.default_rng(5)
+    clip = _clip("dab_fair")
+    obs, *_ = picture(rng, clip[40])
+    fit = fit_camera(obs, clip, SIZE, check_swap=False)
+    assert fit.frame_rms_px.shape == (len(clip),)
+    assert fit.start_frame == int(np.argmin(fit.frame_rms_px))
+    assert fit.frame_rms_px[fit.start_frame] == pytest.approx(fit.rms_px)
+
+
+def test_left_right_swap_is_suspected():
+    """Swapped labels are distinguishable only when the mirror image of the pose is not in
+    the clip (under weak perspective the mirror pose explains a swapped picture from another
+    camera), so the cases are frames whose mirror pose is at least 8 % of the height away
+    from every frame of the clip (see camera_synth.mirror_distance); any yaw."""
+    rng = np.random.default_rng(11)
+    pool = []
+    for clip in clips().values():
+        for f in range(len(clip)):
+            if mirror_distance(clip[f], clip) >= 0.08:
+                pool.append((clip, f))
+    n = 100
+    hits = 0
+    for _ in range(n):
+        clip, f = pool[int(rng.integers(len(pool)))]
+        obs, _, _, _ = picture(rng, clip[f])
+        fit = fit_camera(obs[list(MIRROR)], clip, SIZE)
+        hits += fit.swap_suspected
+        assert fit.swapped_rms_px is not None
+    assert hits >= 0.95 * n, f"{hits}/{n} swaps suspected"
+
+
+def test_correct_labels_are_not_suspected():
+    rng = np.random.default_rng(12)
+    clip = _clip()
+    false = 0
+    for _ in range(20):
+        f = int(rng.integers(len(clip)))
+        obs, *_ = picture(rng, clip[f])
+        fit = fit_camera(obs, clip, SIZE)
+        false += fit.swap_suspected
+    assert false == 0
+
+
+def test_fixed_fov_is_honoured_exactly():
+    rng = np.random.default_rng(3)
+    clip = _clip("jump_fair")
+    obs, *_ = picture(rng, clip[20])
+    fit = fit_camera(obs, clip, SIZE, fov_deg=35.0, check_swap=False)
+    assert fit.fov_deg == 35.0
+    assert fit.focal_factor == 1.0
+    assert fit.K[0, 0] == SIZE[0] / (2 * np.tan(np.radians(35.0) / 2))
+    # Noise-free with the true FOV: exact again, with 6 unknowns.
+    pose = clip[20]
+    P, info = random_camera(rng, pose)
+    fit = fit_camera(project(P, pose), pose, SIZE, fov_deg=info["fov"], check_swap=False)
+    assert fit.rms_px < 1e-6
+    assert fit.fov_deg == info["fov"]
+
+
+@pytest.mark.parametrize("how", ["mask", "names", "nan"])
+def test_inactive_joints_are_ignored(how):
+    rng = np.random.default_rng(4)
+    clip = _clip("wave_hello_fair")
+    obs, *_ = picture(rng, clip[30])
+    dropped = ("l_wrist", "r_ankle")
+    mask = np.array([n not in dropped for n in JOINTS])
+    kwargs = {
+        "mask": {"active": mask},
+        "names": {"active": [n for n in JOINTS if n not in dropped]},
+        "nan": {},
+    }[how]
+    fits = []
+    for shift in (0.0, 500.0):
+        moved = obs.copy()
+        for n in dropped:
+            moved[INDEX[n]] += shift
+            if how == "nan":
+                moved[INDEX[n]] = np.nan
+        fits.append(fit_camera(moved, clip, SIZE, check_swap=False, **kwargs))
+    a, b = fits
+    assert a.start_frame == b.start_frame
+    np.testing.assert_allclose(a.P, b.P)
+    assert set(a.joints_used) == set(JOINTS) - set(dropped)
+    assert set(a.per_joint_px) == set(a.joints_used)
+    assert set(a.reprojected) == set(JOINTS)
+
+
+@pytest.mark.parametrize("loss", ["huber", "soft_l1"])
+def test_robust_loss_survives_a_misplaced_joint(loss):
+    rng = np.random.default_rng(6)
+    clip = _clip("dance_rokoko_jesse")
+    wins = 0
+    cases = 10
+    for _ in range(cases):
+        f = int(rng.integers(len(clip)))
+        obs, _, noise_rms, fig_px = picture(rng, clip[f], noise_frac=0.01)
+        bad = obs.copy()
+        bad[INDEX["l_wrist"]] += [0.3 * fig_px, 0.0]
+        lin = fit_camera(bad, clip, SIZE, check_swap=False)
+        rob = fit_camera(bad, clip, SIZE, loss=loss, check_swap=False)
+        assert rob.loss == loss
+
+        def rest(fit):
+            return np.sqrt(np.mean([v**2 for k, v in fit.per_joint_px.items() if k != "l_wrist"]))
+
+        recovered = pose_error(clip[rob.start_frame], clip[f]) < 0.10
+        wins += recovered and rest(rob) < rest(lin) and rest(rob) <= 1.5 * noise_rms
+    assert wins >= 0.9 * cases, f"{wins}/{cases}"
+
+
+def test_non_convergence_is_reported_not_raised():
+    rng = np.random.default_rng(7)
+    clip = _clip()
+    obs, *_ = picture(rng, clip[10])
+    fit = fit_camera(obs, clip, SIZE, max_iter=1, check_swap=False)
+    assert fit.converged is False
+    assert fit.iterations == 1
+    assert np.isfinite(fit.rms_px)
+
+
+def test_points_stay_in_front_of_the_camera():
+    rng = np.random.default_rng(8)
+    clip = _clip("zombie_walk_fair")
+    for _ in range(10):
+        obs, *_ = picture(rng, clip[int(rng.integers(len(clip)))])
+        fit = fit_camera(obs, clip, SIZE, check_swap=False)
+        pose = clip[fit.start_frame]
+        depth = (pose - fit.C) @ fit.R[2]
+        assert np.all(depth > 0)
+
+
+def test_to_json_contract():
+    rng = np.random.default_rng(9)
+    clip = _clip()
+    obs, *_ = picture(rng, clip[5])
+    fit = fit_camera(obs, clip, SIZE)
+    out = fit.to_json()
+    for key in ("start_frame", "P", "K", "R", "C", "focal_factor", "rms_px", "converged",
+                "per_joint_px", "reprojected"):  # fmt: skip
+        assert key in out
+    json.dumps(out)
+    assert np.array(out["P"]).shape == (3, 4)
+    np.testing.assert_allclose(out["reprojected"]["head"], project(fit.P, clip[fit.start_frame])[3])
+    np.testing.assert_allclose(
+        fit.project(clip[fit.start_frame]), project(fit.P, clip[fit.start_frame])
+    )
+
+
+def test_duck_typed_joints_and_motion():
+    rng = np.random.default_rng(10)
+    clip = _clip()
+    obs, *_ = picture(rng, clip[12])
+
+    class Joints:
+        width, height = SIZE
+
+        def to_array(self, names):
+            return np.array([obs[INDEX[n]] for n in names])
+
+        def active_mask(self, names):
+            return np.array([n != "head" for n in names])
+
+    class Motion:
+        positions = clip
+
+    fit = fit_camera(Joints(), Motion(), check_swap=False)
+    ref = fit_camera(obs, clip, SIZE, active=[n != "head" for n in JOINTS], check_swap=False)
+    assert "head" not in fit.joints_used
+    np.testing.assert_allclose(fit.P, ref.P)
+    sub = ("pelvis", "neck", "head", "l_wrist", "r_wrist", "l_ankle", "r_ankle")
+    fit = fit_camera(Joints(), Motion(), names=sub, check_swap=False)
+    assert set(fit.reprojected) == set(sub)
+
+
+def test_real_joints2d_if_available():
+    joints = pytest.importorskip("charanim.joints")
+    rng = np.random.default_rng(13)
+    clip = _clip()
+    obs, *_ = picture(rng, clip[40])
+    j2d = joints.Joints2D(
+        width=SIZE[0],
+        height=SIZE[1],
+        joints={n: (float(x), float(y)) for n, (x, y) in zip(JOINTS, obs, strict=True)},
+        inactive=frozenset({"head"}),
+    )
+    fit = fit_camera(j2d, clip, check_swap=False)
+    assert "head" not in fit.joints_used
+
+
+def _good():
+    clip = _clip()
+    obs = project(random_camera(np.random.default_rng(0), clip[0])[0], clip[0])
+    return obs, clip
+
+
+@pytest.mark.parametrize(
+    ("change", "message"),
+    [
+        ({"joints_2d": np.zeros((15, 2))}, r"joints_2d must have shape \(16, 2\) for 16 names"),
+        ({"poses": np.zeros((3, 15, 3))}, r"poses must have shape \(F, 16, 3\) or \(16, 3\)"),
+        ({"poses": np.zeros((0, 16, 3))}, r"poses must have shape \(F, 16, 3\)"),
+        ({"poses": "nan"}, r"poses contains NaN or inf"),
+        ({"image_size": None}, r"image_size is required"),
+        ({"image_size": (640,)}, r"image_size must be \(width, height\) >= 1 pixel"),
+        ({"image_size": (0, 480)}, r"image_size must be \(width, height\) >= 1 pixel"),
+        ({"image_size": ("a", "b")}, r"image_size must be \(width, height\)"),
+        ({"joints_2d": "three"}, r"joints_2d: need at least 4 usable joints .* got 3"),
+        ({"active": JOINTS[:3]}, r"joints_2d: need at least 4 usable joints .* got 3"),
+        ({"joints_2d": "line"}, r"joints_2d are collinear or coincident"),
+        ({"joints_2d": "point"}, r"joints_2d are collinear or coincident"),
+        ({"active": ["elbow"]}, r"active names unknown joints: \['elbow'\]"),
+        ({"active": [True] * 3}, r"active must be a \(16,\) bool mask or a collection of joint"),
+        ({"active": "pelvis"}, r"active must be a \(16,\) bool mask or a collection"),
+        ({"fov_deg": 0.0}, r"fov_deg must be in \(0, 180\) degrees, got 0.0"),
+        ({"fov_deg": 180.0}, r"fov_deg must be in \(0, 180\) degrees"),
+        ({"loss": "cauchy"}, r"loss must be one of \('linear', 'huber', 'soft_l1'\), got 'cauchy'"),
+        ({"loss_scale_px": -1.0}, r"loss_scale_px must be positive, got -1.0"),
+        ({"yaw_starts": 0}, r"yaw_starts must be a positive integer, got 0"),
+        ({"yaw_starts": 2.5}, r"yaw_starts must be a positive integer, got 2.5"),
+        ({"max_iter": 0}, r"max_iter must be a positive integer, got 0"),
+        ({"names": "pelvis"}, r"names must be a sequence of joint names, not a string"),
+        ({"names": ()}, r"names must be a non-empty sequence of joint names"),
+        ({"names": ("pelvis",) * 16}, r"names must not repeat a joint"),
+    ],
+)
+def test_bad_input_raises_input_error(change, message):
+    obs, clip = _good()
+    args = {"joints_2d": obs, "poses": clip[:10], "image_size": SIZE}
+    args.update(change)
+    if isinstance(args["poses"], str):
+        args["poses"] = clip[:10].copy()
+        args["poses"][3, 2, 1] = np.nan
+    if isinstance(args["joints_2d"], str):
+        kind = args["joints_2d"]
+        args["joints_2d"] = obs.copy()
+        if kind == "three":
+            args["joints_2d"][3:] = np.nan
+        elif kind == "line":
+            t = np.linspace(0, 1, 16)[:, None]
+            args["joints_2d"] = [100.0, 50.0] + t * [10.0, 300.0]
+        else:
+            args["joints_2d"][:] = [320.0, 240.0]
+    with pytest.raises(InputError, match=message):
+        fit_camera(args.pop("joints_2d"), args.pop("poses"), args.pop("image_size"), **args)
+
+
+def test_motion_with_non_canonical_names_is_rejected():
+    class Motion:
+        positions = np.zeros((2, 16, 3))
+
+    with pytest.raises(InputError, match=r"poses: a Motion holds canonical joints only"):
+        fit_camera(np.zeros((4, 2)), Motion(), SIZE, names=("pelvis", "neck", "head", "l_toe"))
