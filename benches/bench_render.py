@@ -6,6 +6,7 @@ measured in the same run. ``python benches/bench_render.py`` or ``benches/run.py
 from __future__ import annotations
 
 import time
+from typing import Any
 
 import numpy as np
 
@@ -15,7 +16,7 @@ from charanim.render import Renderer
 SIZES = [(1280, 720), (1920, 1080)]
 
 
-def scene(w: int, h: int, n: int = 32) -> tuple[np.ndarray, list[tuple[object, ...]]]:
+def scene(w: int, h: int, n: int = 32) -> tuple[np.ndarray, list[tuple[Any, ...]]]:
     """A 512² texture on an ``n x n`` grid (2 n² triangles) over most of the frame."""
     rng = np.random.default_rng(0)
     tex = rng.integers(0, 256, (512, 512, 4), dtype=np.uint8)
@@ -33,7 +34,7 @@ def scene(w: int, h: int, n: int = 32) -> tuple[np.ndarray, list[tuple[object, .
     return tex, [(pos, uv, tris, depth)]
 
 
-def per_frame(r: Renderer, layers: list[tuple[object, ...]], seconds: float = 2.0) -> float:
+def per_frame(r: Renderer, layers: list[tuple[Any, ...]], seconds: float = 2.0) -> float:
     r.render(layers)  # warm up
     n, start = 0, time.perf_counter()
     while (elapsed := time.perf_counter() - start) < seconds or n < 3:

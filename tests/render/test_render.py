@@ -6,6 +6,7 @@ from __future__ import annotations
 import logging
 import os
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -90,7 +91,7 @@ def test_the_bundled_picture_on_a_triangulated_quad_comes_back_1_to_1(
     compare(out, pic, tmp_path, f"picture-1to1-{backend}", tolerance=1, fraction=0.0)
 
 
-def golden_scene() -> tuple[NDArray[np.uint8], list[tuple[object, ...]], tuple[int, int]]:
+def golden_scene() -> tuple[NDArray[np.uint8], list[tuple[Any, ...]], tuple[int, int]]:
     """The bundled picture on a waving grid, two layers (the second half-size, in front,
     with per-triangle depth), 400x320 over a background colour."""
     pic = picture()

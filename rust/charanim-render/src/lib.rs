@@ -30,6 +30,8 @@
 //!   alpha (premultiplied colour divided by alpha, rounded; fully transparent pixels are
 //!   `(0, 0, 0, 0)`). Over an opaque background alpha is 255 and nothing is divided.
 
+#![warn(missing_docs)]
+
 pub mod cpu;
 pub mod gpu;
 pub mod scene;

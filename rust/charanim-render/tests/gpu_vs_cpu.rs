@@ -187,6 +187,49 @@ fn magnified_and_minified_textures_agree() {
 }
 
 #[test]
+fn a_soup_of_random_translucent_triangles_agrees() {
+    // Random sub-pixel vertices, both windings, slivers, overlaps and off-screen parts:
+    // the rasterisation rules themselves are compared here.
+    let (w, h) = (256, 192);
+    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f32 / (1u64 << 53) as f32
+    };
+    let n = 600;
+    let mut positions = Vec::with_capacity(3 * n);
+    let mut uvs = Vec::with_capacity(3 * n);
+    for _ in 0..n {
+        let (cx, cy) = (next() * 300.0 - 20.0, next() * 230.0 - 20.0);
+        let size = 2.0 + next() * 40.0;
+        for _ in 0..3 {
+            positions.push([cx + (next() - 0.5) * size, cy + (next() - 0.5) * size]);
+            uvs.push([next() * 63.0, next() * 63.0]);
+        }
+    }
+    let triangles: Vec<[u32; 3]> = (0..n as u32)
+        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+        .collect();
+    let depth: Vec<f32> = (0..n).map(|_| (next() * 10.0).floor()).collect();
+    let f = Frame {
+        layers: vec![Layer {
+            depth: Some(&depth),
+            ..layer(0, &positions, &uvs, &triangles)
+        }],
+    };
+    agree(
+        "soup",
+        w,
+        h,
+        vec![pattern_texture(64, 64, true)],
+        Background::Transparent,
+        std::slice::from_ref(&f),
+    );
+}
+
+#[test]
 fn shared_edges_draw_each_pixel_once_on_the_gpu() {
     // The top-left rule on the GPU: a quad split along its diagonal, alpha 128, edges
     // through pixel centres.
