@@ -36,12 +36,15 @@ from numpy.typing import ArrayLike, NDArray
 from charanim import _core
 from charanim.errors import InputError
 
-__all__ = ["BACKENDS", "DEFAULT_BACKGROUND", "Renderer"]
+__all__ = ["BACKENDS", "DEFAULT_BACKGROUND", "MAX_SIDE", "Renderer"]
 
 log = logging.getLogger(__name__)
 
 #: The values ``backend`` accepts.
 BACKENDS = ("auto", "gpu", "cpu")
+
+#: The largest output or texture side, in pixels (as rust/charanim-render's MAX_SIDE).
+MAX_SIDE = 16_384
 
 #: The background when none is given and ``transparent`` is false: opaque black.
 DEFAULT_BACKGROUND = (0, 0, 0, 255)
@@ -61,6 +64,8 @@ def _rgba_image(value: Any, name: str, size: tuple[int, int] | None = None) -> N
         raise InputError(f"{name} must have shape (H, W, 4) with H, W > 0, got {arr.shape}")
     if arr.shape[2] == 3:
         arr = np.concatenate([arr, np.full((*arr.shape[:2], 1), 255, np.uint8)], axis=2)
+    if max(arr.shape[:2]) > MAX_SIDE:
+        raise InputError(f"{name} is {arr.shape[1]}x{arr.shape[0]}, more than {MAX_SIDE} a side")
     if size is not None and arr.shape[:2] != (size[1], size[0]):
         raise InputError(
             f"{name} is {arr.shape[1]}x{arr.shape[0]} pixels but the output is {size[0]}x{size[1]}"
@@ -168,8 +173,10 @@ class Renderer:
         backend: str = "auto",
     ) -> None:
         for name, v in (("width", width), ("height", height)):
-            if isinstance(v, bool) or not isinstance(v, int | np.integer) or not 0 < v < 2**31:
+            if isinstance(v, bool) or not isinstance(v, int | np.integer) or v <= 0:
                 raise InputError(f"{name} must be a positive integer, got {v!r}")
+            if v > MAX_SIDE:
+                raise InputError(f"{name} is {v}, more than {MAX_SIDE} pixels")
         if backend not in BACKENDS:
             raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
         if isinstance(textures, np.ndarray | str) or not isinstance(textures, Sequence):

@@ -21,6 +21,8 @@ TRI = np.array([[0, 1, 2]])
         ({"width": 0}, r"width must be a positive integer, got 0"),
         ({"height": 2.5}, r"height must be a positive integer, got 2.5"),
         ({"width": True}, r"width must be a positive integer, got True"),
+        ({"height": 20_000}, r"height is 20000, more than 16384 pixels"),
+        ({"textures": [np.zeros((1, 16385, 4), np.uint8)]}, r"textures\[0\] is 16385x1, more than"),
         ({"backend": "cuda"}, r"backend must be one of \('auto', 'gpu', 'cpu'\), got 'cuda'"),
         ({"textures": TEX}, r"textures must be a list of \(h, w, 4\) uint8 arrays"),
         ({"textures": [TEX.astype(float)]}, r"textures\[0\] must be a uint8 array .* float64"),

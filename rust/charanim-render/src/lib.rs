@@ -42,6 +42,9 @@ pub use charanim_core::{CoreError, Result};
 /// fixed-point edge functions of the rasteriser cannot overflow.
 pub const MAX_COORDINATE: f32 = 1_048_576.0;
 
+/// The largest output or texture side accepted, in pixels (16K; wgpu adapters may allow less).
+pub const MAX_SIDE: u32 = 16_384;
+
 /// Sub-pixel precision of the rasteriser: positions are snapped to `1 / SUBPIXEL` pixel.
 pub const SUBPIXEL: i64 = 256;
 
@@ -242,7 +245,18 @@ pub(crate) fn check_setup(
             "the output size must be positive, got {width}x{height}"
         )));
     }
+    if width > MAX_SIDE || height > MAX_SIDE {
+        return Err(CoreError::InvalidInput(format!(
+            "the output size {width}x{height} exceeds {MAX_SIDE} pixels a side"
+        )));
+    }
     for (i, t) in textures.iter().enumerate() {
+        if t.width > MAX_SIDE || t.height > MAX_SIDE {
+            return Err(CoreError::InvalidInput(format!(
+                "texture {i} is {}x{} pixels, more than {MAX_SIDE} a side",
+                t.width, t.height
+            )));
+        }
         if t.width == 0 || t.height == 0 {
             return Err(CoreError::InvalidInput(format!(
                 "texture {i} must not be empty, got {}x{} pixels",

@@ -294,6 +294,9 @@ fn invalid_input_is_an_error_naming_it() {
         Background::Transparent
     )
     .is_ok());
+    assert!(CpuRenderer::new(20_000, 5, tex(), Background::Transparent)
+        .map(|_| ())
+        .is_err_and(bad("the output size 20000x5 exceeds 16384 pixels a side")));
     let mut empty = solid(1, 1, [0; 4]);
     empty.width = 0;
     assert!(CpuRenderer::new(4, 4, vec![empty], Background::Transparent)
