@@ -5,12 +5,17 @@ paper eq. 2 is fitted to the user's 2D joints by Levenberg-Marquardt over the 7 
 ``(f, α, β, γ, Cx, Cy, Cz)``; the frame with the least reprojection error becomes the start
 pose ``X_o``. Beyond the paper:
 
-* several starts per frame, the camera placed on a circle around the pose at the paper's safe
-  distance of 5 bounding-box diagonals and looking at it (the paper's single start is yaw 0);
-* all frames and starts are solved as one batch (:mod:`charanim.camera.lm`): a coarse pass of
-  a few iterations over every (frame, start) pair, then the best start of every frame runs to
-  convergence, and finally every start of the few best frames does, so that the reported frame
-  is the arg-min over frames of the converged per-frame fits;
+* several starts per frame: the paper starts at ``R = Id`` (yaw 0, looking down ``-Z``) from
+  ``C = (0, 0, 5d)``; here ``yaw_starts`` cameras sit on a circle of yaws around the pose's
+  centre, looking at it, and each one's distance, sideways offset and roll are then set in
+  closed form so that the pose's weak-perspective projection matches the 2D joints in size
+  and position (:func:`start_parameters`), which saves most of the iterations the paper's
+  fixed distance costs;
+* all frames and starts are solved as batches (:mod:`charanim.camera.lm`) in stages that drop
+  hopeless candidates early (see :func:`_solve`): a coarse pass over the most promising starts
+  of every frame, a ranking of the better frames, a search of every start of the best few
+  frames, and full convergence of the best few candidates. The reported frame is the arg-min
+  of ``frame_rms_px``;
 * a check for left and right swapped in the picture (a refit with the 2D labels exchanged);
 * a fixed field of view, inactive joints (paper §5) and robust losses.
 """
@@ -41,23 +46,21 @@ from charanim.skeleton import INDEX, JOINTS, mirror_name
 
 F64 = NDArray[np.float64]
 
-#: Paper eq. 3: the camera starts this many bounding-box diagonals away from the root.
-START_DISTANCE = 5.0  # the paper's start; ours is placed by _place instead
 #: Starts per frame (the best after the closed-form placement) that get a coarse pass ...
 COARSE_STARTS = 2
 #: ... of this many iterations.
-COARSE_ITERATIONS = 4
+COARSE_ITERATIONS = 3
 #: After the coarse pass, this fraction of the frames (at least RANK_MIN_FRAMES), those of
 #: least cost, is ranked by running its best start on ...
 RANK_FRACTION = 0.25
 RANK_MIN_FRAMES = 16
 #: ... with this iteration limit and these tolerances.
-RANK_ITERATIONS = 25
+RANK_ITERATIONS = 15
 RANK_TOL = {"xtol": 1e-6, "ftol": 1e-4, "gtol": 1e-6}
 #: Frames whose every start is also tried ...
 REFINE_FRAMES = 4
 #: ... for this many iterations (at the loose tolerance) ...
-EXPLORE_ITERATIONS = 25
+EXPLORE_ITERATIONS = 12
 #: ... and candidates (frame, start) that are run to full convergence.
 POLISH = 3
 #: A step that brings a joint closer to the camera plane than this fraction of the
@@ -103,7 +106,9 @@ class CameraFit:
     iterations : int
         LM iterations spent on the winning problem.
     frame_rms_px : (F,) float array
-        Best RMS of every frame of the clip (inf where no start kept the pose in front).
+        Best RMS found for every frame of the clip. Frames far behind the best after the
+        coarse pass are not refined further, so theirs are upper bounds; inf where no start
+        kept the pose in front of the camera.
     swap_suspected : bool
         The picture fits much better with left and right exchanged.
     swapped_rms_px : float or None

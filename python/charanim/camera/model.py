@@ -103,11 +103,10 @@ def effective_fov_deg(focal_factor: float, fov_deg: float = DEFAULT_FOV_DEG) -> 
     return float(np.degrees(2.0 * np.arctan(np.tan(np.radians(fov_deg) / 2.0) / focal_factor)))
 
 
-def _elementary(alpha: F64, beta: F64, gamma: F64):
-    """Rx(α), Ry(β), Rz(γ) and their derivatives, each (..., 3, 3)."""
-    shape = np.shape(alpha)
-    z = np.zeros(shape)
-    o = np.ones(shape)
+def _elementary(alpha: F64, beta: F64, gamma: F64) -> tuple[F64, F64, F64]:
+    """Rx(α), Ry(β), Rz(γ), each (..., 3, 3)."""
+    z = np.zeros(np.shape(alpha))
+    o = np.ones(np.shape(alpha))
     ca, sa = np.cos(alpha), np.sin(alpha)
     cb, sb = np.cos(beta), np.sin(beta)
     cg, sg = np.cos(gamma), np.sin(gamma)
@@ -118,10 +117,7 @@ def _elementary(alpha: F64, beta: F64, gamma: F64):
     rx = mat([[o, z, z], [z, ca, -sa], [z, sa, ca]])
     ry = mat([[cb, z, sb], [z, o, z], [-sb, z, cb]])
     rz = mat([[cg, -sg, z], [sg, cg, z], [z, z, o]])
-    drx = mat([[z, z, z], [z, -sa, -ca], [z, ca, -sa]])
-    dry = mat([[-sb, z, cb], [z, z, z], [-cb, z, -sb]])
-    drz = mat([[-sg, -cg, z], [cg, -sg, z], [z, z, z]])
-    return rx, ry, rz, drx, dry, drz
+    return rx, ry, rz
 
 
 def rotation(alpha: ArrayLike, beta: ArrayLike, gamma: ArrayLike) -> F64:
@@ -158,7 +154,7 @@ def rotation(alpha: ArrayLike, beta: ArrayLike, gamma: ArrayLike) -> F64:
 def _rotation_reference(alpha: ArrayLike, beta: ArrayLike, gamma: ArrayLike) -> F64:
     """``Rz(γ) Rx(α) Ry(β) R0`` as a product of elementary rotations (for the tests)."""
     a, b, g = np.broadcast_arrays(*(np.asarray(v, dtype=np.float64) for v in (alpha, beta, gamma)))
-    rx, ry, rz, *_ = _elementary(a, b, g)
+    rx, ry, rz = _elementary(a, b, g)
     return rz @ rx @ ry @ R0
 
 
@@ -297,22 +293,29 @@ def residuals_and_jacobian(
         Jac[:, 0, 0] = delta0 * xa
         Jac[:, 0, 1] = delta0 * xb
         # Angles: ∂R/∂θ = [ω]x R, so ∂Xc/∂θ = ω × Xc, with ω the rotation axis of θ in the
-        # camera frame: γ turns about Rz's axis (0, 0, 1), α about Rz e_x, β about Rz Rx e_y.
+        # camera frame: α turns about Rz e_x = (cγ, sγ, 0), β about Rz Rx e_y =
+        # (-sγ cα, cγ cα, sα) and γ about e_z. For ω = (wx, wy, wz):
+        #   ∂u/∂θ = δ (wy (1 + xa²) - wx xa xb - wz xb),
+        #   ∂v/∂θ = δ (wz xa + wy xa xb - wx (1 + xb²)).
         ca, sa = np.cos(params[:, 1, None]), np.sin(params[:, 1, None])
         cg, sg = np.cos(params[:, 3, None]), np.sin(params[:, 3, None])
-        zero = np.zeros_like(ca)
-        axes = ((cg, sg, zero), (-sg * ca, cg * ca, sa), (zero, zero, zero + 1.0))
-        xaxb = xa * xb
-        xa2 = 1.0 + xa * xa
-        xb2 = 1.0 + xb * xb
-        for m, (wx, wy, wz) in enumerate(axes):
-            Jac[:, 1 + m, 0] = delta * (wy * xa2 - wx * xaxb - wz * xb)
-            Jac[:, 1 + m, 1] = delta * (wz * xa + wy * xaxb - wx * xb2)
-        s = delta * inv_c
-        for k in range(3):
-            r2k = R[:, 2, k, None]
-            Jac[:, 4 + k, 0] = s * (xa * r2k - R[:, 0, k, None])
-            Jac[:, 4 + k, 1] = s * (xb * r2k - R[:, 1, k, None])
+        dxaxb = delta * xa * xb
+        dxa2 = delta + delta * xa * xa
+        dxb2 = delta + delta * xb * xb
+        Jac[:, 1, 0] = sg * dxa2 - cg * dxaxb
+        Jac[:, 1, 1] = sg * dxaxb - cg * dxb2
+        wx, wy = -sg * ca, cg * ca
+        dxa, dxb = delta * xa, delta * xb
+        Jac[:, 2, 0] = wy * dxa2 - wx * dxaxb - sa * dxb
+        Jac[:, 2, 1] = sa * dxa + wy * dxaxb - wx * dxb2
+        Jac[:, 3, 0] = -dxb
+        Jac[:, 3, 1] = dxa
+        # Centre: ∂u/∂C_k = (δ / c) (xa R[2, k] - R[0, k]), likewise v with xb and R[1, k],
+        # for all three k at once.
+        s = (delta * inv_c)[:, None, None, :]
+        x2 = np.stack([xa, xb], axis=1)[:, None, :, :]  # (B, 1, 2, J)
+        RT = R.transpose(0, 2, 1)  # RT[:, k, i] = R[:, i, k]
+        Jac[:, 4:] = s * (x2 * RT[:, :, 2, None, None] - RT[:, :, :2, None])
     return r, Jac, c
 
 
