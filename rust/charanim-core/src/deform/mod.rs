@@ -49,6 +49,7 @@ mod solve;
 pub(crate) mod sparse;
 
 use crate::error::{CoreError, Result};
+use faer::c64;
 use sparse::{Coupling, SpdFactor};
 
 /// How handle vertices constrain the deformation.
@@ -88,13 +89,13 @@ pub struct Deformer {
     loose_handles: Vec<(usize, usize)>,
     /// Rest triangles centred on their centroids (the ARAP fitting source).
     rest_centred: Vec<[[f64; 2]; 3]>,
-    /// Step 1: the similarity system on interleaved coordinates, and its coupling to the
-    /// interleaved hard-handle coordinates.
-    step1: SpdFactor,
-    step1_coupling: Coupling,
+    /// Step 1: the complex Hermitian similarity system, and its coupling to the complex
+    /// hard-handle positions.
+    step1: SpdFactor<c64>,
+    step1_coupling: Coupling<c64>,
     /// Step 2: the edge Laplacian, and its coupling to the hard handles (one coordinate).
-    step2: SpdFactor,
-    step2_coupling: Coupling,
+    step2: SpdFactor<f64>,
+    step2_coupling: Coupling<f64>,
 }
 
 impl Deformer {
@@ -149,7 +150,8 @@ impl Deformer {
         &self.triangles
     }
 
-    /// The sizes of the two factored systems: (step 1 unknowns, step 2 unknowns).
+    /// The sizes of the two factored systems: (step 1 complex unknowns, step 2 unknowns);
+    /// both are the number of free vertices.
     pub fn system_sizes(&self) -> (usize, usize) {
         (self.step1.dim(), self.step2.dim())
     }

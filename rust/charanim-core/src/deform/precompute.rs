@@ -3,6 +3,8 @@
 //! similarity energy and the step 2 edge Laplacian (Igarashi et al. 2005 §4.1–§4.2) and
 //! factor both.
 
+use faer::c64;
+
 use super::sparse::{Coupling, SpdFactor};
 use super::{Deformer, HandleConstraint, NONE};
 use crate::error::{CoreError, Result};
@@ -78,8 +80,9 @@ pub(super) fn build(
         .map(|(h, &v)| (v, h))
         .collect();
 
-    // Step 1: Σ over triangles of the local 6 × 6 similarity energy, interleaved (x, y).
-    let mut a1 = Vec::with_capacity(triangles.len() * 21 + 2 * handles.len());
+    // Step 1: Σ over triangles of the local 3 × 3 Hermitian similarity energy on complex
+    // coordinates z = x + iy (the 2V real system in its block form [[A, −B], [B, A]]).
+    let mut a1: Vec<(usize, usize, c64)> = Vec::with_capacity(triangles.len() * 6 + handles.len());
     let mut c1 = Vec::new();
     for (t, tri) in triangles.iter().enumerate() {
         let k = similarity_block(tri.map(|v| rest[v]));
@@ -89,20 +92,13 @@ pub(super) fn build(
                 continue;
             }
             for l_col in 0..3 {
-                let uc = tri_unknowns[t][l_col];
-                let hc = tri_handles[t][l_col];
-                for r in 0..2 {
-                    for s in 0..2 {
-                        let val = k[2 * l_row + r][2 * l_col + s];
-                        if uc != NONE {
-                            let (row, col) = (2 * ur + r, 2 * uc + s);
-                            if row >= col {
-                                a1.push((row, col, val));
-                            }
-                        } else if hc != NONE {
-                            c1.push((2 * ur + r, 2 * hc + s, val));
-                        }
+                let (uc, hc) = (tri_unknowns[t][l_col], tri_handles[t][l_col]);
+                if uc != NONE {
+                    if ur >= uc {
+                        a1.push((ur, uc, k[l_row][l_col]));
                     }
+                } else if hc != NONE {
+                    c1.push((ur, hc, k[l_row][l_col]));
                 }
             }
         }
@@ -131,12 +127,11 @@ pub(super) fn build(
     }
     if let Some(w) = soft_weight {
         for &u in handle_unknown.iter().filter(|&&u| u != NONE) {
-            a1.push((2 * u, 2 * u, w));
-            a1.push((2 * u + 1, 2 * u + 1, w));
+            a1.push((u, u, c64::new(w, 0.0)));
             a2.push((u, u, w));
         }
     }
-    let step1 = SpdFactor::new(2 * n_u, &a1, "step 1 (similarity) system")?;
+    let step1 = SpdFactor::new(n_u, &a1, "step 1 (similarity) system")?;
     drop(a1);
     let step2 = SpdFactor::new(n_u, &a2, "step 2 (edge fit) system")?;
 
@@ -155,7 +150,7 @@ pub(super) fn build(
         loose_handles,
         rest_centred,
         step1,
-        step1_coupling: Coupling::new(2 * handles.len(), c1),
+        step1_coupling: Coupling::new(handles.len(), c1),
         step2,
         step2_coupling: Coupling::new(handles.len(), c2),
     })
@@ -168,31 +163,25 @@ pub(super) fn centred(p: [[f64; 2]; 3]) -> [[f64; 2]; 3] {
     p.map(|q| [q[0] - cx, q[1] - cy])
 }
 
-/// The local 6 × 6 matrix `K = Σ_corners Bᵀ B` of Igarashi 2005 §4.1 for rest triangle
-/// `p`, on interleaved coordinates `(x₀, y₀, x₁, y₁, x₂, y₂)`: the corner residual
-/// `v_c − v_a − x (v_b − v_a) − y R90 (v_b − v_a)` is `B · v`, with
-/// `p_c = p_a + x e + y R90 e`, `e = p_b − p_a` and `R90 = [[0, −1], [1, 0]]`.
-fn similarity_block(p: [[f64; 2]; 3]) -> [[f64; 6]; 6] {
-    let mut k = [[0.0; 6]; 6];
+/// The local 3 × 3 Hermitian matrix `K = Σ_corners βᴴ β` of Igarashi 2005 §4.1 for rest
+/// triangle `p`, on complex coordinates `z = x + iy`: with `e = p_b − p_a` and
+/// `p_c = p_a + x e + y R90 e`, i.e. `p_c = p_a + w (p_b − p_a)` for `w = x + iy` (`R90` is
+/// multiplication by `i`), the corner residual `z_c − z_a − w (z_b − z_a)` is `β · z`
+/// with `β_a = w − 1`, `β_b = −w`, `β_c = 1`.
+fn similarity_block(p: [[f64; 2]; 3]) -> [[c64; 3]; 3] {
+    let mut k = [[c64::new(0.0, 0.0); 3]; 3];
     for (a, b, c) in CORNERS {
         let e = [p[b][0] - p[a][0], p[b][1] - p[a][1]];
         let d = [p[c][0] - p[a][0], p[c][1] - p[a][1]];
         let n2 = e[0] * e[0] + e[1] * e[1];
-        let x = (d[0] * e[0] + d[1] * e[1]) / n2;
-        let y = (e[0] * d[1] - e[1] * d[0]) / n2;
-        // (x − 1) I + y R90, −x I − y R90, I
-        let blocks = [
-            (a, [[x - 1.0, -y], [y, x - 1.0]]),
-            (b, [[-x, y], [-y, -x]]),
-            (c, [[1.0, 0.0], [0.0, 1.0]]),
-        ];
-        for &(i, bi) in &blocks {
-            for &(j, bj) in &blocks {
-                for r in 0..2 {
-                    for s in 0..2 {
-                        k[2 * i + r][2 * j + s] += bi[0][r] * bj[0][s] + bi[1][r] * bj[1][s];
-                    }
-                }
+        let w = c64::new(
+            (d[0] * e[0] + d[1] * e[1]) / n2,
+            (e[0] * d[1] - e[1] * d[0]) / n2,
+        );
+        let beta = [(a, w - 1.0), (b, -w), (c, c64::new(1.0, 0.0))];
+        for &(i, bi) in &beta {
+            for &(j, bj) in &beta {
+                k[i][j] += bi.conj() * bj;
             }
         }
     }

@@ -2,12 +2,14 @@
 //! (a closed-form rotation per triangle, Horn 1987 as in paper §7 eq. 4) and step 2b
 //! (a back-substitution with two right-hand sides for `D`).
 
+use faer::c64;
+
 use super::precompute::{centred, EDGES};
 use super::{Deformer, HandleConstraint, NONE};
 
 /// Scratch buffers for one frame, reused across the frames of a batch.
 pub(super) struct Workspace {
-    rhs1: Vec<f64>,
+    rhs1: Vec<c64>,
     rhs2: Vec<f64>,
     /// The intermediate shape `I`, one point per vertex (unreferenced ones at rest).
     pub(super) inter: Vec<[f64; 2]>,
@@ -16,7 +18,7 @@ pub(super) struct Workspace {
 impl Workspace {
     pub(super) fn new(d: &Deformer) -> Self {
         Self {
-            rhs1: vec![0.0; d.step1.dim()],
+            rhs1: vec![c64::new(0.0, 0.0); d.step1.dim()],
             rhs2: vec![0.0; 2 * d.step2.dim()],
             inter: d.rest.clone(),
         }
@@ -47,21 +49,22 @@ impl Deformer {
     /// Step 1: `ws.inter` ← the intermediate shape `I` for handle positions `q`.
     pub(super) fn step1_solve(&self, ws: &mut Workspace, q: &[[f64; 2]]) {
         let rhs = &mut ws.rhs1;
-        rhs.fill(0.0);
+        rhs.fill(c64::new(0.0, 0.0));
         match self.soft_weight() {
-            None => self.step1_coupling.sub_mul(q.as_flattened(), 1, 0, rhs),
+            None => self
+                .step1_coupling
+                .sub_mul(|h| c64::new(q[h][0], q[h][1]), rhs),
             Some(w) => {
                 for (h, &u) in self.handle_unknown.iter().enumerate() {
                     if u != NONE {
-                        rhs[2 * u] += w * q[h][0];
-                        rhs[2 * u + 1] += w * q[h][1];
+                        rhs[u] += c64::new(w * q[h][0], w * q[h][1]);
                     }
                 }
             }
         }
         self.step1.solve_in_place(rhs, 1);
         for (u, &v) in self.unknown_vertex.iter().enumerate() {
-            ws.inter[v] = [rhs[2 * u], rhs[2 * u + 1]];
+            ws.inter[v] = [rhs[u].re, rhs[u].im];
         }
         self.place_handles(q, &mut ws.inter);
     }
@@ -116,9 +119,8 @@ impl Deformer {
         }
         match self.soft_weight() {
             None => {
-                let qf = q.as_flattened();
-                self.step2_coupling.sub_mul(qf, 2, 0, bx);
-                self.step2_coupling.sub_mul(qf, 2, 1, by);
+                self.step2_coupling.sub_mul(|h| q[h][0], bx);
+                self.step2_coupling.sub_mul(|h| q[h][1], by);
             }
             Some(w) => {
                 for (h, &u) in self.handle_unknown.iter().enumerate() {
