@@ -262,6 +262,7 @@ def _good():
         ({"poses": np.zeros((3, 15, 3))}, r"poses must have shape \(F, 16, 3\) or \(16, 3\)"),
         ({"poses": np.zeros((0, 16, 3))}, r"poses must have shape \(F, 16, 3\)"),
         ({"poses": "nan"}, r"poses contains NaN or inf"),
+        ({"poses": np.ones((2, 16, 3))}, r"poses are degenerate: the used joints coincide"),
         ({"image_size": None}, r"image_size is required"),
         ({"image_size": (640,)}, r"image_size must be \(width, height\) >= 1 pixel"),
         ({"image_size": (0, 480)}, r"image_size must be \(width, height\) >= 1 pixel"),

@@ -203,7 +203,7 @@ def _place(p0: F64, Xrel: F64, obs: F64, delta0: float, pp: tuple[float, float],
     qc = q - qm[:, None]
     om = obs.mean(axis=0)
     oc = obs - om
-    qq = np.einsum("bjk,bjk->b", qc, qc)
+    qq = np.maximum(np.einsum("bjk,bjk->b", qc, qc), 1e-300)  # > 0 even for a degenerate view
     oo = float(np.sum(oc * oc))
     # Best complex scale k = s e^{iφ} mapping qc to oc (y down, so φ turns x towards y).
     kr = np.einsum("bjk,jk->b", qc, oc) / qq
@@ -523,6 +523,10 @@ def fit_camera(
     sv = np.linalg.svd(pts - pts.mean(axis=0), compute_uv=False)
     if sv[0] <= 1e-9 * max(width, height) or sv[1] <= 1e-6 * sv[0]:
         raise InputError("joints_2d are collinear or coincident: the camera is undetermined")
+
+    extent = np.ptp(X[:, usable], axis=1).max(axis=1)  # (F,)
+    if not np.any(extent > 0):
+        raise InputError("poses are degenerate: the used joints coincide in every frame")
 
     fixed = fov_deg is not None
     fov0 = float(fov_deg) if fixed else DEFAULT_FOV_DEG
