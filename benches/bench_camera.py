@@ -5,16 +5,18 @@ Fits a picture's joints against every frame of a 500-frame clip (the first 500 f
 a loop of ``scipy.optimize.least_squares(method="lm")`` over the frames (same residual, same
 analytic Jacobian, the same single start per frame), measured in the same run.
 
-Run as ``python benches/bench_camera.py [--runs N] [--scipy-runs N]``; :func:`main` returns the
-rows of the table for a driver.
+Run as ``python benches/bench_camera.py [--runs N] [--scipy-runs N] [--frames N]``;
+:func:`main` returns the rows of the table for a driver. Wall-clock and CPU times are both
+printed: on a shared machine the wall clock also counts time the process waited for a core.
 """
 
 from __future__ import annotations
 
 import argparse
 import statistics
+import sys
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -94,13 +96,14 @@ def _time(fn: Callable[[], object], runs: int) -> tuple[float, float, object]:
     return statistics.median(wall), statistics.median(cpu), out
 
 
-def main(argv: list[str] | None = None) -> list[dict[str, object]]:
-    """Run the benchmark, print a table and return its rows."""
+def main(argv: Sequence[str] = ()) -> list[dict[str, object]]:
+    """Run the benchmark, print a table and return its rows (``argv``: command-line options;
+    a driver calling ``main()`` gets the defaults)."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=7, help="runs of each batched fit (median)")
     ap.add_argument("--scipy-runs", type=int, default=1, help="runs of the scipy loop (median)")
     ap.add_argument("--frames", type=int, default=N_FRAMES, help="frames of the clip")
-    args = ap.parse_args(argv)
+    args = ap.parse_args(list(argv))
 
     clip = load_clip(args.frames)
     obs = make_picture(clip, frame=len(clip) // 2)
@@ -136,8 +139,11 @@ def main(argv: list[str] | None = None) -> list[dict[str, object]]:
             f"{r['case']:<40} {r['ms']:9.1f} {r['cpu_ms']:9.1f} {r['speedup']:8.1f} "
             f"{r['frame']:6d} {r['rms_px']:7.2f}"
         )
+    nfev = rows[0].get("nfev_per_frame")
+    if nfev is not None:
+        print(f"(scipy: {nfev:.0f} residual evaluations per frame on average)")
     return rows
 
 
 if __name__ == "__main__":
-    main()
+    main(sys.argv[1:])
