@@ -1,5 +1,6 @@
-"""Meshes for the deformer tests: the shared corpus (tests/corpus.py) when it is there,
-plus structured grids, discs and annuli built with numpy (and scipy's Delaunay)."""
+"""Meshes for the deformer tests: the shared corpus (tests/corpus.py, triangulated
+templates with their joints) plus structured grids, discs and annuli built with numpy
+(and scipy's Delaunay)."""
 
 from __future__ import annotations
 
@@ -48,38 +49,38 @@ def annulus(inner: int, rings: int) -> tuple[np.ndarray, np.ndarray]:
     return v, t[centre > inner].astype(np.int64)
 
 
-def _corpus() -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """The triangulator's shared corpus, if present (best effort: its API may vary)."""
+def _shared_corpus(large: bool) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray]]:
+    """The triangulator's corpus (tests/corpus.py), with its joints as handles."""
     root = str(Path(__file__).resolve().parents[1])
-    if not (Path(root) / "corpus.py").exists():
-        return []
-    if root not in sys.path:
+    if root not in sys.path:  # conftest.py normally does this
         sys.path.insert(0, root)
-    try:
-        import corpus  # type: ignore[import-not-found]
-    except Exception:
-        return []
-    found = []
-    for name, mesh in getattr(corpus, "MESHES", {}).items():
-        try:
-            v, t = (mesh() if callable(mesh) else mesh)[:2]
-            found.append((f"corpus-{name}", np.asarray(v, float), np.asarray(t, np.int64)))
-        except Exception:
-            continue
-    return found
+    from corpus import make_corpus
+
+    return [
+        (f"corpus-{name}", m.vertices, m.triangles, m.joint_indices)
+        for name, m in make_corpus(large).items()
+    ]
 
 
-def corpus(large: bool = True) -> list[tuple[str, np.ndarray, np.ndarray]]:
-    """(name, vertices, triangles) from a few hundred to about 20k vertices."""
-    meshes = [
-        ("grid-300", *grid(20, 15, jitter=0.2, seed=1)),
-        ("disc-1k", *disc(18)),
-        ("annulus-2k", *annulus(8, 28)),
-        ("grid-5k", *grid(80, 64, jitter=0.15, seed=2)),
+def corpus(large: bool = True) -> list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]]:
+    """(name, vertices, triangles, joints or None): a few hundred to about 20k vertices."""
+    meshes: list[tuple[str, np.ndarray, np.ndarray, np.ndarray | None]] = [
+        ("grid-300", *grid(20, 15, jitter=0.2, seed=1), None),
+        ("disc-1k", *disc(18), None),
+        ("annulus-2k", *annulus(8, 28), None),
+        ("grid-5k", *grid(80, 64, jitter=0.15, seed=2), None),
     ]
     if large:
-        meshes.append(("disc-20k", *disc(81)))
-    return meshes + _corpus()
+        meshes.append(("disc-20k", *disc(81), None))
+    return meshes + _shared_corpus(large)
+
+
+def handles_for(v: np.ndarray, joints: np.ndarray | None, k: int, seed: int = 0) -> np.ndarray:
+    """The mesh's joints when it has them (the skeleton handles of paper §6), else k spread
+    vertices."""
+    if joints is not None and len(joints) >= 2:
+        return np.asarray(joints, dtype=np.int64)
+    return spread_handles(v, k, seed)
 
 
 def spread_handles(v: np.ndarray, k: int, seed: int = 0) -> np.ndarray:

@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from deform_meshes import corpus, grid, spread_handles
+from deform_meshes import corpus, grid, handles_for
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from reference import ScipyDeformer
@@ -51,8 +51,8 @@ def test_exported():
 
 @pytest.mark.parametrize("weight", WEIGHTS)
 def test_handles_at_rest_give_the_rest_mesh(mesh, weight):
-    _, v, t = mesh
-    h = spread_handles(v, 6)
+    _, v, t, joints = mesh
+    h = handles_for(v, joints, 6)
     d = Deformer(v, t, h, handle_weight=weight)
     assert np.abs(d.solve(v[h]) - v).max() < 1e-10 * _size(v)
     assert np.abs(d.solve(v[h], v[t]) - v).max() < 1e-10 * _size(v)
@@ -60,15 +60,15 @@ def test_handles_at_rest_give_the_rest_mesh(mesh, weight):
 
 @pytest.mark.parametrize("weight", WEIGHTS)
 def test_rigid_handle_motion_is_rigid_everywhere(mesh, weight):
-    _, v, t = mesh
-    h = spread_handles(v, 5, seed=3)
+    _, v, t, joints = mesh
+    h = handles_for(v, joints, 5, seed=3)
     d = Deformer(v, t, h, handle_weight=weight)
     moved = _similar(v, 2.0, 1.0, [5.0, -3.0])
     assert np.abs(d.solve(moved[h]) - moved).max() < 1e-9 * _size(v)
 
 
 def test_uniform_scaling_arap_keeps_size_asap_scales(mesh):
-    name, v, t = mesh
+    name, v, t, _ = mesh
     # Two handles near the centre, a few edges apart: scaling them hardly stretches ARAP.
     centre = v.mean(axis=0)
     order = np.argsort(np.linalg.norm(v - centre, axis=1))
@@ -88,9 +88,9 @@ def test_uniform_scaling_arap_keeps_size_asap_scales(mesh):
 
 @pytest.mark.parametrize("weight", WEIGHTS)
 def test_translating_and_scaling_the_input_commutes(mesh, weight):
-    _, v, t = mesh
+    _, v, t, joints = mesh
     rng = np.random.default_rng(7)
-    h = spread_handles(v, 6, seed=5)
+    h = handles_for(v, joints, 6, seed=5)
     q, tg = _random_motion(v, h, rng), _random_targets(v, t, rng)
     s, shift = 123.0, np.array([-4e3, 2e3])
     a = Deformer(v, t, h, handle_weight=weight)
@@ -102,9 +102,9 @@ def test_translating_and_scaling_the_input_commutes(mesh, weight):
 
 @pytest.mark.parametrize("weight", WEIGHTS)
 def test_agrees_with_the_scipy_reference(mesh, weight):
-    _, v, t = mesh
+    _, v, t, joints = mesh
     rng = np.random.default_rng(11)
-    h = spread_handles(v, 8, seed=9)
+    h = handles_for(v, joints, 8, seed=9)
     d = Deformer(v, t, h, handle_weight=weight)
     ref = ScipyDeformer(v, t, h, handle_weight=weight)
     tol = 1e-9 * _size(v)
@@ -117,9 +117,9 @@ def test_agrees_with_the_scipy_reference(mesh, weight):
 
 
 def test_solve_many_equals_stacked_solves(mesh):
-    _, v, t = mesh
+    _, v, t, joints = mesh
     rng = np.random.default_rng(13)
-    h = spread_handles(v, 4, seed=2)
+    h = handles_for(v, joints, 4, seed=2)
     d = Deformer(v, t, h)
     q = np.stack([_random_motion(v, h, rng) for _ in range(3)])
     tg = np.stack([_random_targets(v, t, rng) for _ in range(3)])
