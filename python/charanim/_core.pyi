@@ -83,3 +83,39 @@ def mesh_vertex_layers(
     triangle_layer: NDArray[np.int64],
     n_layers: int,
 ) -> tuple[NDArray[np.int64], NDArray[np.int64]]: ...
+
+# --- charanim.render (rust/charanim-py/src/render.rs) ---
+
+@final
+class Renderer:
+    def __new__(
+        cls,
+        width: int,
+        height: int,
+        textures: list[NDArray[np.uint8]],
+        background_color: tuple[int, int, int, int] | None = None,
+        background_image: NDArray[np.uint8] | None = None,
+        backend: str = "auto",
+    ) -> Renderer: ...
+    def render(
+        self,
+        layers: list[
+            tuple[
+                int,
+                NDArray[np.float32],
+                NDArray[np.float32],
+                NDArray[np.uint32],
+                NDArray[np.float32] | None,
+            ]
+        ],
+    ) -> NDArray[np.uint8]: ...
+    @property
+    def backend(self) -> str: ...
+    @property
+    def adapter_info(self) -> str: ...
+    @property
+    def fallback_reason(self) -> str | None: ...
+    @property
+    def width(self) -> int: ...
+    @property
+    def height(self) -> int: ...

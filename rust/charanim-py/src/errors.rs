@@ -36,7 +36,10 @@ pub fn guard<T>(py: Python<'_>, f: impl FnOnce() -> charanim_core::Result<T>) ->
                 .map(|s| s.to_string())
                 .or_else(|| payload.downcast_ref::<String>().cloned())
                 .unwrap_or_else(|| "unknown panic".into());
-            Err(to_py(py, CoreError::Numerical(format!("internal error in charanim._core: {what}"))))
+            Err(to_py(
+                py,
+                CoreError::Numerical(format!("internal error in charanim._core: {what}")),
+            ))
         }
     }
 }

@@ -4,9 +4,10 @@
 
 use pyo3::prelude::*;
 
+mod deform;
 #[allow(dead_code)] // used by the kernels' bindings
 mod errors;
-mod deform;
+mod render;
 mod triangulate;
 
 #[pymodule]
@@ -16,5 +17,6 @@ fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(triangulate::triangulate, m)?)?;
     m.add_function(wrap_pyfunction!(triangulate::triangulate_layers, m)?)?;
     m.add_function(wrap_pyfunction!(triangulate::mesh_vertex_layers, m)?)?;
+    m.add_class::<render::PyRenderer>()?;
     Ok(())
 }
