@@ -69,6 +69,25 @@ def test_start_frame_is_the_argmin_of_frame_rms():
     assert fit.frame_rms_px[fit.start_frame] == pytest.approx(fit.rms_px)
 
 
+def test_staged_search_finds_the_exhaustive_optimum():
+    """The staged search (the default) against every (frame, start) pair run to convergence
+    (the paper's search over all frames, with the yaw starts): the same RMS within 1 % in at
+    least 90 % of the cases, and the exhaustive frame is the arg-min over frames."""
+    rng = np.random.default_rng(21)
+    all_clips = [c[::2] for c in clips().values()]  # every 8th frame of the clips
+    n = 21
+    agree = 0
+    for case in range(n):
+        clip = all_clips[case % len(all_clips)]
+        obs, *_ = picture(rng, clip[int(rng.integers(len(clip)))])
+        fast = fit_camera(obs, clip, SIZE, check_swap=False)
+        full = fit_camera(obs, clip, SIZE, check_swap=False, exhaustive=True)
+        assert full.start_frame == int(np.argmin(full.frame_rms_px))
+        assert full.rms_px <= fast.rms_px * (1 + 1e-6) + 1e-9
+        agree += fast.rms_px <= 1.01 * full.rms_px
+    assert agree >= 0.9 * n, f"{agree}/{n}"
+
+
 def test_left_right_swap_is_suspected():
     """Swapped labels are distinguishable only when the mirror image of the pose is not in
     the clip (under weak perspective the mirror pose explains a swapped picture from another

@@ -282,6 +282,7 @@ def _solve(
     scale: float,
     yaw_starts: int,
     max_iter: int,
+    exhaustive: bool = False,
 ) -> _Best:
     """Batched LM over (frame, yaw start) pairs; ``obs (J, 2)``, ``X (F, J, 3)``.
 
@@ -293,6 +294,8 @@ def _solve(
     4. every other start of the ``REFINE_FRAMES`` best frames is run to the loose tolerance;
     5. the ``POLISH`` best (frame, start) candidates run to full convergence, and the best
        of them is the answer.
+
+    With ``exhaustive`` every (frame, start) pair runs to full convergence instead.
     """
     F = X.shape[0]
     S = yaw_starts
@@ -317,6 +320,13 @@ def _solve(
             fun, state, index=idx, x_scale=x_scale[idx], max_iter=max_it, **opts, **tol
         )  # fmt: skip
         return state
+
+    if exhaustive:
+        every = np.arange(F * S)
+        pool = run(every, None, max_iter)
+        pool_idx = every
+        polish = np.argsort(pool.cost, kind="stable")[:1]
+        return _pick(pool, pool_idx, frame_of, F, int(polish[0]))
 
     # 2. Coarse pass over the most promising starts of every frame.
     k1 = min(COARSE_STARTS, S)
@@ -353,13 +363,18 @@ def _solve(
     run(pool_idx[polish], fin, max_iter)
     pool.put(polish, fin)
 
-    # Per frame, the best candidate (frames outside the top few keep their ranking fit).
+    return _pick(pool, pool_idx, frame_of, F, int(polish[int(np.argmin(fin.cost))]))
+
+
+def _pick(
+    pool: lm.LMState, pool_idx: NDArray[np.intp], frame_of: NDArray[np.intp], F: int, win: int
+) -> _Best:
+    """The winning problem ``win`` of ``pool`` and the best squared error found per frame."""
     pool_frame = frame_of[pool_idx]
     order = np.lexsort((pool.cost, pool_frame))
     first = order[np.r_[True, pool_frame[order][1:] != pool_frame[order][:-1]]]
     frame_sq = np.full(F, np.inf)
     frame_sq[pool_frame[first]] = pool.sq[first]
-    win = polish[int(np.argmin(fin.cost))]
     return _Best(
         params=pool.params[win].copy(),
         frame=int(pool_frame[win]),
@@ -416,6 +431,7 @@ def fit_camera(
     yaw_starts: int = 8,
     check_swap: bool = True,
     max_iter: int = 100,
+    exhaustive: bool = False,
 ) -> CameraFit:
     """Fit the camera and pick the start pose of a clip for a picture's 2D joints (paper §5).
 
@@ -451,6 +467,10 @@ def fit_camera(
         ``swap_suspected``.
     max_iter : int
         LM iteration limit per problem.
+    exhaustive : bool
+        Run every (frame, start) pair to convergence, as the paper runs every frame, instead
+        of the staged search that drops hopeless candidates early (about 10-30x slower; the
+        staged search finds the same optimum in most cases, see the tests).
 
     Returns
     -------
@@ -534,7 +554,7 @@ def fit_camera(
         extent = np.linalg.norm(pts.max(axis=0) - pts.min(axis=0))
         loss_scale_px = DEFAULT_LOSS_SCALE * float(extent)
     scale = float(loss_scale_px)
-    args = (width, height, fov0, fixed, loss, scale, int(yaw_starts), int(max_iter))
+    args = (width, height, fov0, fixed, loss, scale, int(yaw_starts), int(max_iter), exhaustive)
 
     best = _solve(pts, X[:, usable], *args)
 
