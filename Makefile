@@ -3,10 +3,16 @@ PY ?= python3
 PIP ?= $(PY) -m pip
 
 .DEFAULT_GOAL := help
-.PHONY: help install dev lint fmt test test-rust test-py bench bench-rust bench-py stubtest
+.PHONY: help system-deps install dev lint fmt test test-rust test-py bench bench-rust bench-py stubtest
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  %-12s %s\n", $$1, $$2}'
+
+system-deps: ## Mesa's software Vulkan (lavapipe) so the wgpu renderer runs without a GPU (Debian, root)
+	@if command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ] && ! dpkg -s mesa-vulkan-drivers libvulkan1 >/dev/null 2>&1; then \
+		echo "installing mesa-vulkan-drivers libvulkan1"; \
+		apt-get update -qq && apt-get install -y -qq --no-install-recommends mesa-vulkan-drivers libvulkan1 >/dev/null; \
+	fi
 
 install: ## build and install charanim (Rust extension included) with its test tools
 	$(PIP) install --quiet --upgrade pip
@@ -32,7 +38,7 @@ test-py: ## pytest
 stubtest: ## check that _core.pyi matches the compiled module
 	$(PY) -m mypy.stubtest charanim._core
 
-test: install lint test-rust test-py stubtest ## install, lint and run every test (what CI runs)
+test: system-deps install lint test-rust test-py stubtest ## install, lint and run every test (what CI runs)
 
 bench-rust: ## criterion benchmarks of the Rust core
 	cargo bench --workspace
