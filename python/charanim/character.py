@@ -12,13 +12,78 @@ animating (fast, once per motion). Its arrays use these conventions:
 Layers are numbered front to back *in the picture* (layer 0 is the foremost, e.g. the
 near arm of a side view); during animation they are re-ordered by the depth of the
 3D pose in every frame.
+
+A character is saved as a folder (:func:`save_character`, :func:`load_character`; the
+format is described in ``docs/character-format.md``)::
+
+    CHARACTER/
+      manifest.json     {"format": "charanim.character/1", picture size, camera, start
+                        pose, template, layers, file names}
+      mesh.npz          every array above (no pickles)
+      layer_0.png ...   one straight-alpha RGBA texture per layer, picture-sized
+      background.png    the completed background, opaque
+
+Loading validates everything and needs none of the slow preparation steps, so a saved
+character re-animates in seconds.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import json
+import math
+import os
+import re
+import shutil
+import tempfile
+import uuid
+import zipfile
+from collections.abc import Mapping
+from dataclasses import dataclass, field, fields, replace
+from pathlib import Path, PurePosixPath, PureWindowsPath
+from typing import Any, Final
 
 import numpy as np
+
+from charanim.errors import InputError
+from charanim.skeleton import BONES, JOINTS
+
+#: The format tag of a saved character folder (``manifest.json``'s ``"format"``).
+FORMAT: Final[str] = "charanim.character/1"
+
+#: The shape templates a character can be fitted with (paper §6, Fig. 3).
+TEMPLATES: Final[tuple[str, ...]] = ("front", "half", "side")
+
+#: File names inside a character folder.
+MANIFEST: Final[str] = "manifest.json"
+MESH_FILE: Final[str] = "mesh.npz"
+BACKGROUND_FILE: Final[str] = "background.png"
+
+#: Largest manifest accepted, in bytes, and largest total of the arrays in ``mesh.npz``
+#: once decompressed: a hostile file is refused before it is read into memory.
+MAX_MANIFEST_BYTES: Final[int] = 1 << 20
+MAX_MESH_BYTES: Final[int] = 1 << 30
+
+#: Tolerance on the rows of ``vertex_bone_weights`` summing to 1.
+WEIGHT_TOLERANCE: Final[float] = 1e-6
+
+_J = len(JOINTS)
+_B = len(BONES)
+
+# name -> (kind "f" float64 / "i" int64, shape with symbolic sizes V, T, K)
+_MESH_ARRAYS: Final[dict[str, tuple[str, tuple[int | str, ...]]]] = {
+    "rest_vertices": ("f", ("V", 2)),
+    "start_vertices": ("f", ("V", 2)),
+    "triangles": ("i", ("T", 3)),
+    "triangle_layer": ("i", ("T",)),
+    "joint_vertex": ("i", (_J,)),
+    "bone_vertex": ("i", ("K",)),
+    "bone_vertex_bone": ("i", ("K",)),
+    "bone_vertex_t": ("f", ("K",)),
+    "vertex_bone_weights": ("f", ("V", _B)),
+    "inflation": ("f", ("V",)),
+    "start_pose": ("f", (_J, 3)),
+}
+_DTYPES: Final[dict[str, np.dtype]] = {"f": np.dtype(np.float64), "i": np.dtype(np.int64)}
 
 
 @dataclass(frozen=True, eq=False)
@@ -70,6 +135,12 @@ class Character:
         One straight-alpha RGBA texture per layer, picture-sized.
     background : (H, W, 4) uint8 array
         The picture with the character removed (image completion), opaque.
+    focal_factor : float or None
+        The camera fit's focal factor f (paper §5), for reference.
+    fit_rms_px : float or None
+        RMS reprojection error of the camera fit in pixels, for reference.
+    timings : dict of str to float
+        Seconds spent in each preparation step (empty when unknown), for reference.
     """
 
     width: int
@@ -94,6 +165,9 @@ class Character:
     inflation: np.ndarray
     textures: tuple[np.ndarray, ...]
     background: np.ndarray
+    focal_factor: float | None = None
+    fit_rms_px: float | None = None
+    timings: Mapping[str, float] = field(default_factory=dict)
 
     @property
     def P(self) -> np.ndarray:
@@ -110,5 +184,650 @@ class Character:
         """(H,) int64 array: the joint vertices followed by the bone vertices."""
         return np.concatenate([self.joint_vertex, self.bone_vertex]).astype(np.int64)
 
+    def validated(self, source: str = "Character") -> Character:
+        """Check every field and return a copy with canonical dtypes.
 
-__all__ = ["Character"]
+        Arrays become C-contiguous float64 / int64 (textures uint8); integer arrays must
+        already hold integers. The checks are those of :func:`load_character`: shapes,
+        finite values, index ranges, weights summing to 1, counter-clockwise triangles,
+        picture-sized textures and an opaque background.
+
+        Parameters
+        ----------
+        source : str
+            What to call the character in error messages.
+
+        Raises
+        ------
+        InputError
+            Naming ``source`` and the field that is wrong.
+        """
+        width, height = _check_size(self.width, self.height, f"{source}: picture")
+        n_layers = _check_layer_names(self.layer_names, source)
+        arrays = {name: getattr(self, name) for name in _MESH_ARRAYS}
+        arrays = _check_mesh(arrays, n_layers, source, strict_dtype=False)
+        camera = _check_camera(self.K, self.R, self.C, source)
+        textures = tuple(
+            _check_texture(t, (width, height), f"{source}: textures[{i}]")
+            for i, t in enumerate(_as_tuple(self.textures, "textures", source))
+        )
+        if len(textures) != n_layers:
+            raise InputError(
+                f"{source}: {len(textures)} textures for {n_layers} layers; give one per layer"
+            )
+        background = _check_texture(self.background, (width, height), f"{source}: background")
+        _check_opaque(background, f"{source}: background")
+        scalars = _check_scalars(
+            self.motion_name,
+            self.start_frame,
+            self.template,
+            self.focal_factor,
+            self.fit_rms_px,
+            self.timings,
+            source,
+        )
+        return replace(
+            self,
+            width=width,
+            height=height,
+            layer_names=tuple(self.layer_names),
+            textures=textures,
+            background=background,
+            **camera,
+            **arrays,
+            **scalars,
+        )
+
+    def save(self, folder: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
+        """Save as a character folder: :func:`save_character`."""
+        return save_character(self, folder, overwrite=overwrite)
+
+    @classmethod
+    def load(cls, folder: str | os.PathLike[str]) -> Character:
+        """Load a character folder: :func:`load_character`."""
+        return load_character(folder)
+
+
+# -- checks -------------------------------------------------------------------------------
+
+
+def _as_tuple(value: Any, name: str, source: str) -> tuple[Any, ...]:
+    if isinstance(value, np.ndarray | str | bytes) or not isinstance(value, list | tuple):
+        raise InputError(f"{source}: '{name}' must be a list or tuple")
+    return tuple(value)
+
+
+def _is_int(value: object) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool | np.bool_)
+
+
+def _is_number(value: object) -> bool:
+    return (_is_int(value) or isinstance(value, float | np.floating)) and not isinstance(
+        value, bool | np.bool_
+    )
+
+
+def _check_size(width: object, height: object, source: str) -> tuple[int, int]:
+    from charanim.image import MAX_PIXELS
+
+    for label, value in (("width", width), ("height", height)):
+        if not _is_int(value) or int(value) < 1:  # type: ignore[call-overload]
+            raise InputError(f"{source} {label} must be a positive integer, got {value!r}")
+    w, h = int(width), int(height)  # type: ignore[call-overload]
+    if w * h > MAX_PIXELS:
+        raise InputError(f"{source} is {w}x{h}, over the limit of {MAX_PIXELS} pixels")
+    return w, h
+
+
+def _check_layer_names(names: object, source: str) -> int:
+    names = _as_tuple(names, "layer_names", source)
+    if not names:
+        raise InputError(f"{source}: a character needs at least one layer")
+    for i, n in enumerate(names):
+        if not isinstance(n, str) or not n:
+            raise InputError(f"{source}: layer {i} must have a non-empty name, got {n!r}")
+    if len(set(names)) != len(names):
+        raise InputError(f"{source}: layer names must be distinct, got {list(names)}")
+    return len(names)
+
+
+def _array(value: Any, name: str, kind: str, source: str, strict_dtype: bool) -> np.ndarray:
+    arr = np.asarray(value)
+    want = _DTYPES[kind]
+    if strict_dtype:
+        if arr.dtype != want:
+            raise InputError(f"{source}: '{name}' must be {want}, got {arr.dtype}")
+    elif kind == "i" and arr.size and arr.dtype.kind not in "iu":
+        raise InputError(f"{source}: '{name}' must be an integer array, got {arr.dtype}")
+    elif kind == "f" and arr.size and arr.dtype.kind not in "iuf":
+        raise InputError(f"{source}: '{name}' must be a float array, got {arr.dtype}")
+    return np.ascontiguousarray(arr, dtype=want)
+
+
+def _shape_text(spec: tuple[int | str, ...]) -> str:
+    return "(" + ", ".join(str(s) for s in spec) + ("," if len(spec) == 1 else "") + ")"
+
+
+def _check_mesh(
+    arrays: Mapping[str, Any], n_layers: int, source: str, *, strict_dtype: bool
+) -> dict[str, np.ndarray]:
+    """Check the mesh arrays together; returns them as canonical float64 / int64 arrays."""
+    out: dict[str, np.ndarray] = {}
+    sizes: dict[str, int] = {}
+    for name, (kind, spec) in _MESH_ARRAYS.items():
+        arr = _array(arrays[name], name, kind, source, strict_dtype)
+        ok = arr.ndim == len(spec)
+        for dim, want in zip(arr.shape, spec, strict=False):
+            if not ok:
+                break
+            if isinstance(want, int):
+                ok = dim == want
+            elif want in sizes:
+                ok = dim == sizes[want]
+            else:
+                sizes[want] = dim
+        if not ok:
+            bound = ", ".join(f"{k}={v}" for k, v in sizes.items())
+            raise InputError(
+                f"{source}: '{name}' must have shape {_shape_text(spec)}"
+                + (f" ({bound})" if bound else "")
+                + f", got {arr.shape}"
+            )
+        if kind == "f" and not np.all(np.isfinite(arr)):
+            raise InputError(f"{source}: '{name}' has NaN or infinite values")
+        out[name] = arr
+    V, T = sizes["V"], sizes["T"]
+    if V < 3 or T < 1:
+        raise InputError(f"{source}: the mesh needs at least 3 vertices and 1 triangle")
+    for name in ("triangles", "joint_vertex", "bone_vertex"):
+        _check_range(out[name], V, name, "vertex", f"{V} vertices", source)
+    _check_range(
+        out["triangle_layer"], n_layers, "triangle_layer", "layer", f"{n_layers} layers", source
+    )
+    _check_range(out["bone_vertex_bone"], _B, "bone_vertex_bone", "bone", f"{_B} bones", source)
+    t = out["bone_vertex_t"]
+    if t.size and (t.min() < 0.0 or t.max() > 1.0):
+        raise InputError(
+            f"{source}: 'bone_vertex_t' must lie in [0, 1], got {t.min():g}..{t.max():g}"
+        )
+    w = out["vertex_bone_weights"]
+    if w.min() < -WEIGHT_TOLERANCE:
+        row = int(np.argmin(w.min(axis=1)))
+        raise InputError(f"{source}: 'vertex_bone_weights' has a negative weight (row {row})")
+    err = np.abs(w.sum(axis=1) - 1.0)
+    if err.max() > WEIGHT_TOLERANCE:
+        row = int(np.argmax(err))
+        raise InputError(
+            f"{source}: rows of 'vertex_bone_weights' must sum to 1; row {row} sums to "
+            f"{w[row].sum():.6g}"
+        )
+    if out["inflation"].min() < 0.0:
+        raise InputError(f"{source}: 'inflation' must be >= 0, got {out['inflation'].min():g}")
+    tri = out["triangles"]
+    if np.any((tri[:, 0] == tri[:, 1]) | (tri[:, 1] == tri[:, 2]) | (tri[:, 0] == tri[:, 2])):
+        raise InputError(f"{source}: 'triangles' has a triangle with a repeated vertex")
+    p = out["rest_vertices"][tri]
+    area = 0.5 * (
+        (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
+        - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0])
+    )
+    if area.min() <= 0.0:
+        i = int(np.argmin(area))
+        raise InputError(
+            f"{source}: triangle {i} of 'triangles' is not counter-clockwise in "
+            f"'rest_vertices' (signed area {area[i]:.3g}); triangles must have positive area"
+        )
+    return out
+
+
+def _check_range(arr: np.ndarray, n: int, name: str, what: str, have: str, source: str) -> None:
+    if arr.size == 0:
+        return
+    lo, hi = int(arr.min()), int(arr.max())
+    if lo < 0 or hi >= n:
+        bad = lo if lo < 0 else hi
+        raise InputError(
+            f"{source}: '{name}' refers to {what} {bad}, out of range for {have} (0..{n - 1})"
+        )
+
+
+def _check_camera(K: Any, R: Any, C: Any, source: str) -> dict[str, np.ndarray]:
+    out = {}
+    for name, value, shape in (("K", K, (3, 3)), ("R", R, (3, 3)), ("C", C, (3,))):
+        try:
+            arr = np.array(value, dtype=np.float64)
+        except (TypeError, ValueError):
+            raise InputError(
+                f"{source}: camera '{name}' must be a {shape} array of numbers"
+            ) from None
+        if arr.shape != shape:
+            raise InputError(f"{source}: camera '{name}' must have shape {shape}, got {arr.shape}")
+        if not np.all(np.isfinite(arr)):
+            raise InputError(f"{source}: camera '{name}' has NaN or infinite values")
+        out[name] = arr
+    if not (out["K"][0, 0] > 0 and out["K"][1, 1] > 0) or not np.allclose(
+        out["K"][2], [0.0, 0.0, 1.0]
+    ):
+        raise InputError(
+            f"{source}: camera 'K' must be [[fx, s, px], [0, fy, py], [0, 0, 1]] with fx, fy > 0"
+        )
+    R = out["R"]
+    if not np.allclose(R @ R.T, np.eye(3), atol=1e-6) or np.linalg.det(R) < 0:
+        raise InputError(f"{source}: camera 'R' must be a rotation (orthonormal, det +1)")
+    return out
+
+
+def _check_texture(value: Any, size: tuple[int, int], source: str) -> np.ndarray:
+    arr = np.asarray(value)
+    if arr.dtype != np.uint8 or arr.ndim != 3 or arr.shape[2] != 4:
+        raise InputError(
+            f"{source}: must be an (H, W, 4) uint8 RGBA image, got {arr.dtype} {arr.shape}"
+        )
+    if (arr.shape[1], arr.shape[0]) != size:
+        raise InputError(
+            f"{source}: is {arr.shape[1]}x{arr.shape[0]} but the picture is {size[0]}x{size[1]}"
+        )
+    return np.ascontiguousarray(arr)
+
+
+def _check_opaque(arr: np.ndarray, source: str) -> None:
+    if arr[..., 3].min() != 255:
+        raise InputError(f"{source}: the background must be opaque (alpha 255 everywhere)")
+
+
+def _check_scalars(
+    motion_name: object,
+    start_frame: object,
+    template: object,
+    focal_factor: object,
+    fit_rms_px: object,
+    timings: object,
+    source: str,
+) -> dict[str, Any]:
+    if not isinstance(motion_name, str):
+        raise InputError(f"{source}: start pose 'motion' must be a string, got {motion_name!r}")
+    if not _is_int(start_frame) or int(start_frame) < 0:  # type: ignore[call-overload]
+        raise InputError(
+            f"{source}: start pose 'frame' must be an integer >= 0, got {start_frame!r}"
+        )
+    if template not in TEMPLATES:
+        raise InputError(
+            f"{source}: 'template' must be one of {', '.join(TEMPLATES)}, got {template!r}"
+        )
+    opt: dict[str, float | None] = {}
+    for name, value in (("focal_factor", focal_factor), ("fit_rms_px", fit_rms_px)):
+        if value is not None and (not _is_number(value) or not math.isfinite(float(value))):  # type: ignore[arg-type]
+            raise InputError(f"{source}: '{name}' must be a finite number, got {value!r}")
+        opt[name] = None if value is None else float(value)  # type: ignore[arg-type]
+    if not isinstance(timings, Mapping) or not all(
+        isinstance(k, str) and _is_number(v) and math.isfinite(float(v)) for k, v in timings.items()
+    ):
+        raise InputError(f"{source}: 'timings' must map step names to seconds")
+    return {
+        "motion_name": motion_name,
+        "start_frame": int(start_frame),  # type: ignore[call-overload]
+        "template": template,
+        "timings": {k: float(v) for k, v in timings.items()},
+        **opt,
+    }
+
+
+# -- the folder ----------------------------------------------------------------------------
+
+
+def is_character_folder(folder: str | os.PathLike[str]) -> bool:
+    """Whether ``folder`` holds a charanim character (a ``manifest.json`` whose ``format``
+    starts with ``charanim.character/``); nothing else is checked."""
+    manifest = Path(folder) / MANIFEST
+    try:
+        if not manifest.is_file() or manifest.stat().st_size > MAX_MANIFEST_BYTES:
+            return False
+        doc = json.loads(manifest.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return isinstance(doc, dict) and str(doc.get("format", "")).startswith("charanim.character/")
+
+
+def _manifest(c: Character) -> dict[str, Any]:
+    camera: dict[str, Any] = {"K": c.K.tolist(), "R": c.R.tolist(), "C": c.C.tolist()}
+    if c.focal_factor is not None:
+        camera["focal_factor"] = c.focal_factor
+    if c.fit_rms_px is not None:
+        camera["rms_px"] = c.fit_rms_px
+    from charanim import __version__
+
+    return {
+        "format": FORMAT,
+        "picture": {"width": c.width, "height": c.height},
+        "camera": camera,
+        "start_pose": {"motion": c.motion_name, "frame": c.start_frame},
+        "template": c.template,
+        "layers": [
+            {"name": name, "texture": f"layer_{i}.png"} for i, name in enumerate(c.layer_names)
+        ],
+        "background": BACKGROUND_FILE,
+        "mesh": MESH_FILE,
+        "preparation": {"charanim": __version__, "seconds": dict(c.timings)},
+    }
+
+
+def save_character(
+    character: Character, folder: str | os.PathLike[str], *, overwrite: bool = False
+) -> Path:
+    """Save a character as a folder (format: ``docs/character-format.md``).
+
+    Everything is written into a temporary folder beside ``folder`` and renamed into place
+    at the end, so ``folder`` holds either the old character or the whole new one, and
+    nothing is left behind on failure.
+
+    Parameters
+    ----------
+    character : Character
+        Checked first, as :meth:`Character.validated`.
+    folder : path-like
+        The character folder to create. Its parent must exist.
+    overwrite : bool
+        Replace a character already saved at ``folder``. An empty folder is always
+        replaced; anything else that is not a charanim character folder never is.
+
+    Returns
+    -------
+    Path
+        ``folder``.
+
+    Raises
+    ------
+    InputError
+        An invalid character, a missing parent folder, or a ``folder`` that may not be
+        replaced.
+    """
+    if not isinstance(character, Character):
+        raise InputError(f"save_character needs a Character, got {type(character).__name__}")
+    c = character.validated()
+    folder = Path(folder)
+    parent = folder.absolute().parent
+    if not parent.is_dir():
+        raise InputError(f"{folder}: the folder {parent} does not exist")
+    existing = folder.exists() or folder.is_symlink()
+    old_is_character = False
+    if existing:
+        if folder.is_symlink() or not folder.is_dir():
+            raise InputError(f"{folder}: exists and is not a folder; not replacing it")
+        old_is_character = is_character_folder(folder)
+        if old_is_character and not overwrite:
+            raise InputError(
+                f"{folder}: a character is already saved there (pass overwrite=True, or "
+                "--overwrite, to replace it)"
+            )
+        if not old_is_character and any(folder.iterdir()):
+            raise InputError(
+                f"{folder}: exists and is not a charanim character folder; refusing to "
+                "replace it (choose another output folder)"
+            )
+    tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{folder.name}.", suffix=".tmp"))
+    try:
+        os.chmod(tmp, 0o755)
+        _write_folder(c, tmp)
+        if existing:
+            old = parent / f".{folder.name}.{uuid.uuid4().hex[:12]}.old"
+            os.rename(folder, old)
+            try:
+                os.rename(tmp, folder)
+            except BaseException:
+                os.rename(old, folder)
+                raise
+            if old_is_character:
+                shutil.rmtree(old)
+            else:
+                old.rmdir()
+        else:
+            os.rename(tmp, folder)
+    except BaseException:
+        shutil.rmtree(tmp, ignore_errors=True)
+        raise
+    return folder
+
+
+def _write_folder(c: Character, out: Path) -> None:
+    from charanim.image import write_png
+
+    manifest = _manifest(c)
+    for layer, tex in zip(manifest["layers"], c.textures, strict=True):
+        write_png(out / layer["texture"], tex)
+    write_png(out / BACKGROUND_FILE, c.background)
+    with open(out / MESH_FILE, "wb") as f:
+        np.savez_compressed(f, **{name: getattr(c, name) for name in _MESH_ARRAYS})
+    # The manifest goes last: a folder with one is complete.
+    (out / MANIFEST).write_text(_dumps(manifest), encoding="utf-8")
+
+
+_NUMBERS = re.compile(r"\[\s+([-+0-9.eE,\s]*?)\s+\]")
+_ROWS = re.compile(r"\[\s+(\[[^\[\]]*\](?:,\s*\[[^\[\]]*\])*)\s+\]")
+
+
+def _dumps(doc: dict[str, Any]) -> str:
+    """JSON with two-space indents and every vector or matrix of numbers on one line."""
+    text = json.dumps(doc, indent=2)
+    text = _NUMBERS.sub(lambda m: "[" + re.sub(r",\s+", ", ", m[1]) + "]", text)
+    text = _ROWS.sub(lambda m: "[" + re.sub(r"\],\s+\[", "], [", m[1]) + "]", text)
+    return text + "\n"
+
+
+def _inside(folder: Path, rel: object, what: str, manifest: Path) -> Path:
+    """The file ``rel`` names in the folder; refuses anything that leaves the folder."""
+    if not isinstance(rel, str) or not rel:
+        raise InputError(f"{manifest}: {what} must be a file name, got {rel!r}")
+    pure = PurePosixPath(rel)
+    if (
+        pure.is_absolute()
+        or PureWindowsPath(rel).is_absolute()
+        or PureWindowsPath(rel).drive
+        or "\\" in rel
+        or ".." in pure.parts
+    ):
+        raise InputError(
+            f"{manifest}: {what} {rel!r} is outside the character folder; it must name a "
+            "file inside it"
+        )
+    path = folder / pure
+    if not path.exists():
+        raise InputError(f"{path}: missing (named by {what} in {manifest.name})")
+    if not path.resolve().is_relative_to(folder.resolve()):
+        raise InputError(
+            f"{manifest}: {what} {rel!r} is a link to {path.resolve()}, outside the character "
+            "folder"
+        )
+    if not path.is_file():
+        raise InputError(f"{path}: not a file (named by {what} in {manifest.name})")
+    return path
+
+
+def _read_manifest(folder: Path) -> tuple[Path, dict[str, Any]]:
+    path = folder / MANIFEST
+    if not path.is_file():
+        raise InputError(f"{path}: missing; {folder} is not a charanim character folder")
+    _inside(folder, MANIFEST, "the manifest", path)
+    if path.stat().st_size > MAX_MANIFEST_BYTES:
+        raise InputError(f"{path}: larger than {MAX_MANIFEST_BYTES} bytes")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except UnicodeDecodeError:
+        raise InputError(f"{path}: not UTF-8 text") from None
+    except ValueError as exc:
+        raise InputError(f"{path}: not valid JSON ({exc})") from None
+    if not isinstance(doc, dict):
+        raise InputError(f"{path}: must be a JSON object")
+    fmt = doc.get("format")
+    if fmt != FORMAT:
+        if isinstance(fmt, str) and fmt.startswith("charanim.character/"):
+            raise InputError(
+                f"{path}: 'format' is {fmt!r}, a version this charanim cannot read (it reads "
+                f"{FORMAT!r})"
+            )
+        raise InputError(f"{path}: 'format' must be {FORMAT!r}, got {fmt!r}")
+    known = {
+        "format",
+        "picture",
+        "camera",
+        "start_pose",
+        "template",
+        "layers",
+        "background",
+        "mesh",
+        "preparation",
+    }
+    unknown = sorted(set(doc) - known)
+    if unknown:
+        raise InputError(f"{path}: unknown key(s) {', '.join(map(repr, unknown))}")
+    missing = sorted(known - {"preparation"} - set(doc))
+    if missing:
+        raise InputError(f"{path}: missing key(s) {', '.join(map(repr, missing))}")
+    return path, doc
+
+
+def _field(doc: Any, key: str, kind: type | tuple[type, ...], where: str, source: Path) -> Any:
+    if not isinstance(doc, dict) or key not in doc:
+        raise InputError(
+            f"{source}: missing '{where}.{key}'" if where else f"{source}: missing '{key}'"
+        )
+    value = doc[key]
+    if not isinstance(value, kind) or (
+        isinstance(value, bool) and bool not in (kind if isinstance(kind, tuple) else (kind,))
+    ):
+        name = f"{where}.{key}" if where else key
+        raise InputError(f"{source}: '{name}' has the wrong type ({type(value).__name__})")
+    return value
+
+
+def _read_mesh(path: Path) -> dict[str, np.ndarray]:
+    try:
+        with zipfile.ZipFile(path) as z:
+            total = sum(info.file_size for info in z.infolist())
+    except (OSError, zipfile.BadZipFile) as exc:
+        raise InputError(f"{path}: not an .npz file ({exc})") from None
+    if total > MAX_MESH_BYTES:
+        raise InputError(f"{path}: the arrays take {total} bytes, over {MAX_MESH_BYTES}")
+    try:
+        with np.load(path, allow_pickle=False) as z:
+            names = set(z.files)
+            missing = sorted(set(_MESH_ARRAYS) - names)
+            if missing:
+                raise InputError(f"{path}: missing array(s) {', '.join(map(repr, missing))}")
+            unknown = sorted(names - set(_MESH_ARRAYS))
+            if unknown:
+                raise InputError(f"{path}: unknown array(s) {', '.join(map(repr, unknown))}")
+            return {name: z[name] for name in _MESH_ARRAYS}
+    except InputError:
+        raise
+    except (OSError, ValueError, zipfile.BadZipFile, EOFError) as exc:
+        raise InputError(f"{path}: cannot be read ({exc})") from None
+
+
+def load_character(folder: str | os.PathLike[str]) -> Character:
+    """Load and validate a character folder saved by :func:`save_character`.
+
+    Only the manifest, the arrays of ``mesh.npz`` and the PNG textures are read: none of
+    the slow preparation steps runs again.
+
+    Parameters
+    ----------
+    folder : path-like
+
+    Returns
+    -------
+    Character
+
+    Raises
+    ------
+    InputError
+        A missing or unreadable file, an unknown format version, a malformed manifest, a
+        file named outside the folder (``..``, an absolute path, a link leading out), an
+        array of the wrong shape or dtype, an index out of range, a NaN, weights that do
+        not sum to 1, or a texture whose size is not the picture's; the message names the
+        file and the field.
+    """
+    from charanim.errors import ImageError
+    from charanim.image import read_image
+
+    folder = Path(folder)
+    if not folder.is_dir():
+        raise InputError(f"{folder}: no such character folder")
+    mpath, doc = _read_manifest(folder)
+    picture = _field(doc, "picture", dict, "", mpath)
+    size = _check_size(
+        _field(picture, "width", int, "picture", mpath),
+        _field(picture, "height", int, "picture", mpath),
+        f"{mpath}: picture",
+    )
+    camera = _field(doc, "camera", dict, "", mpath)
+    unknown = sorted(set(camera) - {"K", "R", "C", "focal_factor", "rms_px"})
+    if unknown:
+        raise InputError(f"{mpath}: unknown key(s) in 'camera': {', '.join(map(repr, unknown))}")
+    cam = _check_camera(
+        _field(camera, "K", list, "camera", mpath),
+        _field(camera, "R", list, "camera", mpath),
+        _field(camera, "C", list, "camera", mpath),
+        str(mpath),
+    )
+    start = _field(doc, "start_pose", dict, "", mpath)
+    layers = _field(doc, "layers", list, "", mpath)
+    names: list[str] = []
+    textures: list[np.ndarray] = []
+    for i, layer in enumerate(layers):
+        where = f"layers[{i}]"
+        if not isinstance(layer, dict) or set(layer) != {"name", "texture"}:
+            raise InputError(f'{mpath}: \'{where}\' must be {{"name": ..., "texture": ...}}')
+        names.append(_field(layer, "name", str, where, mpath))
+        tex_path = _inside(folder, layer["texture"], f"'{where}.texture'", mpath)
+        textures.append(_read_png(tex_path, size, read_image, ImageError))
+    _check_layer_names(names, str(mpath))
+    bg_path = _inside(folder, doc["background"], "'background'", mpath)
+    background = _read_png(bg_path, size, read_image, ImageError)
+    _check_opaque(background, str(bg_path))
+    mesh_path = _inside(folder, doc["mesh"], "'mesh'", mpath)
+    arrays = _check_mesh(_read_mesh(mesh_path), len(names), str(mesh_path), strict_dtype=True)
+    prep = doc.get("preparation", {})
+    timings = prep.get("seconds", {}) if isinstance(prep, dict) else None
+    scalars = _check_scalars(
+        _field(start, "motion", str, "start_pose", mpath),
+        _field(start, "frame", int, "start_pose", mpath),
+        doc["template"],
+        camera.get("focal_factor"),
+        camera.get("rms_px"),
+        timings,
+        str(mpath),
+    )
+    return Character(
+        width=size[0],
+        height=size[1],
+        layer_names=tuple(names),
+        textures=tuple(textures),
+        background=background,
+        **cam,
+        **arrays,
+        **scalars,
+    )
+
+
+def _read_png(path: Path, size: tuple[int, int], read_image: Any, image_error: type) -> np.ndarray:
+    try:
+        img = read_image(path)
+    except image_error as exc:
+        raise InputError(str(exc)) from None
+    return _check_texture(img, size, str(path))
+
+
+__all__ = [
+    "BACKGROUND_FILE",
+    "FORMAT",
+    "MANIFEST",
+    "MESH_FILE",
+    "TEMPLATES",
+    "Character",
+    "is_character_folder",
+    "load_character",
+    "save_character",
+]
+
+# Every field of Character is either a mesh array or handled above; keep them in step.
+assert set(_MESH_ARRAYS) <= {f.name for f in fields(Character)}
