@@ -317,6 +317,7 @@ def _check_mesh(
     for name, (kind, spec) in _MESH_ARRAYS.items():
         arr = _array(arrays[name], name, kind, source, strict_dtype)
         ok = arr.ndim == len(spec)
+        new: dict[str, int] = {}
         for dim, want in zip(arr.shape, spec, strict=False):
             if not ok:
                 break
@@ -325,8 +326,10 @@ def _check_mesh(
             elif want in sizes:
                 ok = dim == sizes[want]
             else:
-                sizes[want] = dim
-        if not ok:
+                new[want] = dim
+        if ok:
+            sizes.update(new)
+        else:
             bound = ", ".join(f"{k}={v}" for k, v in sizes.items())
             raise InputError(
                 f"{source}: '{name}' must have shape {_shape_text(spec)}"
