@@ -1,0 +1,225 @@
+"""Animate a prepared character with a 3D motion clip (paper §7).
+
+:func:`animate` picks the poses (:mod:`~charanim.animate.clip`), and returns an
+:class:`Animation` that deforms ``T_o`` frame by frame with ASAP -- perspectively corrected
+target triangles ``f'`` (:mod:`~charanim.animate.targets`) fitted by the prefactored
+:class:`~charanim.Deformer` -- and draws the layers in the depth order of the 3D pose
+(:mod:`~charanim.animate.order`)::
+
+    from charanim.animate import animate
+    for frame in animate(character, load_motion("walk.bvh"), blend_in=0.5):
+        ...  # (H, W, 4) uint8 RGBA
+"""
+
+from __future__ import annotations
+
+from typing import Literal
+
+import numpy as np
+
+from charanim.animate.clip import (
+    MAX_DEFAULT_FPS,
+    FrameRange,
+    align_to_pose,
+    parse_frames,
+    pin_root,
+    resample,
+)
+from charanim.animate.clip import blend_in as _blend_in
+from charanim.animate.frames import DEFORMERS, Animation, AnimationMeshes
+from charanim.animate.order import DepthOrder
+from charanim.animate.targets import TargetBuilder, bone_frames
+from charanim.character import Character
+from charanim.errors import InputError
+from charanim.motion import Motion
+from charanim.render import BACKENDS, MAX_SIDE
+from charanim.skeleton import JOINTS
+
+__all__ = [
+    "DEFORMERS",
+    "MAX_DEFAULT_FPS",
+    "Animation",
+    "AnimationMeshes",
+    "DepthOrder",
+    "FrameRange",
+    "TargetBuilder",
+    "animate",
+    "bone_frames",
+    "output_size",
+    "parse_frames",
+]
+
+
+def output_size(
+    size: tuple[int, int] | float | str | None, width: int, height: int
+) -> tuple[int, int]:
+    """The output size for a picture of ``width x height``.
+
+    Parameters
+    ----------
+    size : None, (w, h), a positive scale, or ``"WxH"`` / ``"0.5"`` text
+        ``None`` keeps the picture's size; a scale multiplies both sides (rounded, at least
+        1 pixel). A ``(w, h)`` of another aspect ratio stretches the picture.
+    """
+    if size is None:
+        return (width, height)
+    if isinstance(size, str):
+        text = size.strip().lower()
+        parts = text.split("x")
+        try:
+            if len(parts) == 2:
+                size = (int(parts[0]), int(parts[1]))
+            elif len(parts) == 1:
+                size = float(parts[0])
+            else:
+                raise ValueError
+        except ValueError:
+            raise InputError(
+                f"size {text!r} is neither WIDTHxHEIGHT (e.g. 1280x720) nor a scale (e.g. 0.5)"
+            ) from None
+    if isinstance(size, tuple | list):
+        if len(size) != 2 or not all(
+            isinstance(v, int | np.integer) and not isinstance(v, bool) for v in size
+        ):
+            raise InputError(f"size must be (width, height) integers, got {size!r}")
+        w, h = int(size[0]), int(size[1])
+    elif isinstance(size, int | float | np.number) and not isinstance(size, bool):
+        s = float(size)
+        if not (np.isfinite(s) and s > 0):
+            raise InputError(f"size scale must be positive, got {s:g}")
+        w, h = max(1, round(width * s)), max(1, round(height * s))
+    else:
+        raise InputError(f"size must be (width, height), a scale or None, got {size!r}")
+    if w <= 0 or h <= 0:
+        raise InputError(f"size must be positive, got {w}x{h}")
+    if max(w, h) > MAX_SIDE:
+        raise InputError(f"size {w}x{h} is more than {MAX_SIDE} pixels a side")
+    return (w, h)
+
+
+def _positive(value: object) -> bool:
+    try:
+        v = float(value)  # type: ignore[arg-type]
+    except (TypeError, ValueError):
+        return False
+    return bool(np.isfinite(v) and v > 0) and not isinstance(value, bool | str)
+
+
+def _same_clip(character: Character, motion: Motion) -> bool:
+    """Whether the clip is the one the character's start pose was taken from."""
+    f = int(character.start_frame)
+    if character.motion_name != motion.name or not (0 <= f < motion.n_frames):
+        return False
+    X_o = np.asarray(character.start_pose)
+    scale = float(np.ptp(X_o, axis=0).max()) or 1.0
+    return bool(np.allclose(motion.positions[f], X_o, rtol=0.0, atol=1e-6 * scale))
+
+
+def animate(
+    character: Character,
+    motion: Motion,
+    *,
+    frames: str | slice | tuple[int, ...] | None = None,
+    fps: float | Literal["clip"] | None = None,
+    size: tuple[int, int] | float | str | None = None,
+    deformer: str = "asap",
+    blend_in: float = 0.0,
+    in_place: bool = False,
+    align: bool | None = None,
+    transparent: bool = False,
+    backend: str = "auto",
+) -> Animation:
+    """Animate ``character`` with ``motion`` (paper §7).
+
+    Parameters
+    ----------
+    character : Character
+        The prepared character (camera, ``X_o``, ``T_o``, layers, textures).
+    motion : Motion
+        The clip; its canonical joints drive the handles.
+    frames : "START:STOP[:STEP]", slice or None
+        Clip frames to use (0-based, STOP exclusive); default all.
+    fps : float, "clip" or None
+        Output frame rate. ``None``: the selection's own rate (clip fps / STEP) capped at
+        :data:`MAX_DEFAULT_FPS` (a 120-fps CMU clip plays at 30). ``"clip"``: exactly the
+        selected frames, output frame ``k`` = clip frame ``START + k STEP``. A number
+        resamples by linear interpolation of joint positions
+        (:func:`~charanim.animate.clip.resample`).
+    size : (width, height), scale or None
+        Output size; default the picture's.
+    deformer : {"asap", "arap"}
+        ``"asap"`` fits the perspectively corrected triangles ``f'`` (§7); ``"arap"`` the
+        rest triangles of ``T_o`` (the comparison of Fig. 5).
+    blend_in : float
+        Seconds over which the pose eases from the picture's ``X_o`` into the clip
+        (:func:`~charanim.animate.clip.blend_in`); 0 starts on the clip's first frame.
+    in_place : bool
+        Pin the pelvis horizontally at its position in the first selected frame (root
+        motion is kept by default).
+    align : bool or None
+        Move the clip onto ``X_o`` (yaw, scale and translation of its first selected frame,
+        :func:`~charanim.animate.clip.align_to_pose`). ``None``: only when the clip is not
+        the one the start pose was taken from.
+    transparent : bool
+        Frames without the background, alpha = coverage.
+    backend : {"auto", "gpu", "cpu"}
+
+    Returns
+    -------
+    Animation
+        Iterable of ``(H, W, 4)`` uint8 frames, with ``fps``, ``n_frames`` and ``meshes()``.
+
+    Raises
+    ------
+    InputError
+        Bad frames, fps, size, deformer, blend-in or backend; a clip without finite
+        positions for every canonical joint.
+    """
+    if deformer not in DEFORMERS:
+        raise InputError(f"deformer must be one of {', '.join(DEFORMERS)}, got {deformer!r}")
+    if backend not in BACKENDS:
+        raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
+    blend = float(blend_in)
+    if not (np.isfinite(blend) and blend >= 0):
+        raise InputError(f"blend_in must be a non-negative number of seconds, got {blend_in!r}")
+    if fps is not None and fps != "clip" and not _positive(fps):
+        raise InputError(f"fps must be positive, got {fps!r}")
+    out_size = output_size(size, character.width, character.height)
+    sel = parse_frames(frames, motion.n_frames)
+
+    X = np.asarray(motion.positions, dtype=np.float64)[sel.indices]
+    bad = ~np.isfinite(X).all(axis=(0, 2))
+    if bad.any():
+        raise InputError(
+            f"clip {motion.name} has no position for joint {JOINTS[int(np.argmax(bad))]} "
+            "(check its skeleton mapping)"
+        )
+    rate = motion.fps / sel.step
+    if fps == "clip":
+        out_fps = rate
+    elif fps is None:
+        out_fps = min(rate, MAX_DEFAULT_FPS)
+    else:
+        out_fps = float(fps)
+
+    if align or (align is None and not _same_clip(character, motion)):
+        X = align_to_pose(X, character.start_pose)
+    if in_place:
+        X = pin_root(X)
+    source = sel.start + sel.step * np.arange(len(X), dtype=np.float64)
+    if not np.isclose(out_fps, rate, rtol=1e-9, atol=0.0):
+        X = resample(X, rate, out_fps)
+        u = np.minimum(np.arange(len(X)) * (rate / out_fps), len(source) - 1)
+        source = sel.start + sel.step * u
+    if blend > 0:
+        X = _blend_in(X, character.start_pose, round(blend * out_fps))
+    return Animation(
+        character,
+        X,
+        out_fps,
+        out_size,
+        deformer=deformer,
+        transparent=transparent,
+        backend=backend,
+        source_frames=source,
+    )

@@ -1,0 +1,266 @@
+"""The per-frame driver (paper §7): poses -> handle targets and ``f'`` -> ASAP -> frames.
+
+For every pose ``X_t`` the joints are projected, ``x_i = P X_i``, onto the joint vertices
+of ``T_o`` (and the bone vertices onto the projection of ``X_parent + t (X_child -
+X_parent)``); the perspectively corrected triangles ``f'`` come from
+:class:`~charanim.animate.targets.TargetBuilder`; one prefactored
+:class:`~charanim.Deformer` on ``T_o`` solves chunks of frames at once
+(:meth:`~charanim.Deformer.solve_many`); the layers are drawn far to near with per-triangle
+depths from the same 3D vertex positions (:mod:`charanim.animate.order`).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Iterator
+from dataclasses import dataclass
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from charanim.animate.order import DepthOrder
+from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder
+from charanim.character import Character
+from charanim.deform import Deformer
+from charanim.errors import InputError
+from charanim.skeleton import JOINTS
+
+F64 = NDArray[np.float64]
+
+#: The deformer kinds: ``"asap"`` (paper §7) and ``"arap"`` (no targets, paper Fig. 5).
+DEFORMERS = ("asap", "arap")
+
+#: Frames deformed per ``solve_many`` call (bounds the (F, T, 3, 2) target buffer).
+CHUNK = 32
+
+__all__ = ["CHUNK", "DEFORMERS", "Animation", "AnimationMeshes"]
+
+
+@dataclass(frozen=True, eq=False)
+class AnimationMeshes:
+    """The deformed meshes of a whole animation (for rig export and analysis).
+
+    Attributes
+    ----------
+    vertices : (F, V, 2) float array
+        Deformed vertices ``D`` per frame, in **picture** pixels (the texture coordinates
+        are ``character.rest_vertices``; multiply by :attr:`scale` for output pixels).
+    joints : (F, J, 2) float array
+        The projected joints ``P X_t`` (the handle targets), picture pixels.
+    vertices_3d : (F, V, 3) float array
+        The lifted 3D vertex positions the targets and depths come from (world units).
+    triangle_depth : (F, T) float array
+        Camera-space depth of every triangle (larger is farther).
+    layer_order : (F, L) int array
+        Layers in drawing order, farthest first.
+    fps : float
+    scale : (2,) float array
+        Output pixels per picture pixel in x and y.
+    """
+
+    vertices: F64
+    joints: F64
+    vertices_3d: F64
+    triangle_depth: F64
+    layer_order: NDArray[np.int64]
+    fps: float
+    scale: F64
+
+
+class Animation:
+    """A character driven by a pose sequence; iterate it for ``(H, W, 4)`` uint8 frames.
+
+    Made by :func:`charanim.animate.animate`; nothing is deformed or drawn until asked.
+
+    Parameters
+    ----------
+    character : Character
+    poses : (F, J, 3) float array
+        The poses ``X_t`` to show, one per output frame, in the camera's world.
+    fps : float
+        Output frame rate.
+    size : (width, height)
+        Output size in pixels.
+    deformer : {"asap", "arap"}
+    transparent : bool
+        No background: alpha is the character's coverage.
+    backend : {"auto", "gpu", "cpu"}
+        Renderer backend.
+    source_frames : (F,) float array, optional
+        The clip frame (possibly fractional) each output frame shows.
+    """
+
+    def __init__(
+        self,
+        character: Character,
+        poses: F64,
+        fps: float,
+        size: tuple[int, int],
+        *,
+        deformer: str = "asap",
+        transparent: bool = False,
+        backend: str = "auto",
+        source_frames: F64 | None = None,
+    ) -> None:
+        if deformer not in DEFORMERS:
+            raise InputError(f"deformer must be one of {DEFORMERS}, got {deformer!r}")
+        X = np.ascontiguousarray(poses, dtype=np.float64)
+        if X.ndim != 3 or X.shape[1:] != (len(JOINTS), 3) or len(X) == 0:
+            raise InputError(f"poses must have shape (F, {len(JOINTS)}, 3), F > 0, got {X.shape}")
+        self.character = character
+        self.poses = X
+        self.fps = float(fps)
+        self.size = (int(size[0]), int(size[1]))
+        self.deformer = deformer
+        self.transparent = bool(transparent)
+        self.backend = backend
+        self.source_frames = (
+            np.arange(len(X), dtype=np.float64) if source_frames is None else source_frames
+        )
+        self.scale = np.array(
+            [self.size[0] / character.width, self.size[1] / character.height], dtype=np.float64
+        )
+        c = character
+        self._builder = TargetBuilder(
+            c.start_vertices, c.start_pose, c.K, c.R, c.C, c.vertex_bone_weights, c.inflation
+        )
+        self._order = DepthOrder(c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices))
+        self._solver: Deformer | None = None
+        self._renderer: Any = None
+
+    @property
+    def n_frames(self) -> int:
+        """Number of output frames."""
+        return len(self.poses)
+
+    def __len__(self) -> int:
+        return self.n_frames
+
+    @property
+    def duration(self) -> float:
+        """Length in seconds, ``n_frames / fps``."""
+        return self.n_frames / self.fps
+
+    # -- deformation -------------------------------------------------------------------
+
+    def _deformer(self) -> Deformer:
+        if self._solver is None:
+            c = self.character
+            self._solver = Deformer(c.start_vertices, c.triangles, c.handle_indices)
+        return self._solver
+
+    def handle_targets(self, poses: F64) -> F64:
+        """``(F, J, 3)`` poses -> ``(F, H, 2)`` handle positions: the projected joints, then
+        the projected points ``X_parent + t (X_child - X_parent)`` of the bone vertices."""
+        c = self.character
+        k = np.asarray(c.bone_vertex_bone, dtype=np.int64)
+        t = np.asarray(c.bone_vertex_t, dtype=np.float64)[None, :, None]
+        parent, child = poses[:, BONE_PARENT[k]], poses[:, BONE_CHILD[k]]
+        points = np.concatenate([poses, parent + t * (child - parent)], axis=1)
+        return self._builder.project(points)
+
+    def deform(self, start: int = 0, stop: int | None = None) -> tuple[F64, F64]:
+        """Deform output frames ``start:stop`` in one ``solve_many`` call.
+
+        Returns
+        -------
+        vertices : (n, V, 2) float array
+            ``D`` per frame, picture pixels.
+        vertices_3d : (n, V, 3) float array
+            The lifted 3D vertex positions (targets and depth order).
+        """
+        X = self.poses[start:stop]
+        lifted = self._builder.lift(X)
+        handles = self.handle_targets(X)
+        if self.deformer == "asap":
+            targets = self._builder.project(lifted)[:, self.character.triangles]
+            vertices = self._deformer().solve_many(handles, targets)
+        else:
+            vertices = self._deformer().solve_many(handles)
+        return vertices, lifted
+
+    def _chunks(self, chunk: int = CHUNK) -> Iterator[tuple[F64, F64]]:
+        for start in range(0, self.n_frames, chunk):
+            yield self.deform(start, start + chunk)
+
+    def meshes(self) -> AnimationMeshes:
+        """Deform every frame (no drawing) and return the meshes with their depth order."""
+        parts = list(self._chunks())
+        vertices = np.concatenate([p[0] for p in parts])
+        lifted = np.concatenate([p[1] for p in parts])
+        z = self._builder.depth(lifted)
+        joints = self._builder.project(self.poses)
+        return AnimationMeshes(
+            vertices=vertices,
+            joints=joints,
+            vertices_3d=lifted,
+            triangle_depth=self._order.triangle_depth(z),
+            layer_order=self._order.layer_order(z),
+            fps=self.fps,
+            scale=self.scale.copy(),
+        )
+
+    # -- drawing -----------------------------------------------------------------------
+
+    def _make_renderer(self) -> Any:
+        from charanim.render import Renderer
+
+        c = self.character
+        w, h = self.size
+        background = None
+        if not self.transparent:
+            background = np.ascontiguousarray(c.background)
+            if (w, h) != (c.width, c.height):
+                from PIL import Image
+
+                background = np.asarray(
+                    Image.fromarray(background).resize((w, h), Image.Resampling.BILINEAR)
+                )
+        r = Renderer(
+            w,
+            h,
+            list(c.textures),
+            background=background,
+            transparent=self.transparent,
+            backend=self.backend,
+        )
+        self._uvs = np.ascontiguousarray(c.rest_vertices, dtype=np.float32)
+        self._layer_tris = [
+            np.ascontiguousarray(c.triangles[idx], dtype=np.uint32)
+            for idx in self._order.layer_triangles
+        ]
+        return r
+
+    def draw(self, vertices: F64, vertex_depth: F64) -> NDArray[np.uint8]:
+        """Draw one frame from its ``(V, 2)`` picture-pixel vertices and ``(V,)`` depths."""
+        if self._renderer is None:
+            self._renderer = self._make_renderer()
+        pos = np.ascontiguousarray((vertices + 0.5) * self.scale - 0.5, dtype=np.float32)
+        tri_depth = self._order.triangle_depth(vertex_depth[None])[0]
+        order = self._order.layer_order(vertex_depth[None])[0]
+        layers = []
+        for k in order:
+            idx = self._order.layer_triangles[k]
+            layers.append(
+                (
+                    int(k),
+                    pos,
+                    self._uvs,
+                    self._layer_tris[k],
+                    np.ascontiguousarray(tri_depth[idx], dtype=np.float32),
+                )
+            )
+        # The public Renderer.render binds layer i to texture i and draws in that order; the
+        # per-frame depth order needs (texture, ...) tuples in drawing order, which the
+        # binding takes as they are. The arrays here are built to its dtypes.
+        return self._renderer._inner.render(layers)
+
+    def __iter__(self) -> Iterator[NDArray[np.uint8]]:
+        for vertices, lifted in self._chunks():
+            z = self._builder.depth(lifted)
+            for f in range(len(vertices)):
+                yield self.draw(vertices[f], z[f])
+
+    def __repr__(self) -> str:
+        w, h = self.size
+        return f"Animation({self.n_frames} frames at {self.fps:g} fps, {w}x{h}, {self.deformer})"

@@ -1,0 +1,77 @@
+"""Per-frame drawing order from the 3D pose (paper §7: "triangle depths for proper occlusion
+handling can be derived directly from the corresponding 3D pose").
+
+Depths are camera-space ``z`` of the 3D vertex positions the targets are built from
+(:meth:`charanim.animate.targets.TargetBuilder.lift`): a triangle's depth is the mean of its
+corners', a layer's the mean of its vertices'. Layers are drawn far to near, and within a
+layer the renderer draws triangles far to near.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+from scipy import sparse
+
+from charanim.errors import InputError
+
+F64 = NDArray[np.float64]
+
+__all__ = ["DepthOrder"]
+
+
+class DepthOrder:
+    """Triangle and layer depths of a layered mesh, per frame.
+
+    Parameters
+    ----------
+    triangles : (T, 3) int array
+    triangle_layer : (T,) int array
+        Layer of every triangle, ``0 .. n_layers - 1``.
+    n_layers : int
+    n_vertices : int
+    """
+
+    def __init__(
+        self, triangles: ArrayLike, triangle_layer: ArrayLike, n_layers: int, n_vertices: int
+    ) -> None:
+        tris = np.asarray(triangles, dtype=np.int64)
+        layer = np.asarray(triangle_layer, dtype=np.int64)
+        if layer.shape != (len(tris),):
+            raise InputError(f"triangle_layer must have shape ({len(tris)},), got {layer.shape}")
+        if len(layer) and (layer.min() < 0 or layer.max() >= n_layers):
+            raise InputError(f"triangle_layer must lie in 0..{n_layers - 1}")
+        self.triangles = tris
+        self.triangle_layer = layer
+        self.n_layers = int(n_layers)
+        # Which vertices each layer uses, as a row-normalised (L, V) averaging matrix.
+        rows = np.repeat(layer, 3)
+        member = sparse.coo_matrix(
+            (np.ones(rows.size), (rows, tris.ravel())), shape=(n_layers, n_vertices)
+        ).tocsr()
+        member.data[:] = 1.0  # duplicates summed: back to plain membership
+        count = np.asarray(member.sum(axis=1)).ravel()
+        self._average = sparse.diags(1.0 / np.maximum(count, 1.0)) @ member
+        #: Triangles of each layer, (T_l,) int arrays.
+        self.layer_triangles = [np.flatnonzero(layer == k) for k in range(n_layers)]
+
+    def triangle_depth(self, vertex_depth: ArrayLike) -> F64:
+        """``(F, V)`` vertex depths -> ``(F, T)`` triangle depths (mean of the corners)."""
+        z = np.asarray(vertex_depth, dtype=np.float64)
+        return z[:, self.triangles].mean(axis=-1)
+
+    def layer_depth(self, vertex_depth: ArrayLike) -> F64:
+        """``(F, V)`` vertex depths -> ``(F, L)`` layer depths (mean over each layer's vertices)."""
+        z = np.asarray(vertex_depth, dtype=np.float64)
+        return np.asarray(self._average @ z.T).T
+
+    def layer_order(self, vertex_depth: ArrayLike) -> NDArray[np.int64]:
+        """``(F, V)`` vertex depths -> ``(F, L)`` layer indices, farthest first.
+
+        Ties keep the picture's order reversed (the picture's foremost layer 0 is drawn last).
+        """
+        d = self.layer_depth(vertex_depth)
+        # Sort by depth descending; the stable sort over reversed layers breaks ties.
+        rev = d[:, ::-1]
+        order = np.argsort(-rev, axis=1, kind="stable")
+        return (self.n_layers - 1 - order).astype(np.int64)

@@ -1,0 +1,256 @@
+"""The perspectively corrected target triangles ``f'`` of ASAP (paper §7, Fig. 6).
+
+Every bone gets a local frame in every pose; a vertex of the start shape ``T_o`` is lifted
+to 3D once (in the start pose ``X_o``), expressed in its bones' frames, carried to the
+frame of pose ``X_t`` and projected back with ``P``. The triangles of the projected
+vertices are the targets the deformer fits (:meth:`charanim.Deformer.solve_many`).
+
+Conventions (all documented choices are marked *choice*):
+
+* Bone ``b = X_i - X_j`` with ``X_j`` the **parent** and ``X_i`` the **child** joint of
+  :data:`charanim.skeleton.BONES`, so ``b`` points parent -> child and the frame's origin
+  is the child joint ``X_i``, as the paper writes it.
+* Frame (paper §7): ``l_x = (C - X_i) x b``, ``l_y = b``, ``l_z`` perpendicular to both.
+  *Choice*: every axis has the bone's length, ``L = |b| [x̂, ŷ, ẑ]`` with ``x̂, ŷ, ẑ``
+  orthonormal, so ``L`` is a similarity: a bone that grows in 3D (or comes nearer, which
+  the projection turns into growth on screen) grows its triangles in both directions,
+  a bone that turns towards the camera foreshortens them through the projection, and a
+  pose scaled uniformly gives exactly the scaled points. The paper's ``l_z = l_x x l_y``
+  points *away* from the camera; *choice*: ``ẑ`` is flipped to point **towards** the
+  camera (``ẑ · (C - X_i) >= 0``), so a positive inflation bulges towards the viewer.
+  Flipping it in every frame alike changes nothing but the sign of the inflation.
+* Unprojection: the ray from ``C`` through the pixel ``v`` of ``T_o`` is cut with the
+  plane through ``X_i,o`` spanned by ``l_x, l_y`` of the start pose. Its camera depth is
+  clamped to the bone's depth range widened by one bone length (a ray nearly parallel to
+  the plane, or one meeting it behind the camera, takes the bone's mid depth).
+* Inflation (§7, Fig. 6a): ``alpha`` is given in picture pixels and converted to world
+  units by ``depth / focal`` at the unprojected point. *Choice* (``inflate="ray"``,
+  default): the vertex slides along its own viewing ray towards the camera until it lies
+  ``alpha`` in front of the plane, so the start pose reproduces ``T_o`` exactly with
+  inflation too; ``inflate="normal"`` adds ``alpha ẑ`` as the paper writes it (the vertex
+  then projects a little off ``v`` by parallax).
+* Blending (§7, triangles near a joint): a vertex with several bones is lifted, carried
+  and averaged in 3D with ``vertex_bone_weights`` (rows sum to 1); this is done per
+  *vertex*, and triangle corners are gathered afterwards, since corners share vertices.
+* Degenerate frames: a bone pointing at the camera has ``(C - X_i) x b ≈ 0``; its ``x̂``
+  falls back to the camera's y axis (then x axis) crossed with ``b``.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from charanim.errors import InputError
+from charanim.skeleton import BONES, INDEX, JOINTS
+
+F64 = NDArray[np.float64]
+
+#: Parent and child joint index of every bone, (B,) each.
+BONE_PARENT = np.array([INDEX[p] for p, _ in BONES], dtype=np.int64)
+BONE_CHILD = np.array([INDEX[c] for _, c in BONES], dtype=np.int64)
+
+_PARALLEL = 1e-6  # |sin| below which a cross product is taken as degenerate
+_GRAZING = 0.05  # cos of the steepest ray/plane-normal angle used when inflating along the ray
+
+__all__ = ["BONE_CHILD", "BONE_PARENT", "TargetBuilder", "bone_frames"]
+
+
+def bone_frames(poses: ArrayLike, C: ArrayLike, R: ArrayLike) -> tuple[F64, F64]:
+    """Local frames of every bone in every pose (paper §7).
+
+    Parameters
+    ----------
+    poses : (F, J, 3) float array
+        Canonical joints per frame, world units.
+    C : (3,) float array
+        Camera centre.
+    R : (3, 3) float array
+        World-to-camera rotation (its rows give the fallback directions).
+
+    Returns
+    -------
+    frames : (F, B, 3, 3) float array
+        Columns ``l_x, l_y, l_z``, each of the bone's length: ``l_y = b``, ``l_x`` along
+        ``(C - X_i) x b`` and ``l_z`` towards the camera.
+    origins : (F, B, 3) float array
+        The child joints ``X_i``.
+    """
+    X = np.asarray(poses, dtype=np.float64)
+    C = np.asarray(C, dtype=np.float64).reshape(3)
+    R = np.asarray(R, dtype=np.float64).reshape(3, 3)
+    origin = X[:, BONE_CHILD]
+    b = origin - X[:, BONE_PARENT]  # (F, B, 3), parent -> child
+    length = np.linalg.norm(b, axis=-1, keepdims=True)
+    if (length <= 0).any():
+        f, k = np.argwhere(length[..., 0] <= 0)[0]
+        p, c = BONES[k]
+        raise InputError(f"pose {f}: bone {p}-{c} has zero length")
+    y = b / length
+    to_cam = C - origin
+    x = np.cross(to_cam / np.linalg.norm(to_cam, axis=-1, keepdims=True), y)
+    # A bone pointing at the camera: any perpendicular will do, the camera's y axis is stable.
+    for fallback in (R[1], R[0]):
+        bad = np.linalg.norm(x, axis=-1, keepdims=True) <= _PARALLEL
+        if not bad.any():
+            break
+        x = np.where(bad, np.cross(np.broadcast_to(fallback, y.shape), y), x)
+    x /= np.linalg.norm(x, axis=-1, keepdims=True)
+    z = np.cross(x, y)  # the paper's l_x × l_y, which faces away from the camera ...
+    z = np.where((np.einsum("fbk,fbk->fb", z, to_cam) < 0)[..., None], -z, z)  # ... flipped
+    frames = np.stack([x, y, z], axis=-1) * length[..., None]
+    return frames, origin
+
+
+@dataclass(frozen=True, eq=False)
+class _BoneLift:
+    bone: int
+    vertices: NDArray[np.int64]  # (n,) vertices the bone moves
+    weights: F64  # (n,) their weights
+    local: F64  # (n, 3) their lifted start position in the bone's start frame
+
+
+class TargetBuilder:
+    """Lift ``T_o`` into the bones' frames once, then carry it to any pose (paper §7).
+
+    Parameters
+    ----------
+    start_vertices : (V, 2) float array
+        ``T_o``, picture pixels.
+    start_pose : (J, 3) float array
+        ``X_o``, the pose ``T_o`` shows.
+    K, R : (3, 3) float arrays
+        Camera intrinsics and world-to-camera rotation.
+    C : (3,) float array
+        Camera centre.
+    vertex_bone_weights : (V, B) float array
+        Rows sum to 1.
+    inflation : (V,) float array, optional
+        ``alpha`` in picture pixels (default zero: flat templates).
+    inflate : {"ray", "normal"}
+        How the inflation offset is applied (see the module docstring).
+    """
+
+    def __init__(
+        self,
+        start_vertices: ArrayLike,
+        start_pose: ArrayLike,
+        K: ArrayLike,
+        R: ArrayLike,
+        C: ArrayLike,
+        vertex_bone_weights: ArrayLike,
+        inflation: ArrayLike | None = None,
+        *,
+        inflate: str = "ray",
+    ) -> None:
+        v2 = np.asarray(start_vertices, dtype=np.float64)
+        if v2.ndim != 2 or v2.shape[1] != 2:
+            raise InputError(f"start_vertices must have shape (V, 2), got {v2.shape}")
+        X_o = np.asarray(start_pose, dtype=np.float64)
+        if X_o.shape != (len(JOINTS), 3):
+            raise InputError(f"start_pose must have shape ({len(JOINTS)}, 3), got {X_o.shape}")
+        W = np.asarray(vertex_bone_weights, dtype=np.float64)
+        if W.shape != (len(v2), len(BONES)):
+            raise InputError(
+                f"vertex_bone_weights must have shape ({len(v2)}, {len(BONES)}), got {W.shape}"
+            )
+        alpha = np.zeros(len(v2)) if inflation is None else np.asarray(inflation, np.float64)
+        if alpha.shape != (len(v2),):
+            raise InputError(f"inflation must have shape ({len(v2)},), got {alpha.shape}")
+        if inflate not in ("ray", "normal"):
+            raise InputError(f"inflate must be 'ray' or 'normal', got {inflate!r}")
+        self.K = np.asarray(K, dtype=np.float64)
+        self.R = np.asarray(R, dtype=np.float64)
+        self.C = np.asarray(C, dtype=np.float64).reshape(3)
+        self.P = self.K @ np.hstack([self.R, -(self.R @ self.C)[:, None]])
+        self.n_vertices = len(v2)
+        total = W.sum(axis=1)
+        if not np.allclose(total, 1.0, atol=1e-6):
+            v = int(np.argmax(np.abs(total - 1.0)))
+            raise InputError(f"vertex_bone_weights row {v} sums to {total[v]:g}, not 1")
+
+        frames_o, origin_o = bone_frames(X_o[None], self.C, self.R)
+        frames_o, origin_o = frames_o[0], origin_o[0]
+        # Viewing rays, scaled to unit camera depth: C + z * ray is at depth z.
+        homog = np.concatenate([v2, np.ones((len(v2), 1))], axis=1)
+        ray = np.linalg.solve(self.K, homog.T).T @ self.R  # (V, 3) = R^T K^-1 [v, 1]
+        focal = float(self.K[0, 0])
+        depth_joint = (X_o - self.C) @ self.R[2]  # (J,)
+
+        self._lifts: list[_BoneLift] = []
+        for k in range(len(BONES)):
+            verts = np.flatnonzero(W[:, k] > 0)
+            if verts.size == 0:
+                continue
+            L, o = frames_o[k], origin_o[k]
+            length = float(np.linalg.norm(L[:, 1]))
+            n = L[:, 2] / length  # unit plane normal, towards the camera
+            r = ray[verts]
+            # Ray-plane cut: n . (C + z r - o) = 0.
+            den = r @ n
+            with np.errstate(divide="ignore", invalid="ignore"):
+                z = ((o - self.C) @ n) / den
+            zp, zc = depth_joint[BONE_PARENT[k]], depth_joint[BONE_CHILD[k]]
+            lo, hi = min(zp, zc) - length, max(zp, zc) + length
+            z = np.where(np.isfinite(z) & (z > 0), z, 0.5 * (zp + zc))
+            z = np.clip(z, max(lo, 1e-9 * max(hi, 1.0)), hi)
+            V = self.C + z[:, None] * r
+            a = alpha[verts] * z / focal  # pixels -> world units at this depth
+            if inflate == "normal":
+                V = V + a[:, None] * n
+            else:
+                back = -r / np.linalg.norm(r, axis=1, keepdims=True)  # towards the camera
+                V = V + (a / np.maximum(back @ n, _GRAZING))[:, None] * back
+            # Local coordinates V_o = L_o^-1 (V - X_i,o); L_o is |b| times a rotation.
+            local = (V - o) @ L / length**2
+            self._lifts.append(_BoneLift(k, verts, W[verts, k], local))
+
+    def lift(self, poses: ArrayLike) -> F64:
+        """3D positions of every vertex carried to each pose, ``V_t = Σ_b w_b (L_t V_o + X_i,t)``.
+
+        Parameters
+        ----------
+        poses : (F, J, 3) float array
+
+        Returns
+        -------
+        (F, V, 3) float array
+            World positions (used for the targets and for the depth order).
+        """
+        X = np.asarray(poses, dtype=np.float64)
+        if X.ndim != 3 or X.shape[1:] != (len(JOINTS), 3):
+            raise InputError(f"poses must have shape (F, {len(JOINTS)}, 3), got {X.shape}")
+        frames, origins = bone_frames(X, self.C, self.R)
+        out = np.zeros((len(X), self.n_vertices, 3))
+        for lift in self._lifts:
+            carried = np.einsum("fij,nj->fni", frames[:, lift.bone], lift.local)
+            carried += origins[:, lift.bone, None, :]
+            out[:, lift.vertices] += lift.weights[:, None] * carried
+        return out
+
+    def project(self, points: ArrayLike) -> F64:
+        """``(..., 3)`` world points to ``(..., 2)`` pixels with ``P``."""
+        X = np.asarray(points, dtype=np.float64)
+        h = X @ self.P[:, :3].T + self.P[:, 3]
+        return h[..., :2] / h[..., 2:3]
+
+    def depth(self, points: ArrayLike) -> F64:
+        """Camera-space depth ``(R (X - C))_z`` of ``(..., 3)`` world points."""
+        return (np.asarray(points, dtype=np.float64) - self.C) @ self.R[2]
+
+    def targets(self, poses: ArrayLike, triangles: ArrayLike) -> F64:
+        """The target triangles ``f'`` of every pose.
+
+        Parameters
+        ----------
+        poses : (F, J, 3) float array
+        triangles : (T, 3) int array
+
+        Returns
+        -------
+        (F, T, 3, 2) float array
+            Corner positions in picture pixels, ready for ``Deformer.solve_many``.
+        """
+        return self.project(self.lift(poses))[:, np.asarray(triangles)]
