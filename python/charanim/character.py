@@ -548,25 +548,8 @@ def save_character(
         raise InputError(f"save_character needs a Character, got {type(character).__name__}")
     c = character.validated()
     folder = Path(folder)
+    existing, old_is_character = _check_target(folder, overwrite)
     parent = folder.absolute().parent
-    if not parent.is_dir():
-        raise InputError(f"{folder}: the folder {parent} does not exist")
-    existing = folder.exists() or folder.is_symlink()
-    old_is_character = False
-    if existing:
-        if folder.is_symlink() or not folder.is_dir():
-            raise InputError(f"{folder}: exists and is not a folder; not replacing it")
-        old_is_character = is_character_folder(folder)
-        if old_is_character and not overwrite:
-            raise InputError(
-                f"{folder}: a character is already saved there (pass overwrite=True, or "
-                "--overwrite, to replace it)"
-            )
-        if not old_is_character and any(folder.iterdir()):
-            raise InputError(
-                f"{folder}: exists and is not a charanim character folder; refusing to "
-                "replace it (choose another output folder)"
-            )
     tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{folder.name}.", suffix=".tmp"))
     try:
         os.chmod(tmp, 0o755)
@@ -589,6 +572,43 @@ def save_character(
         shutil.rmtree(tmp, ignore_errors=True)
         raise
     return folder
+
+
+def check_save_target(folder: str | os.PathLike[str], *, overwrite: bool = False) -> None:
+    """Raise now if :func:`save_character` would refuse ``folder`` (so that a caller can
+    fail before the slow preparation rather than after it).
+
+    Raises
+    ------
+    InputError
+        The parent folder is missing; ``folder`` is a file, a link, a folder that is not a
+        charanim character (and not empty), or a character and ``overwrite`` is false.
+    """
+    _check_target(Path(folder), overwrite)
+
+
+def _check_target(folder: Path, overwrite: bool) -> tuple[bool, bool]:
+    """``(exists, is_a_character)`` for a folder that may be written; raises otherwise."""
+    parent = folder.absolute().parent
+    if not parent.is_dir():
+        raise InputError(f"{folder}: the folder {parent} does not exist")
+    existing = folder.exists() or folder.is_symlink()
+    old_is_character = False
+    if existing:
+        if folder.is_symlink() or not folder.is_dir():
+            raise InputError(f"{folder}: exists and is not a folder; not replacing it")
+        old_is_character = is_character_folder(folder)
+        if old_is_character and not overwrite:
+            raise InputError(
+                f"{folder}: a character is already saved there (pass overwrite=True, or "
+                "--overwrite, to replace it)"
+            )
+        if not old_is_character and any(folder.iterdir()):
+            raise InputError(
+                f"{folder}: exists and is not a charanim character folder; refusing to "
+                "replace it (choose another output folder)"
+            )
+    return existing, old_is_character
 
 
 def _write_folder(c: Character, out: Path) -> None:
@@ -827,6 +847,7 @@ __all__ = [
     "MESH_FILE",
     "TEMPLATES",
     "Character",
+    "check_save_target",
     "is_character_folder",
     "load_character",
     "save_character",

@@ -1,0 +1,415 @@
+"""Prepare a character from one picture: the slow steps of paper §5-§6, run once.
+
+:func:`prepare_character` runs, in order:
+
+1. ``read``: the picture (and the mask, which must have the picture's size);
+2. ``camera``: the camera and start pose X_o fitted to the 2D joints over the clip
+   (:func:`charanim.camera.fit_camera`, §5); joints the user did not place are filled in
+   from the re-projected start pose;
+3. ``shape``: the shape template chosen, fitted by ARAP to the joints and snapped to the
+   silhouette (mask, the picture's alpha, or GrabCut), giving T' and the start shape T_o
+   (:func:`charanim.shapes.fit_shape`, §6);
+4. ``layers``: each layer of T' rasterised into a coverage mask, front to back, with the
+   renderer's own pixel rule (so a texture's edge is where animation draws it);
+5. ``textures``: the picture cut into one texture per layer with alpha mattes, and the
+   background completed where the character was (:func:`charanim.textures.cut_layers`);
+6. ``assemble``: the :class:`~charanim.character.Character`, checked.
+
+Each step is timed (``Character.timings``, also logged on the ``charanim.prepare``
+logger); a progress bar on stderr follows the steps when it is a terminal. With
+``debug_dir`` every intermediate result is also drawn as a picture.
+"""
+
+from __future__ import annotations
+
+import logging
+import os
+import sys
+import time
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+
+from charanim.character import TEMPLATES, Character
+from charanim.errors import ImageError, InputError
+from charanim.joints import MARGIN, Joints2D
+from charanim.skeleton import JOINTS
+
+log = logging.getLogger(__name__)
+
+#: The steps of :func:`prepare_character`, in order (the keys of ``Character.timings``;
+#: ``debug`` only with ``debug_dir``).
+STEPS: Final[tuple[str, ...]] = ("read", "camera", "shape", "layers", "textures", "assemble")
+
+
+class _Steps:
+    """Times the steps and drives the progress bar."""
+
+    def __init__(self, enabled: bool, total: int) -> None:
+        from tqdm import tqdm
+
+        self.timings: dict[str, float] = {}
+        self.bar = tqdm(
+            total=total,
+            desc="preparing",
+            unit="step",
+            file=sys.stderr,
+            disable=not enabled,
+            leave=False,
+            bar_format="{desc}: {n_fmt}/{total_fmt} {postfix} [{elapsed}]",
+        )
+
+    @contextmanager
+    def step(self, name: str) -> Iterator[None]:
+        self.bar.set_postfix_str(name, refresh=True)
+        t0 = time.perf_counter()
+        yield
+        self.timings[name] = time.perf_counter() - t0
+        log.info("prepare: %s took %.3f s", name, self.timings[name])
+        self.bar.update(1)
+
+    def close(self) -> None:
+        self.bar.close()
+
+
+def _picture(picture: Any) -> tuple[np.ndarray, str]:
+    from charanim.image import read_image
+
+    if isinstance(picture, str | os.PathLike):
+        return read_image(picture), str(picture)
+    arr = np.asarray(picture)
+    if arr.dtype != np.uint8 or arr.ndim != 3 or arr.shape[2] not in (3, 4) or 0 in arr.shape:
+        raise ImageError(
+            f"picture: expected an (H, W, 3|4) uint8 array, got {arr.dtype} {arr.shape}"
+        )
+    from charanim.image import MAX_PIXELS
+
+    if arr.shape[0] * arr.shape[1] > MAX_PIXELS:
+        raise ImageError(f"picture: over the limit of {MAX_PIXELS} pixels")
+    if arr.shape[2] == 3:
+        arr = np.concatenate([arr, np.full((*arr.shape[:2], 1), 255, np.uint8)], axis=2)
+    return np.ascontiguousarray(arr), "picture"
+
+
+def _mask(mask: Any, size: tuple[int, int]) -> np.ndarray | None:
+    from charanim.image import read_mask
+
+    if mask is None:
+        return None
+    if isinstance(mask, str | os.PathLike):
+        return read_mask(mask, size=size)
+    arr = np.asarray(mask)
+    if arr.ndim == 3 and arr.shape[2] == 1:
+        arr = arr[..., 0]
+    if arr.ndim != 2:
+        raise ImageError(f"mask: expected an (H, W) array, got shape {arr.shape}")
+    if (arr.shape[1], arr.shape[0]) != size:
+        raise ImageError(
+            f"mask: is {arr.shape[1]}x{arr.shape[0]} but the picture is {size[0]}x{size[1]}"
+        )
+    if arr.dtype == np.uint8:
+        return arr.astype(np.float32) / 255.0
+    if arr.dtype == bool:
+        return arr.astype(np.float32)
+    if arr.dtype.kind != "f" or not np.all(np.isfinite(arr)) or arr.min() < 0 or arr.max() > 1:
+        raise ImageError("mask: a float mask must hold finite values in [0, 1]")
+    return arr.astype(np.float32)
+
+
+def complete_joints(joints: Joints2D, reprojected: Mapping[str, tuple[float, float]]) -> Joints2D:
+    """Fill in the canonical joints the user did not place from the re-projected start pose.
+
+    Placed joints, inactive or not, keep their positions. A filled-in joint far outside the
+    picture is pulled in to the border :data:`charanim.joints.MARGIN` allows.
+
+    Parameters
+    ----------
+    joints : Joints2D
+    reprojected : dict of str to (float, float)
+        ``CameraFit.reprojected``: every joint of X_o projected by the fitted camera.
+
+    Returns
+    -------
+    Joints2D
+        Every name of :data:`charanim.skeleton.JOINTS` placed.
+    """
+    w, h = joints.width, joints.height
+    placed = dict(joints.joints)
+    for name in JOINTS:
+        if name not in placed:
+            if name not in reprojected:
+                raise InputError(f"joint {name!r} is neither placed nor re-projected")
+            x, y = reprojected[name]
+            placed[name] = (
+                float(np.clip(x, -MARGIN * w, (1 + MARGIN) * w)),
+                float(np.clip(y, -MARGIN * h, (1 + MARGIN) * h)),
+            )
+    return Joints2D(w, h, placed, joints.inactive)
+
+
+def layer_coverage(shape: Any, size: tuple[int, int]) -> list[np.ndarray]:
+    """Rasterise each layer of T' into a coverage mask, front to back (layer 0 first).
+
+    Drawn by the renderer's CPU rasteriser (pixel centres inside a triangle, top-left rule),
+    so a pixel belongs to a layer exactly when animation would draw it at rest.
+
+    Parameters
+    ----------
+    shape : FittedShape
+        ``rest_vertices (V, 2)``, ``triangles (T, 3)``, ``triangle_layer (T,)`` and
+        ``layer_names`` are used.
+    size : (width, height)
+
+    Returns
+    -------
+    list of (H, W) float32 arrays
+        1 inside the layer, 0 outside.
+    """
+    from charanim.render import Renderer
+
+    verts = np.ascontiguousarray(shape.rest_vertices, dtype=np.float64)
+    tris = np.asarray(shape.triangles, dtype=np.int64)
+    layer = np.asarray(shape.triangle_layer, dtype=np.int64)
+    white = np.full((1, 1, 4), 255, np.uint8)
+    renderer = Renderer(size[0], size[1], [white], transparent=True, backend="cpu")
+    uvs = np.zeros_like(verts)
+    out = []
+    for i in range(len(shape.layer_names)):
+        frame = renderer.render([(verts, uvs, tris[layer == i])])
+        out.append(frame[..., 3].astype(np.float32) / 255.0)
+    return out
+
+
+def prepare_character(
+    picture: str | os.PathLike[str] | np.ndarray,
+    joints: Joints2D | str | os.PathLike[str],
+    motion: Any,
+    *,
+    mask: str | os.PathLike[str] | np.ndarray | None = None,
+    template: str | None = None,
+    fov_deg: float | None = None,
+    progress: bool = True,
+    debug_dir: str | os.PathLike[str] | None = None,
+) -> Character:
+    """Prepare the character in a picture for animation (paper §5-§6).
+
+    Parameters
+    ----------
+    picture : path-like or (H, W, 3|4) uint8 array
+        The picture (see :func:`charanim.image.read_image` for what is refused).
+    joints : Joints2D or path-like
+        The 2D joints placed on it (a file is read with :func:`charanim.joints.read_joints`);
+        their picture size must be the picture's.
+    motion : Motion or path-like
+        The clip the start pose is taken from (a file is read with
+        :func:`charanim.motion.load_motion`).
+    mask : path-like or (H, W) array, optional
+        The character's silhouette (grey or alpha; non-zero = figure), the picture's size.
+        Without it the picture's alpha is used when it has any transparency, else GrabCut.
+    template : {"front", "half", "side"}, optional
+        Force a shape template; by default it is chosen from the camera and the start pose.
+    fov_deg : float, optional
+        Fix the camera's field of view (degrees) instead of fitting the focal factor.
+    progress : bool
+        Show a progress bar on stderr (only when stderr is a terminal).
+    debug_dir : path-like, optional
+        Write pictures of every step there: ``fit.png`` (joints and fitted pose),
+        ``silhouette.png``, ``mesh.png`` (the fitted mesh over the picture), ``coverage.png``,
+        ``layer_<i>.png`` (each texture over a checkerboard) and ``background.png``.
+
+    Returns
+    -------
+    Character
+        Validated; ``timings`` holds the seconds of each of :data:`STEPS`.
+
+    Raises
+    ------
+    InputError
+        A missing, empty, corrupt or oversized picture or mask
+        (:class:`~charanim.errors.ImageError`), a mask or joints of another size, a bad
+        option, or a clip or joints file that cannot be read.
+    """
+    if template is not None and template not in TEMPLATES:
+        raise InputError(f"template must be one of {', '.join(TEMPLATES)}, got {template!r}")
+    debug = None if debug_dir is None else Path(debug_dir)
+    if debug is not None and debug.exists() and not debug.is_dir():
+        raise InputError(f"{debug}: the debug folder is a file")
+    enabled = bool(progress) and sys.stderr.isatty()
+    steps = _Steps(enabled, len(STEPS) + (debug is not None))
+    try:
+        with steps.step("read"):
+            image, source = _picture(picture)
+            size = (image.shape[1], image.shape[0])
+            silhouette_mask = _mask(mask, size)
+            joints = _joints(joints, size, source)
+            motion = _motion(motion)
+        with steps.step("camera"):
+            from charanim.camera import fit_camera
+
+            fit = fit_camera(joints, motion, size, fov_deg=fov_deg)
+            if not fit.converged:
+                log.warning("prepare: the camera fit did not converge (%.1f px RMS)", fit.rms_px)
+            start_pose = np.array(motion.positions[fit.start_frame], dtype=np.float64)
+            full = complete_joints(joints, fit.reprojected)
+        with steps.step("shape"):
+            from charanim.shapes import fit_shape
+
+            shape = fit_shape(image, full, fit, start_pose, mask=silhouette_mask, template=template)
+        with steps.step("layers"):
+            coverage = layer_coverage(shape, size)
+        with steps.step("textures"):
+            from charanim.textures import cut_layers
+
+            textures, background = cut_layers(image, coverage, shape.silhouette)
+            background = np.array(background, dtype=np.uint8)
+            background[..., 3] = 255
+        with steps.step("assemble"):
+            character = Character(
+                width=size[0],
+                height=size[1],
+                K=fit.K,
+                R=fit.R,
+                C=fit.C,
+                start_pose=start_pose,
+                motion_name=str(motion.name),
+                start_frame=int(fit.start_frame),
+                template=_template_name(shape.template),
+                rest_vertices=shape.rest_vertices,
+                start_vertices=shape.start_vertices,
+                triangles=shape.triangles,
+                triangle_layer=shape.triangle_layer,
+                layer_names=tuple(shape.layer_names),
+                joint_vertex=shape.joint_vertex,
+                bone_vertex=shape.bone_vertex,
+                bone_vertex_bone=shape.bone_vertex_bone,
+                bone_vertex_t=shape.bone_vertex_t,
+                vertex_bone_weights=shape.vertex_bone_weights,
+                inflation=shape.inflation,
+                textures=tuple(np.asarray(t, dtype=np.uint8) for t in textures),
+                background=background,
+                focal_factor=float(fit.focal_factor),
+                fit_rms_px=float(fit.rms_px),
+            ).validated("prepared character")
+        if debug is not None:
+            with steps.step("debug"):
+                write_debug(debug, image, full, fit, shape, coverage, character)
+    finally:
+        steps.close()
+    # Timings go into the character last, so the ``assemble`` step is counted too.
+    return Character(**{**character.__dict__, "timings": dict(steps.timings)})
+
+
+def _joints(joints: Any, size: tuple[int, int], source: str) -> Joints2D:
+    if isinstance(joints, str | os.PathLike):
+        from charanim.joints import read_joints
+
+        joints = read_joints(joints)
+    if not isinstance(joints, Joints2D):
+        raise InputError(f"joints must be a Joints2D or a file, got {type(joints).__name__}")
+    if (joints.width, joints.height) != size:
+        raise InputError(
+            f"the joints were placed on a {joints.width}x{joints.height} picture but {source} "
+            f"is {size[0]}x{size[1]}"
+        )
+    return joints
+
+
+def _motion(motion: Any) -> Any:
+    if isinstance(motion, str | os.PathLike):
+        from charanim.motion import load_motion
+
+        return load_motion(motion)
+    if not hasattr(motion, "positions") or not hasattr(motion, "name"):
+        raise InputError(f"motion must be a Motion or a BVH file, got {type(motion).__name__}")
+    return motion
+
+
+def _template_name(template: Any) -> str:
+    name = template if isinstance(template, str) else getattr(template, "name", template)
+    return str(name)
+
+
+def checkerboard(height: int, width: int, cell: int = 16) -> np.ndarray:
+    """(H, W, 3) uint8 light grey checkerboard, the backdrop transparent pixels are shown on."""
+    yy, xx = np.mgrid[:height, :width]
+    dark = ((yy // cell + xx // cell) % 2).astype(bool)
+    out = np.full((height, width, 3), 235, np.uint8)
+    out[dark] = 200
+    return out
+
+
+def over_checkerboard(rgba: np.ndarray) -> np.ndarray:
+    """(H, W, 3) uint8: a straight-alpha RGBA picture composited over :func:`checkerboard`."""
+    h, w = rgba.shape[:2]
+    a = rgba[..., 3:4].astype(np.float32) / 255.0
+    out = rgba[..., :3].astype(np.float32) * a + checkerboard(h, w).astype(np.float32) * (1 - a)
+    return np.clip(out + 0.5, 0, 255).astype(np.uint8)
+
+
+def write_debug(
+    folder: Path,
+    picture: np.ndarray,
+    joints: Joints2D,
+    fit: Any,
+    shape: Any,
+    coverage: list[np.ndarray],
+    character: Character,
+) -> list[Path]:
+    """Write the debug pictures of :func:`prepare_character` into ``folder``.
+
+    Returns
+    -------
+    list of Path
+        The files written.
+    """
+    from charanim.image import write_png
+    from charanim.overlay import fit_overlay
+
+    folder.mkdir(parents=True, exist_ok=True)
+    pictures: dict[str, np.ndarray] = {"fit.png": fit_overlay(picture, joints, fit)}
+    try:
+        from charanim.shapes import draw_mesh
+
+        pictures["mesh.png"] = np.asarray(draw_mesh(picture, shape), dtype=np.uint8)
+    except ImportError:  # pragma: no cover - draw_mesh is part of charanim.shapes
+        pass
+    sil = (np.clip(np.asarray(shape.silhouette, dtype=np.float32), 0, 1) * 255).astype(np.uint8)
+    pictures["silhouette.png"] = np.repeat(sil[..., None], 3, axis=2)
+    pictures["coverage.png"] = _coverage_picture(coverage)
+    for i, tex in enumerate(character.textures):
+        pictures[f"layer_{i}.png"] = over_checkerboard(tex)
+    pictures["background.png"] = character.background
+    written = []
+    for name, img in pictures.items():
+        write_png(folder / name, np.ascontiguousarray(img))
+        written.append(folder / name)
+    return written
+
+
+_LAYER_COLOURS: Final = np.array(
+    [[230, 80, 60], [60, 160, 230], [90, 200, 90], [230, 190, 50], [180, 90, 220]], np.float32
+)
+
+
+def _coverage_picture(coverage: list[np.ndarray]) -> np.ndarray:
+    """Every layer's coverage in its own colour, back layers drawn first."""
+    h, w = coverage[0].shape
+    out = np.full((h, w, 3), 255.0, np.float32)
+    for i in reversed(range(len(coverage))):
+        a = coverage[i][..., None]
+        out = _LAYER_COLOURS[i % len(_LAYER_COLOURS)] * a + out * (1 - a)
+    return out.astype(np.uint8)
+
+
+__all__ = [
+    "STEPS",
+    "checkerboard",
+    "complete_joints",
+    "layer_coverage",
+    "over_checkerboard",
+    "prepare_character",
+    "write_debug",
+]
