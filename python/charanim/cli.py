@@ -169,6 +169,10 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--mapping", help="JSON file mapping the clip's joints onto charanim's")
     fit.set_defaults(run=_cmd_fit)
 
+    from charanim.commands import prepare as prepare_command
+
+    prepare_command.add_parser(sub)
+
     lst = sub.add_parser("data", help="list the bundled clips and characters")
     lst.set_defaults(run=_cmd_data)
     return parser

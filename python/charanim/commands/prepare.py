@@ -1,0 +1,193 @@
+"""``charanim prepare``: prepare a character from a picture and save it as a folder.
+
+::
+
+    charanim prepare PICTURE --joints FILE --motion CLIP.bvh [--mask M.png]
+        [--template front|half|side] [--fov DEG] [--debug DIR] [--overwrite] -o CHARACTER/
+
+``PICTURE`` may also be an AnimatedDrawings character folder (``texture.png``,
+``mask.png``, ``char_cfg.yaml``) or a bundled character's name (``ad_char1``,
+``photo_skier_coco785``). The joints default to ``NAME.joints.json`` or ``joints.json``
+beside the picture (or the folder's ``char_cfg.yaml``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+from charanim.character import TEMPLATES
+
+
+@dataclass(frozen=True)
+class PrepareInputs:
+    """What ``charanim prepare`` prepares: the picture, its joints and its mask.
+
+    Attributes
+    ----------
+    picture : Path
+    joints : Joints2D
+    mask : Path or None
+    source : str
+        ``"picture"``, ``"animated-drawings"`` (a character folder) or ``"bundled"``.
+    """
+
+    picture: Path
+    joints: Any
+    mask: Path | None
+    source: str
+
+
+def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> PrepareInputs:
+    """Find the picture, joints and mask that ``charanim prepare PICTURE`` means.
+
+    Parameters
+    ----------
+    picture : str
+        A picture file, an AnimatedDrawings character folder, or a bundled character's name.
+    joints : str, optional
+        ``--joints``: overrides the folder's ``char_cfg.yaml`` or the joints file beside the
+        picture.
+    mask : str, optional
+        ``--mask``: overrides the folder's ``mask.png``.
+
+    Raises
+    ------
+    InputError
+        A missing picture (reported first), missing joints, an unreadable joints file.
+    """
+    from charanim import data
+    from charanim.adimport import is_ad_folder, read_ad_folder
+    from charanim.cli import _joints_for, _picture_arg
+    from charanim.image import image_size
+    from charanim.joints import read_joints
+
+    path = Path(picture)
+    folder = None
+    if path.is_dir():
+        folder = path
+    elif not path.exists() and picture in data.characters():
+        bundled = data.character_dir(picture)
+        folder = bundled if is_ad_folder(bundled) else None
+    if folder is not None:
+        ad = read_ad_folder(folder)
+        return PrepareInputs(
+            picture=ad.picture,
+            joints=ad.joints if joints is None else read_joints(joints),
+            mask=ad.mask if mask is None else Path(mask),
+            source="animated-drawings",
+        )
+    picture_path = _picture_arg(picture)
+    image_size(picture_path)  # a missing or broken picture is reported before the joints
+    return PrepareInputs(
+        picture=picture_path,
+        joints=read_joints(_joints_for(picture, joints)),
+        mask=None if mask is None else Path(mask),
+        source="bundled" if picture_path != path else "picture",
+    )
+
+
+def run(args: argparse.Namespace) -> int:
+    """Carry out ``charanim prepare`` (see the module's docstring); returns the exit status."""
+    from charanim.character import check_save_target, save_character
+    from charanim.cli import _motion_arg
+    from charanim.motion import load_motion
+    from charanim.prepare import prepare_character
+
+    inputs = resolve_inputs(args.picture, args.joints, args.mask)
+    check_save_target(args.output, overwrite=args.overwrite)
+    motion = load_motion(_motion_arg(args.motion))
+    character = prepare_character(
+        inputs.picture,
+        inputs.joints,
+        motion,
+        mask=inputs.mask,
+        template=args.template,
+        fov_deg=args.fov,
+        progress=not args.no_progress,
+        debug_dir=args.debug,
+    )
+    save_character(character, args.output, overwrite=args.overwrite)
+    print(summary(character, args.output))
+    if args.verbose:
+        print(timings_table(character.timings))
+    if args.debug:
+        print(f"debug pictures written to {args.debug}")
+    return 0
+
+
+def summary(character: Any, output: str | Path) -> str:
+    """The lines ``charanim prepare`` prints about the saved character."""
+    c = character
+    rms = "" if c.fit_rms_px is None else f" ({c.fit_rms_px:.1f} px RMS)"
+    return "\n".join(
+        [
+            f"character saved to {output}",
+            f"template {c.template}: {c.n_layers} layer(s) ({', '.join(c.layer_names)}), "
+            f"{len(c.rest_vertices)} vertices, {len(c.triangles)} triangles",
+            f"start pose: frame {c.start_frame} of {c.motion_name}{rms}",
+        ]
+    )
+
+
+def timings_table(timings: Any) -> str:
+    """One line per preparation step with its seconds, and the total."""
+    width = max([len(k) for k in timings] + [5])
+    lines = [f"  {name:<{width}}  {t:8.3f} s" for name, t in timings.items()]
+    lines.append(f"  {'total':<{width}}  {sum(timings.values()):8.3f} s")
+    return "time per step:\n" + "\n".join(lines)
+
+
+def add_parser(sub: Any) -> argparse.ArgumentParser:
+    """Register ``prepare`` with the ``charanim`` command's subparsers."""
+    p = sub.add_parser(
+        "prepare",
+        help="prepare a character from a picture (camera, fitted layered mesh, textures) and "
+        "save it as a folder (paper §5-§6)",
+        description="Fit the camera and start pose, fit and snap the shape template, cut the "
+        "picture into layer textures with alpha mattes and complete the background, then save "
+        "everything as a character folder that 'charanim animate' re-animates in seconds.",
+    )
+    p.add_argument(
+        "picture",
+        help="the picture, an AnimatedDrawings character folder (texture.png, mask.png, "
+        "char_cfg.yaml) or a bundled character's name",
+    )
+    p.add_argument(
+        "--joints",
+        metavar="FILE",
+        help="2D joints file (default: NAME.joints.json or joints.json beside the picture, or "
+        "the folder's char_cfg.yaml)",
+    )
+    p.add_argument("--motion", required=True, help="BVH clip (or a bundled clip's name)")
+    p.add_argument(
+        "--mask",
+        metavar="M.png",
+        help="the character's silhouette, the picture's size (default: the folder's mask.png, "
+        "the picture's alpha, or GrabCut)",
+    )
+    p.add_argument("--template", choices=TEMPLATES, help="force a shape template")
+    p.add_argument("--fov", type=float, metavar="DEG", help="fix the camera's field of view")
+    p.add_argument("--debug", metavar="DIR", help="write pictures of every step into DIR")
+    p.add_argument(
+        "--overwrite", action="store_true", help="replace a character already saved at -o"
+    )
+    p.add_argument(
+        "-o", "--output", required=True, metavar="CHARACTER/", help="the folder to save to"
+    )
+    p.add_argument("-v", "--verbose", action="store_true", help="print the time of every step")
+    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.set_defaults(run=run)
+    return p
+
+
+__all__ = ["PrepareInputs", "add_parser", "resolve_inputs", "run", "summary", "timings_table"]
+
+
+if __name__ == "__main__":  # pragma: no cover
+    from charanim.cli import main
+
+    sys.exit(main(["prepare", *sys.argv[1:]]))
