@@ -175,6 +175,10 @@ def build_parser() -> argparse.ArgumentParser:
 
     lst = sub.add_parser("data", help="list the bundled clips and characters")
     lst.set_defaults(run=_cmd_data)
+
+    from charanim.commands.animate import add_parsers as _animate_parsers
+
+    _animate_parsers(sub)  # animate, demo
     return parser
 
 

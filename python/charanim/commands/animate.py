@@ -1,0 +1,294 @@
+"""``charanim animate`` and ``charanim demo``: a character (saved, or prepared in memory from
+a picture) driven by a BVH clip (paper §7), written as a video, GIF, PNG frames, a sprite
+sheet and/or a ``charanim.rig/1`` JSON.
+
+:func:`add_parsers` registers both subcommands on the ``charanim`` parser.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Iterable, Iterator
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from charanim import data
+from charanim.errors import InputError
+
+__all__ = ["add_parsers", "cmd_animate", "cmd_demo", "parse_grid"]
+
+
+def parse_grid(text: str) -> tuple[int, int | None]:
+    """``COLSxROWS`` (or ``COLS`` / ``COLSx``: rows grow to fit) for ``--sprite-sheet``."""
+    parts = text.strip().lower().split("x")
+    try:
+        if len(parts) > 2 or not parts[0]:
+            raise ValueError
+        cols = int(parts[0])
+        rows = int(parts[1]) if len(parts) == 2 and parts[1] else None
+    except ValueError:
+        raise InputError(f"--sprite-sheet {text!r} is not COLSxROWS (e.g. 8x4)") from None
+    if cols < 1 or (rows is not None and rows < 1):
+        raise InputError(f"--sprite-sheet {text!r}: columns and rows must be at least 1")
+    return cols, rows
+
+
+def _is_frame_folder(path: str) -> bool:
+    return path.endswith(("/", "\\")) or Path(path).suffix == ""
+
+
+def _load_motion(args: argparse.Namespace) -> Any:
+    from charanim.cli import _motion_arg
+    from charanim.motion import load_motion
+
+    return load_motion(
+        _motion_arg(args.motion),
+        up_axis=getattr(args, "up_axis", None),
+        mapping=getattr(args, "mapping", None),
+    )
+
+
+def _prepare(picture: Any, joints: Any, motion: Any, mask: Any) -> Any:
+    try:
+        from charanim.prepare import prepare_character  # type: ignore[import-not-found]
+    except ImportError:
+        raise InputError(
+            "preparing a character from a picture needs charanim.prepare, which this build "
+            "does not have yet; animate a saved character folder instead"
+        ) from None
+    options = {} if mask is None else {"mask": mask}
+    return prepare_character(picture, joints, motion, **options)
+
+
+def _character(args: argparse.Namespace, motion: Any) -> Any:
+    """A saved character folder, an AnimatedDrawings folder, or a picture (+ joints)."""
+    from charanim.character import is_character_folder, load_character
+    from charanim.cli import _joints_for, _picture_arg
+
+    arg = args.character
+    path = Path(arg)
+    if path.is_dir() and is_character_folder(path):
+        if args.joints or args.mask:
+            raise InputError(f"{arg} is a prepared character: --joints and --mask do not apply")
+        return load_character(path)
+    if path.is_dir():
+        from charanim.adimport import is_ad_folder, prepare_ad_character
+
+        if is_ad_folder(path):
+            return prepare_ad_character(path, motion, **({"mask": args.mask} if args.mask else {}))
+        raise InputError(
+            f"{arg} is a folder but neither a saved character (manifest.json) nor an "
+            "AnimatedDrawings folder (texture.png, mask.png, char_cfg.yaml)"
+        )
+    picture = _picture_arg(arg)
+    if not picture.is_file():
+        raise InputError(f"no character or picture at {arg}")
+    from charanim.joints import read_joints
+
+    mask = args.mask
+    if mask is None and arg in data.characters() and not path.exists():
+        guess = data.character_dir(arg) / "mask.png"
+        mask = guess if guess.is_file() else None
+    joints = read_joints(_joints_for(arg, args.joints))
+    return _prepare(picture, joints, motion, mask)
+
+
+def _progress(frames: Iterable[np.ndarray], total: int, quiet: bool) -> Iterator[np.ndarray]:
+    from tqdm import tqdm
+
+    disable = quiet or not sys.stderr.isatty()
+    with tqdm(total=total, unit="frame", file=sys.stderr, disable=disable, leave=False) as bar:
+        for frame in frames:
+            yield frame
+            bar.update(1)
+
+
+def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> Any:
+    from charanim.video import write_video
+
+    options: dict[str, Any] = {}
+    if sheet is not None:
+        options["sprite_sheet"] = sheet
+    return write_video(
+        out,
+        _progress(anim, anim.n_frames, args.quiet),
+        fps=anim.fps,
+        transparent=args.transparent,
+        **options,
+    )
+
+
+def _export_rig(path: str, anim: Any) -> Any:
+    from charanim.image import write_png
+    from charanim.rig import export_rig
+    from charanim.skeleton import JOINTS
+
+    c = anim.character
+    meshes = anim.meshes()
+    out = Path(path)
+    textures = []
+    for k, (name, tex) in enumerate(zip(c.layer_names, c.textures, strict=True)):
+        tex_path = out.with_name(f"{out.stem}.{k}_{name}.png")
+        write_png(tex_path, tex)
+        textures.append(tex_path.name)
+    uvs = (np.asarray(c.rest_vertices) + 0.5) / np.array([c.width, c.height], dtype=np.float64)
+    joints = (
+        {name: meshes.joints[f, j].tolist() for j, name in enumerate(JOINTS)}
+        for f in range(len(meshes.joints))
+    )
+    return export_rig(
+        out,
+        triangles=c.triangles,
+        triangle_layer=c.triangle_layer,
+        layer_textures=textures,
+        uvs=np.clip(uvs, 0.0, 1.0),
+        frames_vertices=iter(meshes.vertices),
+        frames_joints=joints,
+        fps=anim.fps,
+        image_size=(c.width, c.height),
+        layer_names=list(c.layer_names),
+    )
+
+
+def _run(args: argparse.Namespace, character_from: Any) -> int:
+    from charanim.animate import animate, output_size, parse_frames
+
+    # Everything that can be checked without reading a file is checked first.
+    if args.output is None and args.export_rig is None:
+        raise InputError("nothing to write: give -o OUT and/or --export-rig OUT.json")
+    if args.fps is not None and not (np.isfinite(args.fps) and args.fps > 0):
+        raise InputError(f"--fps must be positive, got {args.fps:g}")
+    if args.blend_in < 0:
+        raise InputError(f"--blend-in must be zero or more seconds, got {args.blend_in:g}")
+    sheet = parse_grid(args.sprite_sheet) if args.sprite_sheet else None
+    if sheet is not None and (args.output is None or not args.output.lower().endswith(".png")):
+        raise InputError("--sprite-sheet needs an -o OUT.png")
+    if args.frames is not None:
+        parse_frames(args.frames, 1 << 62)  # syntax only; the clip's length comes later
+    if args.size is not None:
+        output_size(args.size, 1000, 1000)
+
+    motion = _load_motion(args)
+    character = character_from(args, motion)
+    fps: Any = args.fps
+    if fps is None and args.output is not None and _is_frame_folder(args.output):
+        fps = "clip"  # frame k of the folder is clip frame START + k STEP
+    anim = animate(
+        character,
+        motion,
+        frames=args.frames,
+        fps=fps,
+        size=args.size,
+        deformer=args.deformer,
+        blend_in=args.blend_in,
+        in_place=args.in_place,
+        transparent=args.transparent,
+        backend=args.backend,
+    )
+    start = time.perf_counter()
+    if args.export_rig:
+        rig = _export_rig(args.export_rig, anim)
+        if not args.quiet:
+            print(f"rig: {anim.n_frames} frames -> {getattr(rig, 'path', args.export_rig)}")
+    if args.output:
+        report = _write_frames(args.output, anim, args, sheet)
+        took = time.perf_counter() - start
+        if not args.quiet:
+            w, h = anim.size
+            print(
+                f"{report.n_frames} frames, {w}x{h} at {anim.fps:g} fps ({anim.deformer}) -> "
+                f"{report.path}  [{report.n_frames / max(took, 1e-9):.1f} frames/s]"
+            )
+    return 0
+
+
+def cmd_animate(args: argparse.Namespace) -> int:
+    """Run ``charanim animate``."""
+    return _run(args, _character)
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """Run ``charanim demo``: the bundled default character and clip, end to end."""
+    args.character = data.DEFAULT_CHARACTER
+    args.motion = args.motion or data.DEFAULT_MOTION
+    args.joints = args.mask = None
+    args.export_rig = getattr(args, "export_rig", None)
+    args.sprite_sheet = None
+
+    def character_from(a: argparse.Namespace, motion: Any) -> Any:
+        from charanim.adimport import prepare_ad_character
+
+        folder = data.character_dir(data.DEFAULT_CHARACTER)
+        try:
+            import charanim.prepare  # type: ignore[import-not-found] # noqa: F401
+        except ImportError:
+            return _prepare(None, None, motion, None)  # raises the explanation
+        return prepare_ad_character(folder, motion)
+
+    return _run(args, character_from)
+
+
+def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--frames", metavar="START:STOP[:STEP]", help="clip frames (STOP exclusive)")
+    p.add_argument("--size", metavar="WxH|SCALE", help="output size (default: the picture's)")
+    p.add_argument(
+        "--fps",
+        type=float,
+        help="output frame rate (default: the clip's, at most 30; a PNG folder keeps every "
+        "selected clip frame)",
+    )
+    p.add_argument(
+        "--deformer",
+        choices=["asap", "arap"],
+        default="asap",
+        help="asap: perspective-corrected triangles (paper §7, default); arap: plain ARAP",
+    )
+    p.add_argument(
+        "--blend-in", type=float, default=0.0, metavar="SECONDS", help="ease in from the picture"
+    )
+    p.add_argument("--in-place", action="store_true", help="pin the pelvis horizontally")
+    p.add_argument("--transparent", action="store_true", help="no background (alpha)")
+    p.add_argument(
+        "--backend", choices=["auto", "gpu", "cpu"], default="auto", help="renderer backend"
+    )
+    p.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
+
+
+def add_parsers(sub: Any) -> None:
+    """Add the ``animate`` and ``demo`` subcommands to ``charanim``'s subparsers."""
+    a = sub.add_parser(
+        "animate",
+        help="animate a character with a BVH clip (paper §7)",
+        description="Drive a prepared character folder, or a picture prepared on the fly, "
+        "with a motion clip. The output's suffix picks the format: .mp4, .webm, .gif, .png "
+        "(sprite sheet) or a folder of PNG frames.",
+    )
+    a.add_argument(
+        "character",
+        help="a character folder, an AnimatedDrawings folder, a picture or a bundled name",
+    )
+    a.add_argument("--joints", help="2D joints of the picture (when animating a picture)")
+    a.add_argument("--mask", help="the character's mask (when animating a picture)")
+    a.add_argument("--motion", required=True, help="BVH clip (or a bundled clip's name)")
+    a.add_argument("-o", "--output", metavar="OUT", help="video, GIF, sprite sheet or folder")
+    a.add_argument("--export-rig", metavar="OUT.json", help="also write a charanim.rig/1 file")
+    a.add_argument("--sprite-sheet", metavar="COLSxROWS", help="grid of an -o OUT.png sheet")
+    a.add_argument("--up-axis", choices=["y", "z"], help="override the clip's detected up axis")
+    a.add_argument("--mapping", help="JSON file mapping the clip's joints onto charanim's")
+    _common(a)
+    a.set_defaults(run=cmd_animate)
+
+    d = sub.add_parser(
+        "demo",
+        help=f"animate the bundled {data.DEFAULT_CHARACTER} with {data.DEFAULT_MOTION}",
+        description="Prepare the bundled default character in memory and animate it with "
+        "the default clip: the README's first command.",
+    )
+    d.add_argument("-o", "--output", default="demo.mp4", metavar="OUT", help="default demo.mp4")
+    d.add_argument("--motion", help=f"another bundled clip (default {data.DEFAULT_MOTION})")
+    _common(d)
+    d.set_defaults(run=cmd_demo)
