@@ -149,6 +149,15 @@ def test_gif_transparent_and_cleared_between_frames(tmp_path, w, h):
         assert np.abs(f[f[..., 3] == 255][:, :3].astype(int) - SQUARE).max() <= 2
 
 
+def test_gif_palette_keeps_gradients_close(tmp_path):
+    h, w = 392, 333
+    y, x = np.mgrid[0:h, 0:w]
+    f = np.stack([255 * x / w, 255 * y / h, 128 + 0 * x, 255 + 0 * x], -1).astype(np.uint8)
+    write_video(tmp_path / "g.gif", [f], fps=1)
+    got = gif_frames(tmp_path / "g.gif")[0][0]
+    assert np.abs(got[..., :3].astype(int) - f[..., :3]).mean() < 3
+
+
 def test_gif_alpha_threshold_is_128(tmp_path):
     f = np.zeros((4, 4, 4), np.uint8)
     f[..., :3] = 200
