@@ -117,7 +117,8 @@ class WriteReport:
     input_size : (width, height)
         Size of the frames given to :meth:`FrameWriter.write`.
     encode_seconds : float
-        Wall time from opening to closing the writer.
+        Wall time from opening to closing the writer (with streamed frames this includes
+        the time spent making them).
     notes : tuple of str
         Anything done to the frames that the caller should know (padding, flattening).
     """

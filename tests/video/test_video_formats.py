@@ -30,14 +30,15 @@ def near(a: np.ndarray, b: tuple[int, ...], tol: float) -> bool:
     return bool(np.abs(a.reshape(-1, a.shape[-1]).mean(axis=0) - np.array(b)).max() <= tol)
 
 
-@pytest.mark.parametrize(("w", "h"), SIZES)
+@pytest.mark.parametrize(("w", "h"), [*SIZES, (64, 49)])
 def test_mp4_h264_yuv420p_even_faststart(tmp_path, w, h):
     out = tmp_path / "clip.mp4"
     report = write_video(out, iter(clip(w, h)), fps=24)
     ew, eh = w + w % 2, h + h % 2
     assert report.size == (ew, eh) and report.input_size == (w, h)
     assert report.codec == "h264" and report.n_frames == 12 and report.seconds == 0.5
-    assert any(n.startswith("padded: 333x392 padded to 334x392") for n in report.notes) == (w % 2)
+    padded = f"padded: {w}x{h} padded to {ew}x{eh} (one pixel of background on the right/bottom)"
+    assert any(n.startswith(padded) for n in report.notes) == bool(w % 2 or h % 2)
     info = probe(out)
     assert info["codec"] == "h264" and info["pix_fmt"] == "yuv420p"
     assert (info["width"], info["height"]) == (ew, eh)
@@ -51,6 +52,8 @@ def test_mp4_h264_yuv420p_even_faststart(tmp_path, w, h):
         assert f.shape == (eh, ew, 3)
         assert near(f[inner(i, w, h)], SQUARE, 6), i
         assert near(f[: h // 4 - 3, :], BG, 6), i  # above the square: background
+    if h % 2:
+        assert near(frames[0][-1], (0, 0, 0), 15)  # the padding row
     if w % 2:
         # The padding column is black, give or take the chroma it shares with its neighbour.
         assert near(frames[0][:, -1], (0, 0, 0), 15)
