@@ -42,6 +42,7 @@ from typing import Any
 
 import cv2
 import numpy as np
+import scipy.ndimage as ndi
 from numpy.typing import NDArray
 
 from charanim.errors import InputError, NumericalError
@@ -187,7 +188,8 @@ def complete(
     Parameters
     ----------
     image : (H, W, 3) or (H, W, 4) uint8 array
-        The picture. An alpha channel is completed with Telea, whatever ``method``.
+        The picture. An alpha channel is completed with the nearest known alpha,
+        whatever ``method``.
     hole : (H, W) bool or float array
         The pixels to replace (a float mask is thresholded at 0.5). It may touch the
         picture's border and cover most of it.
@@ -240,6 +242,8 @@ def complete(
         )
     out[mask, :3] = filled[mask]
     if img.shape[2] == 4:
-        alpha = cv2.inpaint(np.ascontiguousarray(img[..., 3]), _hole_u8(mask), 3, cv2.INPAINT_TELEA)
-        out[mask, 3] = alpha[mask]
+        # Alpha takes the value of the nearest known pixel: exact on constant alpha (an
+        # opaque picture stays opaque), where Telea's gradient term would overshoot.
+        _, (iy, ix) = ndi.distance_transform_edt(mask, return_indices=True)
+        out[mask, 3] = img[iy[mask], ix[mask], 3]
     return out

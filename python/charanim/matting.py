@@ -464,5 +464,5 @@ def estimate_foreground(
     a3 = a[..., None]
     lam = _FG_PRIOR * (1.0 - a3)
     f = (a3 * (colour - (1.0 - a3) * b) + lam * f0) / (a3 * a3 + lam + 1e-12)
-    f = np.where(a3 >= 1.0, colour, f)
-    return (np.clip(f, 0.0, 1.0) * 255.0).astype(np.float32)
+    f = np.clip(f, 0.0, 1.0) * np.float32(255.0)
+    return np.where(a3 >= 1.0, img[..., :3], f).astype(np.float32)
