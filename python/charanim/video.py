@@ -38,12 +38,15 @@ folder only if that folder holds nothing but charanim frames; a folder with any 
 file is refused, never emptied.
 
 Video is encoded in-process with PyAV, whose wheels bundle FFmpeg with libx264 and
-libvpx-vp9. GIF, PNG frames and sprite sheets use only Pillow and work without PyAV.
+libvpx-vp9. Where PyAV is missing or built without the encoder, an ``ffmpeg`` executable
+that has it (imageio-ffmpeg's, or one on PATH) is fed raw frames through a pipe instead,
+with the same settings. GIF, PNG frames and sprite sheets use only Pillow.
 """
 
 from __future__ import annotations
 
 import contextlib
+import functools
 import logging
 import math
 import os
@@ -471,11 +474,12 @@ class FrameWriter:
         self._temp.path = None  # type: ignore[assignment]
 
 
-class _AVWriter(FrameWriter):
-    """MP4 (H.264) and WebM (VP9) through PyAV."""
+class _VideoWriter(FrameWriter):
+    """What MP4 and WebM writers share: codec choice, alpha rule, even-size padding."""
+
+    _folder = False
 
     def __init__(self, path: Path, **kw: Any) -> None:
-        self._av = _import_av()
         if path.suffix.lower() == ".mp4":
             self.codec, self._encoder, self._format = "h264", "libx264", "mp4"
             if kw["transparent"]:
@@ -486,21 +490,15 @@ class _AVWriter(FrameWriter):
                 )
         else:
             self.codec, self._encoder, self._format = "vp9", "libvpx-vp9", "webm"
-        if self._encoder not in self._av.codecs_available:
-            raise CharanimError(
-                f"{path}: this PyAV build has no {self._encoder} encoder; install the PyAV "
-                "wheel from PyPI (pip install --force-reinstall av), which bundles it"
-            )
-        self._container: Any = None
-        self._stream: Any = None
         self._pad = (0, 0)
+        self._pix_fmt = "yuva420p" if kw["transparent"] else "yuv420p"
+        self._options = dict(_H264_OPTIONS if self.codec == "h264" else _VP9_OPTIONS)
         super().__init__(path, **kw)
 
     def _stored_size(self, w: int, h: int) -> tuple[int, int]:
         return w + self._pad[0], h + self._pad[1]
 
     def _start(self, w: int, h: int) -> None:
-        av = self._av
         if self.codec == "h264" and (w % 2 or h % 2):
             # yuv420p halves chroma resolution, so H.264 needs even sizes.
             self._pad = (w % 2, h % 2)
@@ -509,6 +507,38 @@ class _AVWriter(FrameWriter):
                 "on the right/bottom) because H.264 yuv420p needs even sizes"
             )
             _log.info("%s: %s", self.path, self._notes[-1])
+        self._open(w + self._pad[0], h + self._pad[1])
+
+    def _pixels(self, frame: np.ndarray) -> np.ndarray:
+        """(H, W, 4) RGBA for transparent output, else (H', W', 3) RGB padded to even."""
+        if self.transparent:
+            return frame
+        rgb = self._rgb(frame)
+        if self._pad != (0, 0):
+            h, w = rgb.shape[:2]
+            padded = np.empty((h + self._pad[1], w + self._pad[0], 3), np.uint8)
+            padded[...] = self.background
+            padded[:h, :w] = rgb
+            rgb = padded
+        return rgb
+
+    def _open(self, w: int, h: int) -> None:
+        raise NotImplementedError
+
+
+class _AVWriter(_VideoWriter):
+    """MP4 (H.264) and WebM (VP9) in-process through PyAV."""
+
+    def __init__(self, path: Path, **kw: Any) -> None:
+        import av
+
+        self._av = av
+        self._container: Any = None
+        self._stream: Any = None
+        super().__init__(path, **kw)
+
+    def _open(self, w: int, h: int) -> None:
+        av = self._av
         options = {"movflags": "+faststart"} if self._format == "mp4" else {}
         try:
             container = av.open(
@@ -519,9 +549,9 @@ class _AVWriter(FrameWriter):
         self._container = container
         self._temp.closers.append(container.close)
         stream = container.add_stream(self._encoder, rate=self.fps)
-        stream.width, stream.height = w + self._pad[0], h + self._pad[1]
-        stream.pix_fmt = "yuva420p" if self.transparent else "yuv420p"
-        stream.options = dict(_H264_OPTIONS if self.codec == "h264" else _VP9_OPTIONS)
+        stream.width, stream.height = w, h
+        stream.pix_fmt = self._pix_fmt
+        stream.options = self._options
         if self.codec == "vp9":
             stream.bit_rate = 0
         cc = stream.codec_context
@@ -533,19 +563,10 @@ class _AVWriter(FrameWriter):
 
     def _write(self, frame: np.ndarray) -> None:
         av = self._av
-        if self.transparent:
-            vf = av.VideoFrame.from_ndarray(frame, format="rgba")
-        else:
-            rgb = self._rgb(frame)
-            if self._pad != (0, 0):
-                h, w = rgb.shape[:2]
-                padded = np.empty((h + self._pad[1], w + self._pad[0], 3), np.uint8)
-                padded[...] = self.background
-                padded[:h, :w] = rgb
-                rgb = padded
-            vf = av.VideoFrame.from_ndarray(rgb, format="rgb24")
+        pixels = self._pixels(frame)
+        vf = av.VideoFrame.from_ndarray(pixels, format="rgba" if self.transparent else "rgb24")
         vf = vf.reformat(
-            format=self._stream.pix_fmt,
+            format=self._pix_fmt,
             dst_colorspace=av.video.reformatter.Colorspace.ITU709,
             dst_color_range=av.video.reformatter.ColorRange.MPEG,
         )
@@ -567,6 +588,115 @@ class _AVWriter(FrameWriter):
         except self._av.FFmpegError as exc:
             raise CharanimError(f"{self.path}: finishing the file failed: {exc}") from exc
         self._temp.closers.clear()
+
+
+class _FFmpegWriter(_VideoWriter):
+    """The fallback when PyAV is missing or lacks the encoder: an ``ffmpeg`` executable
+    (imageio-ffmpeg's, or one on PATH) fed raw frames through a pipe, with the same
+    encoder settings and tags as :class:`_AVWriter`."""
+
+    def __init__(self, path: Path, *, encoder_exe: str, **kw: Any) -> None:
+        self._exe = encoder_exe
+        self._proc: Any = None
+        self._stderr: Any = None
+        super().__init__(path, **kw)
+
+    def _open(self, w: int, h: int) -> None:
+        import subprocess
+        import tempfile
+
+        opts = [a for k, v in self._options.items() for a in (f"-{k}", v)]
+        cmd = [
+            self._exe, "-hide_banner", "-loglevel", "error", "-y",
+            "-f", "rawvideo", "-pix_fmt", "rgba" if self.transparent else "rgb24",
+            "-s", f"{w}x{h}", "-framerate", str(self.fps), "-i", "pipe:0",
+            "-vf", f"scale=out_color_matrix=bt709:out_range=tv,format={self._pix_fmt}",
+            "-c:v", self._encoder, *opts,
+            "-colorspace", "bt709", "-color_primaries", "bt709", "-color_trc", "bt709",
+            "-color_range", "tv",
+            *(["-movflags", "+faststart"] if self._format == "mp4" else []),
+            "-f", self._format, os.fspath(self._temp.path),
+        ]  # fmt: skip
+        # A file, not a pipe, so that a chatty ffmpeg never blocks; closed in _finish/discard.
+        self._stderr = tempfile.TemporaryFile()  # noqa: SIM115
+        self._proc = subprocess.Popen(
+            cmd, stdin=subprocess.PIPE, stdout=subprocess.DEVNULL, stderr=self._stderr
+        )
+        proc = self._proc
+        self._temp.closers += [proc.kill, proc.stdin.close, proc.wait, self._stderr.close]
+
+    def _failed(self) -> CharanimError:
+        self._proc.wait()
+        self._stderr.seek(0)
+        tail = self._stderr.read().decode(errors="replace").strip().splitlines()[-3:]
+        return CharanimError(
+            f"{self.path}: ffmpeg ({self._encoder}) failed with exit code "
+            f"{self._proc.returncode}: {' | '.join(tail) or 'no message'}"
+        )
+
+    def _write(self, frame: np.ndarray) -> None:
+        try:
+            self._proc.stdin.write(self._pixels(frame).tobytes())
+        except (BrokenPipeError, OSError) as exc:
+            raise self._failed() from exc
+
+    def _finish(self) -> None:
+        with contextlib.suppress(OSError):  # a dead ffmpeg is reported just below
+            self._proc.stdin.close()
+        if self._proc.wait() != 0:
+            raise self._failed()
+        self._stderr.close()
+        self._temp.closers.clear()
+
+
+def _pyav_has(encoder: str) -> bool:
+    try:
+        import av
+    except ImportError:
+        return False
+    return encoder in av.codecs_available
+
+
+@functools.cache
+def _ffmpeg_with(encoder: str) -> str | None:
+    """An ffmpeg executable that has ``encoder``: imageio-ffmpeg's, else one on PATH."""
+    import shutil
+    import subprocess
+
+    candidates = []
+    try:
+        import imageio_ffmpeg
+
+        candidates.append(imageio_ffmpeg.get_ffmpeg_exe())
+    except (ImportError, RuntimeError):
+        pass
+    if (on_path := shutil.which("ffmpeg")) is not None:
+        candidates.append(on_path)
+    for exe in candidates:
+        try:
+            out = subprocess.run(
+                [exe, "-hide_banner", "-encoders"], capture_output=True, timeout=30, check=True
+            ).stdout.decode(errors="replace")
+        except (OSError, subprocess.SubprocessError):
+            continue
+        if re.search(rf"\s{re.escape(encoder)}\s", out):
+            return exe
+    return None
+
+
+def _video_writer(path: Path, suffix: str, kw: dict[str, Any]) -> FrameWriter:
+    encoder = "libx264" if suffix == ".mp4" else "libvpx-vp9"
+    if _pyav_has(encoder):
+        return _AVWriter(path, **kw)
+    exe = _ffmpeg_with(encoder)
+    if exe is not None:
+        _log.info("%s: PyAV has no %s; encoding with %s", path, encoder, exe)
+        return _FFmpegWriter(path, encoder_exe=exe, **kw)
+    raise CharanimError(
+        f"{path}: no {encoder} encoder: PyAV is missing or built without it, and no ffmpeg "
+        "with it was found; pip install av (its wheels bundle libx264 and libvpx-vp9), or "
+        "write .gif or PNG frames, which need neither"
+    )
 
 
 class _GifWriter(FrameWriter):
@@ -759,17 +889,6 @@ class _PngFolderWriter(FrameWriter):
         self._temp.path = None  # type: ignore[assignment]
 
 
-def _import_av() -> Any:
-    try:
-        import av
-    except ImportError as exc:  # pragma: no cover - av is a dependency
-        raise CharanimError(
-            "writing .mp4/.webm needs PyAV (pip install av); .gif, .png sprite sheets and "
-            "PNG folders work without it"
-        ) from exc
-    return av
-
-
 # --------------------------------------------------------------------------------------
 # public API
 
@@ -828,7 +947,7 @@ def open_writer(
     if sprite_sheet is not None and kind != ".png":
         raise InputError(f"{p}: sprite_sheet needs a .png output, not {kind}")
     if kind in (".mp4", ".webm"):
-        return _AVWriter(p, **kw)
+        return _video_writer(p, kind, kw)
     if kind == ".gif":
         return _GifWriter(p, **kw)
     if kind == ".png":
