@@ -33,7 +33,7 @@ from charanim.character import Character
 from charanim.errors import InputError
 from charanim.motion import Motion
 from charanim.render import BACKENDS, MAX_SIDE
-from charanim.skeleton import JOINTS
+from charanim.skeleton import INDEX, JOINTS
 
 __all__ = [
     "DEFORMERS",
@@ -126,6 +126,7 @@ def animate(
     blend_in: float = 0.0,
     in_place: bool = False,
     align: bool | None = None,
+    anchor: bool = True,
     transparent: bool = False,
     backend: str = "auto",
 ) -> Animation:
@@ -154,12 +155,17 @@ def animate(
         Seconds over which the pose eases from the picture's ``X_o`` into the clip
         (:func:`~charanim.animate.clip.blend_in`); 0 starts on the clip's first frame.
     in_place : bool
-        Pin the pelvis horizontally at its position in the first selected frame (root
-        motion is kept by default).
+        Pin the pelvis horizontally at its position in the first frame (with ``anchor``,
+        the picture's); root motion is kept by default.
     align : bool or None
         Move the clip onto ``X_o`` (yaw, scale and translation of its first selected frame,
         :func:`~charanim.animate.clip.align_to_pose`). ``None``: only when the clip is not
         the one the start pose was taken from.
+    anchor : bool
+        Start where the picture is: move the clip horizontally so that its first selected
+        frame's pelvis stands under ``X_o``'s (no move when the selection starts at the start
+        frame of the same clip). False leaves the clip where it is in the camera's world
+        (for comparisons with a ground-truth projection of the clip).
     transparent : bool
         Frames without the background, alpha = coverage.
     backend : {"auto", "gpu", "cpu"}
@@ -204,6 +210,10 @@ def animate(
 
     if align or (align is None and not _same_clip(character, motion)):
         X = align_to_pose(X, character.start_pose)
+    if anchor:
+        shift = character.start_pose[INDEX["pelvis"]] - X[0, INDEX["pelvis"]]
+        shift[1] = 0.0  # horizontally: the clip keeps its own height above the floor
+        X = X + shift
     if in_place:
         X = pin_root(X)
     source = sel.start + sel.step * np.arange(len(X), dtype=np.float64)

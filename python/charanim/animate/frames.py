@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from charanim.animate.order import DepthOrder
-from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder
+from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, guard_targets
 from charanim.character import Character
 from charanim.deform import Deformer
 from charanim.errors import InputError
@@ -125,6 +125,7 @@ class Animation:
             c.start_vertices, c.start_pose, c.K, c.R, c.C, c.vertex_bone_weights, c.inflation
         )
         self._order = DepthOrder(c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices))
+        self._rest_triangles = np.asarray(c.start_vertices, np.float64)[c.triangles]
         self._solver: Deformer | None = None
         self._renderer: Any = None
 
@@ -174,6 +175,7 @@ class Animation:
         handles = self.handle_targets(X)
         if self.deformer == "asap":
             targets = self._builder.project(lifted)[:, self.character.triangles]
+            targets = guard_targets(targets, self._rest_triangles)
             vertices = self._deformer().solve_many(handles, targets)
         else:
             vertices = self._deformer().solve_many(handles)

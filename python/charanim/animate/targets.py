@@ -55,7 +55,7 @@ BONE_CHILD = np.array([INDEX[c] for _, c in BONES], dtype=np.int64)
 _PARALLEL = 1e-6  # |sin| below which a cross product is taken as degenerate
 _GRAZING = 0.05  # cos of the steepest ray/plane-normal angle used when inflating along the ray
 
-__all__ = ["BONE_CHILD", "BONE_PARENT", "TargetBuilder", "bone_frames"]
+__all__ = ["BONE_CHILD", "BONE_PARENT", "TargetBuilder", "bone_frames", "guard_targets"]
 
 
 def bone_frames(poses: ArrayLike, C: ArrayLike, R: ArrayLike) -> tuple[F64, F64]:
@@ -254,3 +254,37 @@ class TargetBuilder:
             Corner positions in picture pixels, ready for ``Deformer.solve_many``.
         """
         return self.project(self.lift(poses))[:, np.asarray(triangles)]
+
+
+def guard_targets(targets: ArrayLike, rest: ArrayLike, max_scale: float = 4.0) -> F64:
+    """Replace unusable targets by the rest triangle (ARAP for that triangle).
+
+    The deformer fits a target by rotation only, so a target that is mirrored (its
+    signed area has the other sign than the rest triangle's) or whose area changed by
+    more than ``max_scale``² cannot be honoured; these come from vertices of one triangle
+    carried by bones that moved far apart (a coarse bone assignment), not from perspective.
+
+    Parameters
+    ----------
+    targets : (F, T, 3, 2) float array
+    rest : (T, 3, 2) float array
+        The triangles of ``T_o``.
+    max_scale : float
+        Largest accepted linear scale change.
+
+    Returns
+    -------
+    (F, T, 3, 2) float array
+    """
+    f = np.array(targets, dtype=np.float64)
+    r = np.asarray(rest, dtype=np.float64)
+    ratio = _signed_area(f) / _signed_area(r)[None]
+    bad = ~((ratio > max_scale**-2) & (ratio < max_scale**2))
+    if bad.any():
+        f[bad] = np.broadcast_to(r, f.shape)[bad]
+    return f
+
+
+def _signed_area(p: F64) -> F64:
+    e1, e2 = p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :]
+    return e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]

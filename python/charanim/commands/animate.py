@@ -186,6 +186,7 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         deformer=args.deformer,
         blend_in=args.blend_in,
         in_place=args.in_place,
+        anchor=not args.no_anchor,
         transparent=args.transparent,
         backend=args.backend,
     )
@@ -251,6 +252,11 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--blend-in", type=float, default=0.0, metavar="SECONDS", help="ease in from the picture"
     )
     p.add_argument("--in-place", action="store_true", help="pin the pelvis horizontally")
+    p.add_argument(
+        "--no-anchor",
+        action="store_true",
+        help="leave the clip where it is instead of starting it at the picture's position",
+    )
     p.add_argument("--transparent", action="store_true", help="no background (alpha)")
     p.add_argument(
         "--backend", choices=["auto", "gpu", "cpu"], default="auto", help="renderer backend"
