@@ -217,7 +217,7 @@ def limb_character(
     q = index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]
     T = np.concatenate([np.stack([q[0], q[1], q[2]], -1), np.stack([q[0], q[2], q[3]], -1)])
     T = _orient(V, T.reshape(-1, 3).astype(np.int64))
-    k = [i for i, bone in enumerate(BONES) if bone == ("l_elbow", "l_wrist")][0]
+    k = next(i for i, bone in enumerate(BONES) if bone == ("l_elbow", "l_wrist"))
     W = np.zeros((len(V), len(BONES)))
     W[:, k] = 1.0
     alpha = np.zeros(len(V))

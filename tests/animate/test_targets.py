@@ -5,12 +5,13 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from scipy.spatial.transform import Rotation
-from synth import clip, strip_figure
+from synth import clip, limb_character, strip_figure
 
 from charanim.animate import TargetBuilder, bone_frames
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, guard_targets
 from charanim.camera.model import project
 from charanim.errors import InputError
+from charanim.skeleton import INDEX
 
 
 def builder(char, inflate="ray", inflation=True):
@@ -89,12 +90,12 @@ def test_similarity_about_the_camera_carries_f_prime_exactly(figure, seed):
 
 
 def test_translation_carries_the_bone_axes_exactly(figure):
-    """Under any rigid motion, points on a bone's axis follow it exactly (only the plane's
-    turn about the axis, towards the new camera direction, is not rigid)."""
+    """Under any rigid motion, uninflated points on a bone's axis follow it exactly (only
+    the plane's turn about the axis, towards the new camera direction, is not rigid)."""
     rot = Rotation.from_rotvec([0.1, 0.5, -0.2]).as_matrix()
     shift = np.array([3.0, -1.0, 4.0])
     X = figure.start_pose @ rot.T + shift
-    b = builder(figure)
+    b = builder(figure, inflation=False)
     axis_vertices = np.asarray(figure.bone_vertex)
     start = b.lift(figure.start_pose[None])[0][axis_vertices]
     k = figure.bone_vertex_bone
@@ -129,29 +130,25 @@ def test_bone_pointing_at_the_camera_falls_back_to_a_stable_frame(figure):
 
 
 def test_inflation_avoids_the_cardboard_effect():
-    """At a grazing angle a flat limb collapses to a sliver; the inflated one keeps depth
-    across the limb, so its projected triangles keep more area (paper Fig. 5, right)."""
-    from synth import limb_character
-
-    from charanim.skeleton import INDEX
-
+    """A forearm turned 85 degrees towards the camera: the flat template's targets collapse
+    to slivers (area ~ cos 85° of the rest), the inflated one's bulge stays visible, so its
+    targets keep more than twice the area (paper Fig. 5, right)."""
     areas = {}
     for inflate in (False, True):
         char, _ = limb_character(inflate=inflate)
         X = char.start_pose.copy()
         e, w = INDEX["l_elbow"], INDEX["l_wrist"]
-        # Turn the forearm about its own axis... no: about the x axis through the elbow by
-        # 85 degrees, so the strip's plane is seen edge-on by the flat model.
         th = np.radians(85.0)
-        rot = np.array([[1, 0, 0], [0, np.cos(th), -np.sin(th)], [0, np.sin(th), np.cos(th)]])
-        b = builder(char)
-        lifted = b.lift(char.start_pose[None])[0]
-        moved = X[e] + (lifted - X[e]) @ rot.T
-        p = project(char.P, moved)[char.triangles]
+        rot = np.array([[np.cos(th), 0, -np.sin(th)], [0, 1, 0], [np.sin(th), 0, np.cos(th)]])
+        X[w] = X[e] + rot @ (X[w] - X[e])
+        p = builder(char).targets(X[None], char.triangles)[0]
         e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
         areas[inflate] = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
-        assert X[w][1] == 0.0
-    assert areas[True] > 3 * areas[False]
+    rest = char.start_vertices[char.triangles]
+    e1, e2 = rest[:, 1] - rest[:, 0], rest[:, 2] - rest[:, 0]
+    rest_area = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
+    assert areas[False] < 0.15 * rest_area
+    assert areas[True] > 2 * areas[False]  # measured: 0.07 vs 0.16 of the rest area
 
 
 def test_guard_replaces_mirrored_targets():
@@ -166,8 +163,14 @@ def test_guard_replaces_mirrored_targets():
 
 def test_builder_rejects_bad_input(figure):
     with pytest.raises(InputError, match=r"start_pose must have shape \(16, 3\)"):
-        TargetBuilder(figure.start_vertices, figure.start_pose[:3], figure.K, figure.R,
-                      figure.C, figure.vertex_bone_weights)
+        TargetBuilder(
+            figure.start_vertices,
+            figure.start_pose[:3],
+            figure.K,
+            figure.R,
+            figure.C,
+            figure.vertex_bone_weights,
+        )
     w = figure.vertex_bone_weights.copy()
     w[7] *= 2
     with pytest.raises(InputError, match="vertex_bone_weights row 7 sums to 2"):
