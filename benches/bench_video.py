@@ -1,6 +1,7 @@
 """Encoder-alone floor: time per frame to write a clip at 720p and 1080p as MP4 (H.264),
 WebM (VP9, opaque and with alpha), GIF and a PNG folder, from frames made beforehand.
-The animation pipeline's per-frame time is compared against this.
+The animation pipeline's per-frame time is compared against this. "cpu ms" is the
+process's CPU time per frame (all encoder threads), steadier than wall time on a busy box.
 ``python benches/bench_video.py [--frames N]`` or ``benches/run.py video``.
 """
 
@@ -68,7 +69,7 @@ def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--frames", type=int, default=24, help="frames per clip (default 24)")
     args = parser.parse_args(argv)
-    head = f"{'size':>10} {'output':>13} {'codec':>6} {'ms/frame':>9} {'MB':>7}"
+    head = f"{'size':>10} {'output':>13} {'codec':>6} {'ms/frame':>9} {'cpu ms':>7} {'MB':>7}"
     print(f"{head}  (cores: {os.cpu_count()})")
     for w, h in SIZES:
         alpha_clip = frames(w, h, args.frames)
@@ -77,13 +78,17 @@ def main(argv: list[str] | None = None) -> None:
             with tempfile.TemporaryDirectory() as tmp:
                 path = Path(tmp) / name
                 clip = alpha_clip if transparent else opaque_clip
-                start = time.perf_counter()
+                start, cpu = time.perf_counter(), time.process_time()
                 report = write_video(path, iter(clip), fps=24, transparent=transparent)
                 elapsed = time.perf_counter() - start
+                cpu = time.process_time() - cpu
                 files = [path] if path.is_file() else list(path.iterdir())
                 mb = sum(p.stat().st_size for p in files) / 1e6
-            ms = 1000 * elapsed / report.n_frames
-            print(f"{w:>5}x{h:<4} {name:>13} {report.codec:>6} {ms:>9.1f} {mb:>7.2f}", flush=True)
+            ms, cpu_ms = (1000 * t / report.n_frames for t in (elapsed, cpu))
+            print(
+                f"{w:>5}x{h:<4} {name:>13} {report.codec:>6} {ms:>9.1f} {cpu_ms:>7.1f} {mb:>7.2f}",
+                flush=True,
+            )
 
 
 if __name__ == "__main__":
