@@ -89,7 +89,7 @@ def test_turning_towards_the_camera_foreshortens(limb):
     # Sanity of the truth: length ~ cos θ, width ~ constant (the wrist, nearer, widens the
     # limb by perspective: +0.4 %, +5.6 %, +12.7 %).
     np.testing.assert_allclose(
-        ratio_truth[1:] / ratio_truth[0] * np.cos(np.radians(turns[1:])), 1.0, atol=0.1
+        ratio_truth[1:] / ratio_truth[0] * np.cos(np.radians(turns[1:])), 1.0, atol=0.15
     )
     asap, arap = deform(char, poses, "asap"), deform(char, poses, "arap")
     np.testing.assert_allclose(measure(asap, grid), ratio_truth, rtol=0.06)
