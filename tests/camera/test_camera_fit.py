@@ -6,9 +6,16 @@ import json
 
 import numpy as np
 import pytest
-from camera_synth import clips, mirror_distance, picture, pose_error, random_camera
+from camera_synth import clips, look_at, mirror_distance, picture, pose_error, random_camera
 
 from charanim.camera import CameraFit, fit_camera, project
+from charanim.camera.fit import DEFAULT_FOCAL_PRIOR, _focal_prior
+from charanim.camera.model import (
+    base_focal,
+    effective_fov_deg,
+    euler_from_rotation,
+    residuals_and_jacobian,
+)
 from charanim.errors import InputError
 from charanim.skeleton import INDEX, JOINTS, MIRROR
 
@@ -19,14 +26,24 @@ def _clip(name="walk_cmu131_01"):
     return clips()[name]
 
 
-def test_noise_free_single_frame_recovers_p_exactly():
+def _cost(fit):
+    """The (linear-loss) cost the fit minimised: squared error times the focal prior's factor
+    (a landscape picture, so the prior's centre is f = 1)."""
+    sq = len(fit.joints_used) * fit.rms_px**2
+    return sq * (1 + fit.focal_prior**2 * np.log(fit.focal_factor) ** 2)
+
+
+@pytest.mark.parametrize("focal_prior", [DEFAULT_FOCAL_PRIOR, 0.0])
+def test_noise_free_single_frame_recovers_p_exactly(focal_prior):
+    """The focal prior is relative to the squared error, so it vanishes on an exact fit: the
+    field of view (20–60°) is recovered exactly with it and without it."""
     rng = np.random.default_rng(0)
     for name in ("walk_cmu131_01", "dab_fair", "jump_fair"):
         clip = _clip(name)
         pose = clip[len(clip) // 3]
         P, info = random_camera(rng, pose)
         x = project(P, pose)
-        fit = fit_camera(x, pose, SIZE)
+        fit = fit_camera(x, pose, SIZE, focal_prior=focal_prior)
         assert isinstance(fit, CameraFit)
         assert fit.converged
         assert fit.rms_px < 1e-6
@@ -60,13 +77,20 @@ def test_200_random_cameras_recover_pose_and_reach_the_noise_level():
 
 
 def test_start_frame_is_the_argmin_of_frame_rms():
+    """Without the focal prior the start frame is the arg-min of the RMS; with it, the frame
+    of least cost (the RMS leaves the prior out, so only their RMS values are compared)."""
     rng = np.random.default_rng(5)
     clip = _clip("dab_fair")
     obs, *_ = picture(rng, clip[40])
-    fit = fit_camera(obs, clip, SIZE, check_swap=False)
+    fit = fit_camera(obs, clip, SIZE, check_swap=False, focal_prior=0.0)
     assert fit.frame_rms_px.shape == (len(clip),)
     assert fit.start_frame == int(np.argmin(fit.frame_rms_px))
     assert fit.frame_rms_px[fit.start_frame] == pytest.approx(fit.rms_px)
+    fit = fit_camera(obs, clip, SIZE, check_swap=False)
+    assert fit.frame_rms_px[fit.start_frame] == pytest.approx(fit.rms_px)
+    np.testing.assert_allclose(
+        fit.rms_px, np.sqrt(np.mean(np.square(list(fit.per_joint_px.values())))), rtol=1e-9
+    )
 
 
 def test_staged_search_finds_the_exhaustive_optimum():
@@ -82,10 +106,101 @@ def test_staged_search_finds_the_exhaustive_optimum():
         obs, *_ = picture(rng, clip[int(rng.integers(len(clip)))])
         fast = fit_camera(obs, clip, SIZE, check_swap=False)
         full = fit_camera(obs, clip, SIZE, check_swap=False, exhaustive=True)
-        assert full.start_frame == int(np.argmin(full.frame_rms_px))
-        assert full.rms_px <= fast.rms_px * (1 + 1e-6) + 1e-9
-        agree += fast.rms_px <= 1.01 * full.rms_px
+        assert full.frame_rms_px[full.start_frame] == pytest.approx(full.rms_px)
+        # Both minimise the squared error times the focal prior's factor.
+        assert _cost(full) <= _cost(fast) * (1 + 1e-6) + 1e-9
+        agree += _cost(fast) <= 1.01**2 * _cost(full)
     assert agree >= 0.9 * n, f"{agree}/{n}"
+
+
+def test_focal_prior_jacobian_matches_finite_differences():
+    """The prior's residual κ log(f / f0) √D depends on every parameter through the data cost
+    D; its analytic Jacobian against central differences."""
+    rng = np.random.default_rng(15)
+    clip = _clip("jump_fair")
+    pose = clip[10]
+    obs = picture(rng, pose)[0]
+    d0, pp = base_focal(SIZE[0]), ((SIZE[0] - 1) / 2, (SIZE[1] - 1) / 2)
+    _, info = random_camera(rng, pose)
+    p = np.array([[1.7, *euler_from_rotation(info["R"]), *info["C"]]])
+    X = pose[None]
+    prior = _focal_prior(0.5, 1.3)
+
+    def data(q):
+        r, jac, _ = residuals_and_jacobian(q, X, obs, d0, pp)
+        return np.sum(r * r, axis=(1, 2)), np.einsum("bkij,bij->bk", jac, r)
+
+    D, g = data(p)
+    rp, Jp = prior(p, D, g)
+    assert rp[0, 0] == pytest.approx(0.5 * np.log(1.7 / 1.3) * np.sqrt(D[0]))
+    for k in range(7):
+        h = 1e-6 * max(1.0, abs(p[0, k]))
+        hi, lo = p.copy(), p.copy()
+        hi[0, k] += h
+        lo[0, k] -= h
+        fd = (prior(hi, data(hi)[0], None)[0] - prior(lo, data(lo)[0], None)[0]) / (2 * h)
+        assert Jp[0, k, 0] == pytest.approx(fd[0, 0], rel=1e-5, abs=1e-6 * np.abs(Jp).max())
+
+
+def test_focal_prior_settles_the_depth_focal_ambiguity():
+    """A figure 20 heights away (true field of view 6°) with 2 % noise: perspective is too weak
+    to tell the focal length, so the free fit wanders along the depth/focal ambiguity (it may
+    not converge); with the prior it converges near the paper's 22.5° and fits as well."""
+    rng = np.random.default_rng(14)
+    clip = _clip()
+    W, H = SIZE
+    for _ in range(6):
+        frame = int(rng.integers(len(clip)))
+        pose = clip[frame]
+        delta = W / (2 * np.tan(np.radians(6.0) / 2))
+        h3 = np.ptp(pose[:, 1])
+        centre = 0.5 * (pose.min(0) + pose.max(0))
+        yaw = rng.uniform(0, 2 * np.pi)
+        eye = centre + delta * h3 / (0.5 * H) * np.array([np.sin(yaw), 0.1, np.cos(yaw)])
+        R = look_at(eye, centre)
+        K = np.array([[delta, 0, (W - 1) / 2], [0, delta, (H - 1) / 2], [0, 0, 1]])
+        x = project(K @ np.hstack([R, -(R @ eye)[:, None]]), pose)
+        noise = rng.normal(size=x.shape) * 0.02 * np.ptp(x[:, 1])
+        fit = fit_camera(x + noise, clip, SIZE, check_swap=False)
+        assert fit.converged
+        assert 15.0 < fit.fov_deg < 30.0
+        assert fit.rms_px <= 1.5 * np.sqrt(np.mean(np.sum(noise**2, axis=1)))
+        assert pose_error(clip[fit.start_frame], pose) < 0.10
+
+
+CHARACTERS = (
+    "ad_char1",
+    "ad_char2",
+    "ad_char4",
+    "photo_skier_coco785",
+    "photo_street_man_usgov",
+)
+
+
+@pytest.mark.parametrize("clip_name", ["zombie_walk_fair", "jumping_jacks_cmu14", "dab_fair"])
+@pytest.mark.parametrize("character", CHARACTERS)
+def test_bundled_characters_get_plausible_cameras(character, clip_name):
+    """The bundled pictures with their hand-placed joints: the fit converges to a camera whose
+    field of view across the picture's longer side is 8–80°, with the figure in front of it
+    no nearer than half its height and no farther than 50 heights. (Without the focal prior
+    these include a 4° camera 70 heights away that does not converge, a 113° fisheye and a
+    camera 0.16 heights from the nearest joint.)"""
+    from charanim import data
+    from charanim.joints import read_joints
+    from charanim.motion import load_motion
+
+    joints = read_joints(data.character_joints(character))
+    motion = load_motion(data.motion_path(clip_name))
+    fit = fit_camera(joints, motion, check_swap=False)
+    assert fit.converged
+    W, H = joints.width, joints.height
+    long_fov = effective_fov_deg(fit.focal_factor * W / max(W, H), 22.5)
+    assert 8.0 <= long_fov <= 80.0
+    pose = motion.positions[fit.start_frame]
+    height = np.ptp(pose[:, 1])
+    depth = (pose - fit.C) @ fit.R[2]
+    assert depth.min() >= 0.5 * height
+    assert np.linalg.norm(fit.C - pose.mean(0)) <= 50 * height
 
 
 def test_left_right_swap_is_suspected():
@@ -129,6 +244,7 @@ def test_fixed_fov_is_honoured_exactly():
     fit = fit_camera(obs, clip, SIZE, fov_deg=35.0, check_swap=False)
     assert fit.fov_deg == 35.0
     assert fit.focal_factor == 1.0
+    assert fit.focal_prior == 0.0
     assert fit.K[0, 0] == SIZE[0] / (2 * np.tan(np.radians(35.0) / 2))
     # Noise-free with the true FOV: exact again, with 6 unknowns.
     pose = clip[20]
@@ -166,8 +282,14 @@ def test_inactive_joints_are_ignored(how):
     assert set(a.reprojected) == set(JOINTS)
 
 
+@pytest.mark.parametrize("focal_prior", [0.0, DEFAULT_FOCAL_PRIOR])
 @pytest.mark.parametrize("loss", ["huber", "soft_l1"])
-def test_robust_loss_survives_a_misplaced_joint(loss):
+def test_robust_loss_survives_a_misplaced_joint(loss, focal_prior):
+    """Without the focal prior the robust fit reaches the noise level (1.5x) on the other
+    joints. The prior, relative to the robust cost that the misplaced joint inflates, pulls
+    these low-noise (1 %) pictures taken at 20–60° towards 22.5°, so there the bound is 2.5x;
+    either way the robust loss must beat the linear one."""
+    bound = 1.5 if focal_prior == 0 else 2.5
     rng = np.random.default_rng(6)
     clip = _clip("dance_rokoko_jesse")
     wins = 0
@@ -177,15 +299,16 @@ def test_robust_loss_survives_a_misplaced_joint(loss):
         obs, _, noise_rms, fig_px = picture(rng, clip[f], noise_frac=0.01)
         bad = obs.copy()
         bad[INDEX["l_wrist"]] += [0.3 * fig_px, 0.0]
-        lin = fit_camera(bad, clip, SIZE, check_swap=False)
-        rob = fit_camera(bad, clip, SIZE, loss=loss, check_swap=False)
+        kw = {"check_swap": False, "focal_prior": focal_prior}
+        lin = fit_camera(bad, clip, SIZE, **kw)
+        rob = fit_camera(bad, clip, SIZE, loss=loss, **kw)
         assert rob.loss == loss
 
         def rest(fit):
             return np.sqrt(np.mean([v**2 for k, v in fit.per_joint_px.items() if k != "l_wrist"]))
 
         recovered = pose_error(clip[rob.start_frame], clip[f]) < 0.10
-        wins += recovered and rest(rob) < rest(lin) and rest(rob) <= 1.5 * noise_rms
+        wins += recovered and rest(rob) < rest(lin) and rest(rob) <= bound * noise_rms
     assert wins >= 0.9 * cases, f"{wins}/{cases}"
 
 
@@ -217,8 +340,9 @@ def test_to_json_contract():
     fit = fit_camera(obs, clip, SIZE)
     out = fit.to_json()
     for key in ("start_frame", "P", "K", "R", "C", "focal_factor", "rms_px", "converged",
-                "per_joint_px", "reprojected"):  # fmt: skip
+                "per_joint_px", "reprojected", "focal_prior"):  # fmt: skip
         assert key in out
+    assert out["focal_prior"] == DEFAULT_FOCAL_PRIOR
     json.dumps(out)
     assert np.array(out["P"]).shape == (3, 4)
     np.testing.assert_allclose(out["reprojected"]["head"], project(fit.P, clip[fit.start_frame])[3])
@@ -300,6 +424,9 @@ def _good():
         ({"yaw_starts": 0}, r"yaw_starts must be a positive integer, got 0"),
         ({"yaw_starts": 2.5}, r"yaw_starts must be a positive integer, got 2.5"),
         ({"max_iter": 0}, r"max_iter must be a positive integer, got 0"),
+        ({"focal_prior": -0.5}, r"focal_prior must be a finite number >= 0, got -0.5"),
+        ({"focal_prior": np.nan}, r"focal_prior must be a finite number >= 0, got nan"),
+        ({"focal_prior": "strong"}, r"focal_prior must be a finite number >= 0, got 'strong'"),
         ({"names": "pelvis"}, r"names must be a sequence of joint names, not a string"),
         ({"names": ()}, r"names must be a non-empty sequence of joint names"),
         ({"names": ("pelvis",) * 16}, r"names must not repeat a joint"),

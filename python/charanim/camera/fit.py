@@ -14,8 +14,20 @@ pose ``X_o``. Beyond the paper:
 * all frames and starts are solved as batches (:mod:`charanim.camera.lm`) in stages that drop
   hopeless candidates early (see :func:`_solve`): a coarse pass over the most promising starts
   of every frame, a ranking of the better frames, a search of every start of the best few
-  frames, and full convergence of the best few candidates. The reported frame is the arg-min
-  of ``frame_rms_px``;
+  frames, and full convergence of the best few candidates. The reported frame is the one of
+  least cost (the arg-min of ``frame_rms_px`` when the focal prior is off);
+* a plausibility prior on the focal factor (``focal_prior``): the fit minimises
+  ``D (1 + κ² log² (f / f0))`` instead of the data cost ``D``, with ``f0`` the focal factor
+  whose field of view spans the picture's longer side with ``φ`` (1 for a landscape picture).
+  With hand-placed joints and a pose that matches only roughly, ``f`` is barely observable
+  (the perspective signal of a figure a few heights away is about 1 % of its size, below the
+  placement error), and an unconstrained LM wanders along the depth/focal-length ambiguity to
+  near-orthographic cameras dozens of heights away that never converge, or exploits
+  perspective distortion with a fisheye to fit a mismatched pose: the implausible cameras the
+  paper warns of. A prior relative to ``D`` needs no pixel scale, does not depend on the
+  number of joints and vanishes on an exact fit, so noise-free pictures are still recovered
+  exactly; an additive ``w log f`` with ``w`` in pixels strong enough to tame the bundled
+  pictures moved noise-free synthetic cameras at 60° to 32°;
 * a check for left and right swapped in the picture (a refit with the 2D labels exchanged);
 * a fixed field of view, inactive joints (paper §5) and robust losses.
 """
@@ -72,6 +84,10 @@ SWAP_RATIO = 0.7
 SWAP_MIN_GAIN_PX = 2.0
 #: Default robust-loss scale, as a fraction of the diagonal of the 2D joints' bounding box.
 DEFAULT_LOSS_SCALE = 0.05
+#: Default strength ``κ`` of the focal-factor prior: ``f = f0 e^{±1}`` (for a landscape picture
+#: 22.5° becomes 57° or 8.4°) must lower the squared error by a factor 1.25 (the RMS by 11 %)
+#: to be chosen, ``f = f0 e^{±2}`` (112° or 3.1°) by a factor 2 (the RMS by 29 %).
+DEFAULT_FOCAL_PRIOR = 0.5
 MIN_JOINTS = 4
 
 
@@ -94,7 +110,8 @@ class CameraFit:
     fov_deg : float
         Effective horizontal field of view in degrees.
     start_frame : int
-        Index into the clip of the best-fitting pose ``X_o``.
+        Index into the clip of the best-fitting pose ``X_o``: the frame of least cost, which is
+        the squared error times the focal prior's factor ``1 + κ² log² (f / f0)``.
     rms_px : float
         Root mean square over the used joints of the pixel distance between fitted and given
         joints.
@@ -106,7 +123,8 @@ class CameraFit:
     iterations : int
         LM iterations spent on the winning problem.
     frame_rms_px : (F,) float array
-        Best RMS found for every frame of the clip. Frames far behind the best after the
+        RMS of the best camera found for every frame of the clip (best by cost, prior
+        included; the RMS itself leaves the prior out). Frames far behind the best after the
         coarse pass are not refined further, so theirs are upper bounds; inf where no start
         kept the pose in front of the camera.
     swap_suspected : bool
@@ -119,6 +137,9 @@ class CameraFit:
         Every joint of the start pose projected by ``P``.
     loss : str
         The loss that was minimised.
+    focal_prior : float
+        Strength ``κ`` of the focal-factor prior that was applied (0: none, or a fixed field of
+        view).
     """
 
     K: F64
@@ -138,6 +159,7 @@ class CameraFit:
     joints_used: tuple[str, ...]
     reprojected: dict[str, tuple[float, float]] = field(default_factory=dict)
     loss: str = "linear"
+    focal_prior: float = 0.0
 
     def project(self, X: ArrayLike) -> F64:
         """Project world points ``X (..., 3)`` to pixels ``(..., 2)`` with :attr:`P`."""
@@ -162,6 +184,7 @@ class CameraFit:
             "swap_suspected": bool(self.swap_suspected),
             "swapped_rms_px": None if self.swapped_rms_px is None else float(self.swapped_rms_px),
             "loss": self.loss,
+            "focal_prior": float(self.focal_prior),
         }
 
 
@@ -226,7 +249,12 @@ def _place(p0: F64, Xrel: F64, obs: F64, delta0: float, pp: tuple[float, float],
 
 
 def start_parameters(
-    obs: F64, X: F64, delta0: float, pp: tuple[float, float], yaw_starts: int
+    obs: F64,
+    X: F64,
+    delta0: float,
+    pp: tuple[float, float],
+    yaw_starts: int,
+    focal_factor: float = 1.0,
 ) -> tuple[F64, F64, NDArray[np.intp], F64]:
     """Starting cameras for every (frame, yaw) pair.
 
@@ -264,10 +292,12 @@ def start_parameters(
     yaw = 2.0 * np.pi * np.arange(S) / S
     frame_of = np.repeat(np.arange(F), S)
     p0 = np.zeros((F * S, N_PARAMS))
-    p0[:, 0] = 1.0
+    p0[:, 0] = focal_factor
     p0[:, 2] = np.tile(yaw, F)
     p0[:, 4:7] = centre[frame_of]
-    wp_cost = _place(p0, X[frame_of] - centre[frame_of, None], obs, delta0, pp, diag[frame_of])
+    wp_cost = _place(
+        p0, X[frame_of] - centre[frame_of, None], obs, focal_factor * delta0, pp, diag[frame_of]
+    )
     return p0, wp_cost, frame_of, diag[frame_of]
 
 
@@ -283,6 +313,7 @@ def _solve(
     yaw_starts: int,
     max_iter: int,
     exhaustive: bool = False,
+    focal_prior: float = 0.0,
 ) -> _Best:
     """Batched LM over (frame, yaw start) pairs; ``obs (J, 2)``, ``X (F, J, 3)``.
 
@@ -302,7 +333,11 @@ def _solve(
     delta0 = base_focal(width, fov0)
     pp = principal_point(width, height)
 
-    p0, wp_cost, frame_of, diag_b = start_parameters(obs, X, delta0, pp, S)
+    # With the prior, the focal factor starts at its centre: φ across the picture's longer side
+    # (see fit_camera); without it at the paper's f = 1.
+    with_prior = focal_prior > 0 and not fixed_fov
+    f0 = max(width, height) / width if with_prior else 1.0
+    p0, wp_cost, frame_of, diag_b = start_parameters(obs, X, delta0, pp, S, f0)
     x_scale = np.ones((F * S, N_PARAMS))
     x_scale[:, 4:7] = diag_b[:, None]
     min_depth = MIN_DEPTH * diag_b
@@ -311,11 +346,14 @@ def _solve(
     def fun(params, idx, jacobian=True):
         return residuals_and_jacobian(params, X[frame_of[idx]], obs, delta0, pp, jacobian)
 
-    opts = {"free": free, "min_depth": min_depth, "loss": loss, "scale": scale}
+    prior = _focal_prior(focal_prior, f0) if with_prior else None
+    opts = {"free": free, "min_depth": min_depth, "loss": loss, "scale": scale, "prior": prior}
 
     def run(idx, state, max_it, **tol):
         if state is None:
-            state = lm.start(fun, p0[idx], index=idx, min_depth=min_depth, loss=loss, scale=scale)
+            state = lm.start(
+                fun, p0[idx], index=idx, min_depth=min_depth, loss=loss, scale=scale, prior=prior
+            )
         lm.levenberg_marquardt(
             fun, state, index=idx, x_scale=x_scale[idx], max_iter=max_it, **opts, **tol
         )  # fmt: skip
@@ -364,6 +402,30 @@ def _solve(
     pool.put(polish, fin)
 
     return _pick(pool, pool_idx, frame_of, F, int(polish[int(np.argmin(fin.cost))]))
+
+
+def _focal_prior(kappa: float, f0: float = 1.0) -> lm.PriorFn:
+    """The plausibility prior on the focal factor (see :func:`fit_camera`): the residual
+    ``κ u √D`` with ``u = log(f / f0)``, so that the cost becomes ``D (1 + κ² u²)``, with ``D``
+    the data cost.
+
+    Its Jacobian is ``κ (u ∇√D + √D / f e_f)`` with ``∇√D = (∇D / 2) / √D``.
+    """
+
+    def prior(params: F64, data: F64, data_grad: F64 | None) -> tuple[F64, F64 | None]:
+        f = params[:, 0, None]
+        with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
+            u = np.log(f / f0)  # NaN for f <= 0: such a step is rejected
+            sd = np.sqrt(data)[:, None]
+            rp = kappa * u * sd
+            if data_grad is None:
+                return rp, None
+            # An exact fit (D = 0) has ∇D = 0 too, and the first term vanishes.
+            Jp = (kappa * u / np.where(sd > 0, sd, np.inf)) * data_grad
+        Jp[:, 0] += kappa * sd[:, 0] / f[:, 0]
+        return rp, Jp[..., None]
+
+    return prior
 
 
 def _pick(
@@ -432,6 +494,7 @@ def fit_camera(
     check_swap: bool = True,
     max_iter: int = 100,
     exhaustive: bool = False,
+    focal_prior: float = DEFAULT_FOCAL_PRIOR,
 ) -> CameraFit:
     """Fit the camera and pick the start pose of a clip for a picture's 2D joints (paper §5).
 
@@ -471,6 +534,19 @@ def fit_camera(
         Run every (frame, start) pair to convergence, as the paper runs every frame, instead
         of the staged search that drops hopeless candidates early (about 10-30x slower; the
         staged search finds the same optimum in most cases, see the tests).
+    focal_prior : float
+        Strength ``κ >= 0`` of the plausibility prior on the focal factor (default
+        :data:`DEFAULT_FOCAL_PRIOR` = 0.5; 0 disables it: the paper's free ``f``, started at
+        1). The fit minimises ``D (1 + κ² log² (f / f0))``, with ``D`` the data cost (the
+        squared reprojection error, or its robust version) and ``f0 = max(W, H) / W``, the
+        focal factor whose field of view across the picture's longer side is ``φ`` (1 for a
+        landscape picture; a tall drawing is not given a camera with a vertical field of view
+        twice ``φ``, a hand's breadth from the figure). A camera with ``f = f0 e^u`` must lower
+        the squared error by the factor ``1 + κ² u²`` to win over ``f0``, so the field of view
+        stays near ``φ`` unless the joints clearly demand otherwise. Relative to ``D``, the
+        prior needs no pixel scale, does not depend on the number of joints and vanishes on an
+        exact fit. The LM starts at ``f0``. The prior is not part of ``rms_px``,
+        ``per_joint_px`` or ``frame_rms_px``, and is unused with a fixed ``fov_deg``.
 
     Returns
     -------
@@ -481,7 +557,7 @@ def fit_camera(
     ------
     InputError
         Malformed shapes, NaN in ``poses``, fewer than 4 usable joints, collinear 2D joints,
-        a bad image size or option.
+        a bad image size or option (a negative ``focal_prior`` among them).
     """
     names = _as_names(names)
     J = len(names)
@@ -527,6 +603,12 @@ def fit_camera(
         raise InputError(f"yaw_starts must be a positive integer, got {yaw_starts!r}")
     if not isinstance(max_iter, int | np.integer) or max_iter < 1:
         raise InputError(f"max_iter must be a positive integer, got {max_iter!r}")
+    try:
+        kappa = float(focal_prior)
+    except (TypeError, ValueError):
+        kappa = np.nan
+    if not (np.isfinite(kappa) and kappa >= 0.0):
+        raise InputError(f"focal_prior must be a finite number >= 0, got {focal_prior!r}")
 
     act = _active_mask(active, names)
     if file_active is not None:
@@ -555,8 +637,9 @@ def fit_camera(
         loss_scale_px = DEFAULT_LOSS_SCALE * float(extent)
     scale = float(loss_scale_px)
     args = (width, height, fov0, fixed, loss, scale, int(yaw_starts), int(max_iter), exhaustive)
+    kappa = 0.0 if fixed else kappa
 
-    best = _solve(pts, X[:, usable], *args)
+    best = _solve(pts, X[:, usable], *args, kappa)
 
     swapped_rms = None
     swap = False
@@ -567,7 +650,7 @@ def fit_camera(
                            for i, n in enumerate(names)])  # fmt: skip
         usable_sw = usable[mirror]
         if usable_sw.sum() >= MIN_JOINTS:
-            sw = _solve(obs_all[mirror][usable_sw], X[:, usable_sw], *args)
+            sw = _solve(obs_all[mirror][usable_sw], X[:, usable_sw], *args, kappa)
             swapped_rms = float(np.sqrt(sw.sq / int(usable_sw.sum())))
             swap = bool(swapped_rms < SWAP_RATIO * rms and rms - swapped_rms > SWAP_MIN_GAIN_PX)
 
@@ -595,6 +678,7 @@ def fit_camera(
         joints_used=tuple(names[j] for j in used_idx),
         reprojected={n: (float(proj[j, 0]), float(proj[j, 1])) for j, n in enumerate(names)},
         loss=loss,
+        focal_prior=kappa,
     )
 
 

@@ -4,6 +4,9 @@ Every problem ``b`` has its own parameters, damping ``λ_b`` and accept/reject d
 iteration does the work of all still-running problems with array operations and one batched
 ``np.linalg.solve``. Residuals come in groups of two (the x and y error of one joint), so that a
 robust loss can weight each joint by its pixel distance (iteratively reweighted least squares).
+An optional prior adds plain (not robustified) residuals on the parameters, which may also
+depend on the data cost (the camera fit's focal-length prior is relative to it); they enter
+the cost but not the plain squared error ``sq``.
 """
 
 from __future__ import annotations
@@ -19,6 +22,13 @@ F64 = NDArray[np.float64]
 #: ``fun(params (B, n), index (B,) int, jacobian: bool)
 #: -> (r (B, 2, J), Jac (B, n, 2, J) or None, depth (B, J))``.
 ResidualFn = Callable[[F64, NDArray[np.intp], bool], tuple[F64, F64 | None, F64]]
+
+#: ``prior(params (B, n), data (B,), data_grad (B, n) or None)
+#: -> (rp (B, m), Jp (B, n, m) or None)``: extra residuals and their Jacobian, added to the cost
+#: as ``Σ rp²`` (no robust loss). ``data`` is the data cost ``D = Σ_j ρ(|r_j|²)`` and
+#: ``data_grad`` is ``∇D / 2 = Σ_j ρ'_j J_jᵀ r_j`` (zero in fixed columns), for priors that
+#: depend on ``D``; the Jacobian is wanted only when ``data_grad`` is given.
+PriorFn = Callable[[F64, F64, F64 | None], tuple[F64, F64 | None]]
 
 LOSSES = ("linear", "huber", "soft_l1")
 
@@ -65,9 +75,10 @@ class LMState:
     ----------
     params : (B, n) float array
     cost : (B,) float array
-        ``Σ_j ρ(|r_j|²)`` at ``params`` (inf where a joint is behind the camera).
+        ``Σ_j ρ(|r_j|²) + Σ rp²`` at ``params`` (inf where a joint is behind the camera), with
+        ``rp`` the prior's residuals (none without a prior).
     sq : (B,) float array
-        Plain ``Σ_j |r_j|²`` at ``params``.
+        Plain ``Σ_j |r_j|²`` at ``params`` (the prior left out).
     lam : (B,) float array
         Damping.
     nu : (B,) float array
@@ -113,15 +124,20 @@ class LMState:
         )
 
 
-def _evaluate(fun, params, index, loss, scale, min_depth, jacobian):
+def _evaluate(fun, params, index, loss, scale, min_depth, jacobian, prior=None):
     r, jac, depth = fun(params, index, jacobian)
     s2 = r[:, 0] * r[:, 0] + r[:, 1] * r[:, 1]
     valid = np.all(depth > min_depth[index, None], axis=1) & np.all(np.isfinite(s2), axis=1)
     with np.errstate(invalid="ignore", over="ignore"):
         rho, w = robust(loss, s2, scale)
-        cost = np.where(valid, rho.sum(axis=1), np.inf)
+        data = np.where(valid, rho.sum(axis=1), np.inf)
+        cost = data
+        if prior is not None:
+            rp, _ = prior(params, data, None)
+            cost = data + np.sum(rp * rp, axis=1)
+            cost = np.where(np.isfinite(cost), cost, np.inf)
         sq = np.where(valid, s2.sum(axis=1), np.inf)
-    return r, jac, w, cost, sq, valid
+    return r, jac, w, data, cost, sq
 
 
 def start(
@@ -133,6 +149,7 @@ def start(
     min_depth: F64,
     index: NDArray[np.intp] | None = None,
     lam0: float = 1e-3,
+    prior: PriorFn | None = None,
 ) -> LMState:
     """Evaluate the starting points of a batch of problems.
 
@@ -147,10 +164,13 @@ def start(
         A joint closer to the camera plane than this makes a step invalid.
     index : (B,) int array, optional
         Which rows of ``fun``'s full batch the problems are (default all).
+    prior : callable, optional
+        Extra residuals added to the cost, outside the robust loss and left out of ``sq`` (see
+        :data:`PriorFn`).
     """
     B = len(params)
     idx = np.arange(B) if index is None else index
-    _, _, _, cost, sq, _ = _evaluate(fun, params, idx, loss, scale, min_depth, False)
+    _, _, _, _, cost, sq = _evaluate(fun, params, idx, loss, scale, min_depth, False, prior)
     return LMState(
         params=np.array(params, dtype=np.float64),
         cost=cost,
@@ -178,13 +198,15 @@ def levenberg_marquardt(
     ftol: float = 1e-12,
     gtol: float = 1e-10,
     atol: float = 1e-20,
+    prior: PriorFn | None = None,
 ) -> LMState:
     """Run at most ``max_iter`` more iterations on every unfinished problem of ``state``.
 
-    The step solves ``(H + λ diag(H)) δ = -g`` with ``H = Σ w Jᵀ J`` and ``g = Σ w Jᵀ r``
-    over the ``free`` parameters (Marquardt's scaling, so the parameters' units do not
-    matter); ``λ`` follows Nielsen's gain-ratio rule. A step that puts any joint at depth
-    ``<= min_depth`` is rejected like one that increases the cost.
+    The step solves ``(H + λ diag(H)) δ = -g`` with ``H = Σ w Jᵀ J + Jpᵀ Jp`` and
+    ``g = Σ w Jᵀ r + Jpᵀ rp`` (``rp``, ``Jp``: the prior's, if any) over the ``free``
+    parameters (Marquardt's scaling, so the parameters' units do not matter); ``λ`` follows
+    Nielsen's gain-ratio rule. A step that puts any joint at depth ``<= min_depth`` is rejected
+    like one that increases the cost.
 
     A problem stops, converged, when the scaled gradient is below ``gtol`` (the cosine between
     the residual and every Jacobian column), when an accepted step lowers the cost by a relative
@@ -208,6 +230,8 @@ def levenberg_marquardt(
     min_depth : (B_full,) float array
     max_iter : int
         Limit on ``state.iterations``.
+    prior : callable, optional
+        See :func:`start`; pass the same one.
     """
     if index is None:
         index = np.arange(len(state.params))
@@ -217,13 +241,15 @@ def levenberg_marquardt(
     live = np.flatnonzero(~state.done)
     if len(live) == 0:
         return state
-    r, jac, w, *_ = _evaluate(fun, state.params[live], index[live], loss, scale, min_depth, True)
+    r, jac, w, data, *_ = _evaluate(
+        fun, state.params[live], index[live], loss, scale, min_depth, True, prior
+    )
     while len(live):
         over = state.iterations[live] >= max_iter
         if np.any(over):
             state.done[live[over]] = True
             keep = ~over
-            live, r, jac, w = live[keep], r[keep], jac[keep], w[keep]
+            live, r, jac, w, data = live[keep], r[keep], jac[keep], w[keep], data[keep]
             if len(live) == 0:
                 break
         p = state.params[live]
@@ -232,6 +258,13 @@ def levenberg_marquardt(
         JwT = Jf if linear else Jf * np.concatenate([w, w], axis=1)[:, None, :]
         H = JwT @ Jf.transpose(0, 2, 1)
         g = (JwT @ r.reshape(L, -1, 1))[..., 0]
+        if prior is not None:
+            g_all = np.zeros_like(p)
+            g_all[:, free:] = g
+            rp, Jp = prior(p, data, g_all)
+            Jp = Jp[:, free:]
+            H += Jp @ Jp.transpose(0, 2, 1)
+            g += (Jp @ rp[..., None])[..., 0]
         diag = H[:, di, di]
         cost = state.cost[live]
         # Scaled gradient test (MINPACK's gtol), also catches exact fits.
@@ -250,8 +283,8 @@ def levenberg_marquardt(
                 step[i] = -np.linalg.lstsq(A[i], g[i], rcond=None)[0]
         p_new = p.copy()
         p_new[:, free:] += step
-        r2, jac2, w2, cost2, sq2, _ = _evaluate(
-            fun, p_new, index[live], loss, scale, min_depth, True
+        r2, jac2, w2, data2, cost2, sq2 = _evaluate(
+            fun, p_new, index[live], loss, scale, min_depth, True, prior
         )
         # Predicted decrease of the quadratic model, in the same units as cost.
         pred = -(2.0 * np.einsum("bi,bi->b", g, step) + np.einsum("bi,bij,bj->b", step, H, step))
@@ -284,15 +317,16 @@ def levenberg_marquardt(
         state.done[live[fin]] = True
         # Carry the residuals of accepted steps forward; rejected problems keep theirs.
         if np.all(accept):
-            r, jac, w = r2, jac2, w2
+            r, jac, w, data = r2, jac2, w2, data2
         else:
             r[accept] = r2[accept]
             jac[accept] = jac2[accept]
             w[accept] = w2[accept]
+            data[accept] = data2[accept]
         if np.any(fin):
             keep = ~fin
-            live, r, jac, w = live[keep], r[keep], jac[keep], w[keep]
+            live, r, jac, w, data = live[keep], r[keep], jac[keep], w[keep], data[keep]
     return state
 
 
-__all__ = ["LOSSES", "LMState", "levenberg_marquardt", "robust", "start"]
+__all__ = ["LOSSES", "LMState", "PriorFn", "levenberg_marquardt", "robust", "start"]
