@@ -153,13 +153,13 @@ def _check_fps(fps: object) -> Fraction:
     if value > MAX_FPS:
         raise InputError(f"fps must be at most {MAX_FPS:g}, got {fps!r}")
     # 29.97 -> 2997/100, 30000/1001 stays exact: time bases need a rational rate.
-    return Fraction(fps).limit_denominator(1001)
+    exact = fps if isinstance(fps, Fraction) else Fraction(value)
+    return exact.limit_denominator(1001)
 
 
-def _check_size(size: object, what: str = "size") -> tuple[int, int]:
+def _check_size(size: Any, what: str = "size") -> tuple[int, int]:
     try:
-        w, h = size  # type: ignore[misc]
-        w, h = int(w), int(h)
+        w, h = (int(v) for v in size)
     except (TypeError, ValueError) as exc:
         raise InputError(f"{what} must be (width, height) integers, got {size!r}") from exc
     if w < 1 or h < 1:

@@ -252,3 +252,10 @@ def test_progress_callback_and_bar(tmp_path, capsys):
     assert seen == [1, 2, 3]
     write_video(tmp_path / "q", clip(4, 4, 3), fps=1, progress=True)
     assert "3/3" in capsys.readouterr().err
+
+
+def test_fps_types(tmp_path):
+    assert write_video(tmp_path / "a.gif", clip(4, 4, 2), fps=np.float32(12)).fps == 12.0
+    assert write_video(tmp_path / "b", clip(4, 4, 2), fps=np.int64(5)).seconds == 0.4
+    write_video(tmp_path / "c.webm", clip(16, 16, 3), fps=23.976)
+    assert probe(tmp_path / "c.webm")["average_rate"] == Fraction(2997, 125)
