@@ -59,7 +59,7 @@ class _Steps:
             file=sys.stderr,
             disable=not enabled,
             leave=False,
-            bar_format="{desc}: {n_fmt}/{total_fmt} {postfix} [{elapsed}]",
+            bar_format="{desc}: {n_fmt}/{total_fmt}{postfix} [{elapsed}]",
         )
 
     @contextmanager

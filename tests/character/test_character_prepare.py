@@ -266,3 +266,27 @@ def test_picture_as_an_array(ad1, motion) -> None:
     mask = read_mask(ad1.mask) > 0.5
     c = prepare_character(rgb, ad1.joints, motion, mask=mask, template="front", progress=False)
     assert c.template == "front" and c.n_layers == 1
+
+
+def test_progress_bar_follows_the_steps(capsys) -> None:
+    from charanim.prepare import _Steps
+
+    steps = _Steps(True, 2)
+    with steps.step("read"):
+        pass
+    with steps.step("camera"):
+        pass
+    steps.close()
+    err = capsys.readouterr().err
+    assert "preparing: 0/2, read" in err and "preparing: 1/2, camera" in err
+    assert set(steps.timings) == {"read", "camera"}
+
+
+def test_no_progress_bar_when_disabled(capsys) -> None:
+    from charanim.prepare import _Steps
+
+    steps = _Steps(False, 1)
+    with steps.step("read"):
+        pass
+    steps.close()
+    assert capsys.readouterr().err == ""
