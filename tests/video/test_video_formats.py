@@ -259,3 +259,10 @@ def test_fps_types(tmp_path):
     assert write_video(tmp_path / "b", clip(4, 4, 2), fps=np.int64(5)).seconds == 0.4
     write_video(tmp_path / "c.webm", clip(16, 16, 3), fps=23.976)
     assert probe(tmp_path / "c.webm")["average_rate"] == Fraction(2997, 125)
+
+
+def test_encoders_print_nothing(tmp_path, capfd):
+    # libx264 and libvpx log stats through FFmpeg's logger; PyAV keeps it quiet by default.
+    write_video(tmp_path / "a.mp4", clip(64, 48), fps=24)
+    write_video(tmp_path / "a.webm", clip(64, 48, transparent=True), fps=24, transparent=True)
+    assert capfd.readouterr() == ("", "")
