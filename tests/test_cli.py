@@ -34,7 +34,9 @@ def _fit_json(capsys, *argv: str) -> dict:
 
 
 def test_fit_json_contract(capsys):
-    doc = _fit_json(capsys, "ad_char1", "--motion", "zombie_walk_fair")
+    # jump_fair has poses close to the drawing's spread legs; zombie_walk_fair has none (its
+    # best plausible camera leaves 48 px, 8 % of the picture).
+    doc = _fit_json(capsys, "ad_char1", "--motion", "jump_fair")
     assert doc.keys() >= JSON_KEYS
     P, K, R, C = (np.asarray(doc[k], float) for k in ("P", "K", "R", "C"))
     assert P.shape == (3, 4) and K.shape == (3, 3) and R.shape == (3, 3) and C.shape == (3,)
@@ -42,11 +44,17 @@ def test_fit_json_contract(capsys):
     np.testing.assert_allclose(P, K @ R @ np.hstack([np.eye(3), -C[:, None]]), atol=1e-8)
     np.testing.assert_allclose(R @ R.T, np.eye(3), atol=1e-9)
     assert np.linalg.det(R) == pytest.approx(1.0)
-    assert 0 <= doc["start_frame"] < doc["n_frames"] == 779
+    assert 0 <= doc["start_frame"] < doc["n_frames"] == 654
     assert set(doc["reprojected"]) >= {"pelvis", "head", "l_wrist", "r_ankle"}
     assert doc["converged"] is True
-    # A child's drawing matches a real pose only roughly, but a plausible camera puts the
-    # joints within a few percent of the 602-pixel-high picture.
+    # A plausible camera: the field of view across the picture's longer side (602 px) within
+    # 8-80 degrees (the focal prior's default is on).
+    assert doc["focal_prior"] > 0
+    long_fov = 2 * np.degrees(np.arctan(602 / 2 / K[1, 1]))
+    assert 8 < long_fov < 80
+    # A child's drawing matches a real pose only roughly, but the fitted camera puts the joints
+    # within 6 % of the 602-pixel-high picture (27.5 px); the same camera turned 17 degrees
+    # about the figure already leaves 43 px.
     assert doc["rms_px"] < 0.06 * 602
     assert set(doc["per_joint_px"]) <= set(doc["reprojected"])
 
