@@ -217,7 +217,8 @@ def prepare_character(
         Show a progress bar on stderr (only when stderr is a terminal).
     debug_dir : path-like, optional
         Write pictures of every step there: ``fit.png`` (joints and fitted pose),
-        ``silhouette.png``, ``mesh.png`` (the fitted mesh over the picture), ``coverage.png``,
+        ``silhouette.png``, ``mesh.png`` (the fitted mesh T' over the picture),
+        ``start_mesh.png`` (the start shape T_o), ``coverage.png`` (the layers),
         ``layer_<i>.png`` (each texture over a checkerboard) and ``background.png``.
 
     Returns
@@ -374,6 +375,8 @@ def write_debug(
         from charanim.shapes import draw_mesh
 
         pictures["mesh.png"] = np.asarray(draw_mesh(picture, shape), dtype=np.uint8)
+        start = draw_mesh(picture, shape, vertices="start")
+        pictures["start_mesh.png"] = np.asarray(start, dtype=np.uint8)
     except ImportError:  # pragma: no cover - draw_mesh is part of charanim.shapes
         pass
     sil = (np.clip(np.asarray(shape.silhouette, dtype=np.float32), 0, 1) * 255).astype(np.uint8)

@@ -254,7 +254,15 @@ def test_debug_pictures(tmp_path, ad1, motion) -> None:
     names = sorted(p.name for p in (tmp_path / "d").iterdir())
     layers = [f"layer_{i}.png" for i in range(c.n_layers)]
     assert names == sorted(
-        ["background.png", "coverage.png", "fit.png", "mesh.png", "silhouette.png", *layers]
+        [
+            "background.png",
+            "coverage.png",
+            "fit.png",
+            "mesh.png",
+            "silhouette.png",
+            "start_mesh.png",
+            *layers,
+        ]
     )
     assert tuple(c.timings) == (*STEPS, "debug")
 
@@ -290,3 +298,24 @@ def test_no_progress_bar_when_disabled(capsys) -> None:
         pass
     steps.close()
     assert capsys.readouterr().err == ""
+
+
+def test_loading_imports_none_of_the_slow_modules(prepared) -> None:
+    """In a fresh interpreter, load_character pulls in no fitting, matting or completion code
+    (beyond whatever ``import charanim`` itself imports)."""
+    import subprocess
+    import sys
+
+    _, folder = prepared["ad_char1"]
+    code = (
+        "import sys, charanim\n"
+        "before = set(sys.modules)\n"
+        "from charanim.character import load_character\n"
+        f"load_character({str(folder)!r})\n"
+        "print(' '.join(sorted(set(sys.modules) - before)))\n"
+    )
+    out = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, check=True
+    ).stdout.split()
+    slow = ("charanim.shapes", "charanim.textures", "charanim.matting", "charanim.completion")
+    assert not [m for m in out if m.startswith(slow) or m in ("charanim.prepare", "cv2")]
