@@ -54,6 +54,8 @@ _EPS_FB = 0.06
 # estimate; it keeps the system definite where an unknown region touches no known pixel
 # and is far too small to bend the Poisson solution elsewhere.
 _PRIOR_WEIGHT = 1e-3
+# Weight of the pull towards a guide matte where F = B (it falls as |F - B| grows).
+_GUIDE_WEIGHT = 4.0
 # Sun et al.'s refinement: an unknown pixel with alpha above this (below 1 - this) whose
 # colour is within _NEAR of F (of B) joins the definite foreground (background).
 _SURE = 0.95
@@ -218,6 +220,7 @@ def _solve_poisson(
     alpha_known: NDArray[np.float32],
     unknown: NDArray[np.bool_],
     prior: NDArray[np.float32],
+    prior_weight: NDArray[np.float32],
 ) -> NDArray[np.float64]:
     """Least-squares alpha on the unknown pixels from the guidance field grad I / (F - B).
 
@@ -226,7 +229,8 @@ def _solve_poisson(
     ``d = (F - B)`` averaged over p and q (the colour projection of Sun et al.'s
     ``grad alpha = grad I / (F - B)``); its normal equations are the 5-point Poisson
     equation ``Laplace(alpha) = div(g)`` with Dirichlet values from the known pixels and
-    no flux through the picture's border.
+    no flux through the picture's border. Each unknown alpha is also pulled towards
+    ``prior`` with ``prior_weight`` (a data term on the diagonal).
     """
     h, w = unknown.shape
     n = int(unknown.sum())
@@ -252,6 +256,9 @@ def _solve_poisson(
         dp = diff.reshape(-1, 3)
         d = 0.5 * (dp[p] + dp[q])
         g = np.einsum("ij,ij->i", d, cp[q] - cp[p]) / (np.einsum("ij,ij->i", d, d) + _EPS_FB**2)
+        # Alpha cannot change by more than 1 between neighbours: a larger step of I is an
+        # edge of F or B (a stroke inside the band), not of the matte.
+        np.clip(g, -1.0, 1.0, out=g)
         # Row of p: alpha_p - alpha_q = -g; row of q: alpha_q - alpha_p = +g.
         for i_self, i_other, other, sign in ((ip, iq, q, -1.0), (iq, ip, p, 1.0)):
             own = i_self >= 0
@@ -262,8 +269,9 @@ def _solve_poisson(
             cols.append(i_other[both])
             fixed = own & (i_other < 0)
             rhs += np.bincount(i_self[fixed], weights=known_alpha[other[fixed]], minlength=n)
-    diag += _PRIOR_WEIGHT
-    rhs += _PRIOR_WEIGHT * prior[unknown].astype(np.float64)
+    wp = prior_weight[unknown].astype(np.float64)
+    diag += wp
+    rhs += wp * prior[unknown].astype(np.float64)
     r = np.concatenate([*rows, np.arange(n)])
     c = np.concatenate([*cols, np.arange(n)])
     v = np.concatenate([-np.ones(sum(len(x) for x in rows)), diag])
@@ -276,7 +284,12 @@ def _solve_poisson(
 
 
 def poisson_matte(
-    image: Any, trimap: Any, *, iterations: int = 3, sigma: float | None = None
+    image: Any,
+    trimap: Any,
+    *,
+    iterations: int = 3,
+    sigma: float | None = None,
+    guide: Any = None,
 ) -> NDArray[np.float32]:
     """Global Poisson matting [Sun et al. 2004], as the paper's §6 uses for each layer.
 
@@ -309,6 +322,16 @@ def poisson_matte(
     sigma : float, optional
         Standard deviation, in pixels, of the Gaussian that smooths F and B; by default a
         third of the unknown band's half-width, at least 1.
+    guide : (H, W) float array, optional
+        A matte to fall back on where F and B are alike and the picture cannot tell (a
+        white-filled drawing on white paper), e.g. the hard mask the trimap came from,
+        slightly blurred. Each unknown alpha is pulled towards it with a weight
+        ``4 eps^2 / (|F - B|^2 + eps^2)`` (eps = 0.06): 4 where F = B (against the
+        Laplacian's 4 neighbours), 0.4 where they differ by 3 eps, so where the picture
+        is informative Poisson's answer stands. Without a guide the
+        pull is towards the per-pixel colour projection
+        ``(I - B) . (F - B) / |F - B|^2``, with a negligible weight (1e-3) that only keeps
+        the system definite.
 
     Returns
     -------
@@ -331,6 +354,7 @@ def poisson_matte(
         raise InputError(f"iterations must be a positive int, got {iterations!r}")
     if iterations < 1:
         raise InputError(f"iterations must be a positive int, got {iterations!r}")
+    guide_f = None if guide is None else _check_mask("guide", guide, tri.shape)
     fg = tri == TRIMAP_FOREGROUND
     bg = tri == TRIMAP_BACKGROUND
     unknown = tri == TRIMAP_UNKNOWN
@@ -370,7 +394,12 @@ def poisson_matte(
                 np.einsum("hwc,hwc->hw", diff, diff) + _EPS_FB**2
             )
         prior = np.clip(prior, 0.0, 1.0).astype(np.float32)
-        sol = _solve_poisson(colour, diff, fg_b.astype(np.float32), unk_b, prior)
+        weight = np.full(prior.shape, _PRIOR_WEIGHT, np.float32)
+        if guide_f is not None:
+            prior = guide_f[box]
+            fb2 = np.einsum("hwc,hwc->hw", diff, diff)
+            weight = (_GUIDE_WEIGHT * _EPS_FB**2 / (fb2 + _EPS_FB**2)).astype(np.float32)
+        sol = _solve_poisson(colour, diff, fg_b.astype(np.float32), unk_b, prior, weight)
         alpha_b[unk_b] = np.clip(sol, 0.0, 1.0)
         if it == iterations - 1:
             break
