@@ -204,9 +204,9 @@ class Character:
         """
         width, height = _check_size(self.width, self.height, f"{source}: picture")
         n_layers = _check_layer_names(self.layer_names, source)
-        arrays = {name: getattr(self, name) for name in _MESH_ARRAYS}
-        arrays = _check_mesh(arrays, n_layers, source, strict_dtype=False)
-        camera = _check_camera(self.K, self.R, self.C, source)
+        given = {name: getattr(self, name) for name in _MESH_ARRAYS}
+        arrays: dict[str, Any] = _check_mesh(given, n_layers, source, strict_dtype=False)
+        camera: dict[str, Any] = _check_camera(self.K, self.R, self.C, source)
         textures = tuple(
             _check_texture(t, (width, height), f"{source}: textures[{i}]")
             for i, t in enumerate(_as_tuple(self.textures, "textures", source))
@@ -786,7 +786,7 @@ def load_character(folder: str | os.PathLike[str]) -> Character:
     unknown = sorted(set(camera) - {"K", "R", "C", "focal_factor", "rms_px"})
     if unknown:
         raise InputError(f"{mpath}: unknown key(s) in 'camera': {', '.join(map(repr, unknown))}")
-    cam = _check_camera(
+    cam: dict[str, Any] = _check_camera(
         _field(camera, "K", list, "camera", mpath),
         _field(camera, "R", list, "camera", mpath),
         _field(camera, "C", list, "camera", mpath),
@@ -808,7 +808,9 @@ def load_character(folder: str | os.PathLike[str]) -> Character:
     background = _read_png(bg_path, size, read_image, ImageError)
     _check_opaque(background, str(bg_path))
     mesh_path = _inside(folder, doc["mesh"], "'mesh'", mpath)
-    arrays = _check_mesh(_read_mesh(mesh_path), len(names), str(mesh_path), strict_dtype=True)
+    arrays: dict[str, Any] = _check_mesh(
+        _read_mesh(mesh_path), len(names), str(mesh_path), strict_dtype=True
+    )
     prep = doc.get("preparation", {})
     timings = prep.get("seconds", {}) if isinstance(prep, dict) else None
     scalars = _check_scalars(
@@ -832,7 +834,9 @@ def load_character(folder: str | os.PathLike[str]) -> Character:
     )
 
 
-def _read_png(path: Path, size: tuple[int, int], read_image: Any, image_error: type) -> np.ndarray:
+def _read_png(
+    path: Path, size: tuple[int, int], read_image: Any, image_error: type[Exception]
+) -> np.ndarray:
     try:
         img = read_image(path)
     except image_error as exc:
