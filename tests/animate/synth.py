@@ -58,7 +58,7 @@ def strip_figure(
     frame: int = 0,
     *,
     size: tuple[int, int] = (240, 320),
-    yaw: float = 0.0,
+    yaw: float | None = None,
     layered: bool = True,
     inflate: bool = True,
     segments: int = 4,
@@ -67,6 +67,7 @@ def strip_figure(
     """A character made of one textured strip per bone around the projected frame
     ``frame`` of ``motion``; joint vertices are shared between the strips meeting there.
 
+    The camera is untilted and unrolled; ``yaw=None`` turns it to face the figure.
     Each strip has ``segments`` sections along the bone and 5 vertices across; its centre
     vertex at ``t = 0.5`` is a bone handle. Vertices belong to their bone (weight 1), joint
     vertices equally to every bone that meets there. Inflation is the elliptic profile
@@ -74,6 +75,9 @@ def strip_figure(
     """
     width, height = size
     X_o = np.asarray(motion.positions[frame], dtype=np.float64)
+    if yaw is None:  # face the figure: forward = (l_hip - r_hip) x up
+        forward = np.cross(X_o[INDEX["l_hip"]] - X_o[INDEX["r_hip"]], [0.0, 1.0, 0.0])
+        yaw = float(np.arctan2(forward[0], forward[2]))
     K, R, C = look_at_camera(X_o[INDEX["pelvis"]], motion.height(), width, height, yaw=yaw)
     P = K @ R @ np.hstack([np.eye(3), -C[:, None]])
     x = project(P, X_o)
@@ -151,12 +155,21 @@ def strip_figure(
         joint_vertex=np.arange(len(JOINTS), dtype=np.int64),
         bone_vertex=np.array(bone_vertex, dtype=np.int64),
         bone_vertex_bone=np.array(bone_vertex_bone, dtype=np.int64),
-        bone_vertex_t=np.full(len(bone_vertex), (segments // 2) / segments),
+        bone_vertex_t=_bone_parameter(X_o, R, C, (segments // 2) / segments),
         vertex_bone_weights=W,
         inflation=np.concatenate(alpha),
         textures=textures,
         background=background,
     )
+
+
+def _bone_parameter(X: F64, R: F64, C: F64, tau: float) -> F64:
+    """The 3D parameter ``s`` along each bone whose projection lies at the fraction ``tau``
+    of the projected bone (perspective: ``tau = s z_c / ((1 - s) z_p + s z_c)``)."""
+    z = (X - C) @ R[2]
+    zp = z[[INDEX[p] for p, _ in BONES]]
+    zc = z[[INDEX[c] for _, c in BONES]]
+    return tau * zp / ((1.0 - tau) * zc + tau * zp)
 
 
 def _texture(width: int, height: int, k: int) -> NDArray[np.uint8]:

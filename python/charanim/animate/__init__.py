@@ -219,8 +219,7 @@ def animate(
     source = sel.start + sel.step * np.arange(len(X), dtype=np.float64)
     if not np.isclose(out_fps, rate, rtol=1e-9, atol=0.0):
         X = resample(X, rate, out_fps)
-        u = np.minimum(np.arange(len(X)) * (rate / out_fps), len(source) - 1)
-        source = sel.start + sel.step * u
+        source = resample(source[:, None, None], rate, out_fps)[:, 0, 0]
     if blend > 0:
         X = _blend_in(X, character.start_pose, round(blend * out_fps))
     return Animation(

@@ -21,6 +21,8 @@ F64 = NDArray[np.float64]
 #: The output frame rate ``animate`` caps a clip's own rate at when no rate is given.
 MAX_DEFAULT_FPS = 30.0
 
+_SNAP = 1e-4  # relative distance of a rate ratio from an integer that counts as integer
+
 _FRAMES = re.compile(r"^\s*(-?\d*)\s*:\s*(-?\d*)\s*(?::\s*(-?\d*)\s*)?$")
 
 __all__ = [
@@ -117,15 +119,21 @@ def resample(poses: ArrayLike, source_fps: float, fps: float) -> F64:
     -------
     (M, J, 3) float array
         ``M = max(1, round(N * fps / source_fps))`` frames (the duration times the rate);
-        frame ``m`` shows time ``m / fps``, the last sample held past the end.
+        frame ``m`` shows time ``m / fps``, the last sample held past the end. A ratio
+        ``source_fps / fps`` within 1e-4 of an integer ``n`` takes every ``n``-th sample.
     """
     X = np.asarray(poses, dtype=np.float64)
     for name, v in (("source fps", source_fps), ("fps", fps)):
         if not (np.isfinite(v) and v > 0):
             raise InputError(f"{name} must be positive, got {v:g}")
     n = len(X)
-    m = max(1, round(n * fps / source_fps))
-    u = np.minimum(np.arange(m) * (source_fps / fps), n - 1)
+    ratio = source_fps / fps
+    if ratio >= 1.0 and abs(ratio - round(ratio)) < _SNAP * ratio:
+        # A clip's rate is often stored rounded (CMU: frame time 0.0083333 s, 120.0005 fps):
+        # a near-integer ratio decimates exactly instead of interpolating by a hair.
+        ratio = float(round(ratio))
+    m = max(1, round(n / ratio))
+    u = np.minimum(np.arange(m) * ratio, n - 1)
     i0 = np.floor(u + 1e-9).astype(np.int64)
     i0 = np.minimum(i0, n - 1)
     i1 = np.minimum(i0 + 1, n - 1)

@@ -152,7 +152,9 @@ class Animation:
 
     def handle_targets(self, poses: F64) -> F64:
         """``(F, J, 3)`` poses -> ``(F, H, 2)`` handle positions: the projected joints, then
-        the projected points ``X_parent + t (X_child - X_parent)`` of the bone vertices."""
+        the projected points ``X_parent + t (X_child - X_parent)`` of the bone vertices
+        (``t = bone_vertex_t`` is a parameter along the 3D bone; in ``T_o`` the bone vertex
+        sits at the projection of that point in ``X_o``)."""
         c = self.character
         k = np.asarray(c.bone_vertex_bone, dtype=np.int64)
         t = np.asarray(c.bone_vertex_t, dtype=np.float64)[None, :, None]

@@ -1,0 +1,222 @@
+"""Animating real bundled clips on a synthetic strip figure: mesh validity, frame
+selection, resampling, root motion, blend-in, depth order, rendering and input errors."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from synth import clip, strip_figure
+
+from charanim.animate import animate, output_size, parse_frames
+from charanim.animate.order import DepthOrder
+from charanim.animate.targets import BONE_CHILD, BONE_PARENT
+from charanim.camera.model import project
+from charanim.data import motions
+from charanim.errors import InputError
+from charanim.skeleton import INDEX
+
+
+def signed_areas(vertices, triangles):
+    p = vertices[:, triangles]
+    e1, e2 = p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :]
+    return e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+
+
+@pytest.fixture(scope="module")
+def walk():
+    return clip("walk_cmu131_01")
+
+
+@pytest.fixture(scope="module")
+def figure(walk):
+    return strip_figure(walk, 0)
+
+
+@pytest.mark.parametrize("name", motions())
+@pytest.mark.parametrize("deformer", ["asap", "arap"])
+def test_no_triangle_flips_on_real_clips(name, deformer):
+    """Triangles keep their orientation on every real clip (in place, camera facing the
+    figure), except in strips whose bone turned nearly end-on to the camera: a strip of a
+    bone foreshortened to a fraction of its picture length is degenerate for both
+    deformers (measured: flips only below 60 % of the length, in at most 0.7 % of the
+    triangle-frames; none at all on the dance, wave and jumping-jacks clips)."""
+    motion = clip(name)
+    char = strip_figure(motion, 0)
+    step = max(1, motion.n_frames // 60)
+    anim = animate(char, motion, frames=f"::{step}", fps="clip", deformer=deformer, in_place=True)
+    meshes = anim.meshes()
+    assert np.isfinite(meshes.vertices).all()
+    # The handles are met exactly: joints sit on the projected joints.
+    np.testing.assert_allclose(meshes.vertices[:, char.joint_vertex], meshes.joints, atol=1e-6)
+    flipped = signed_areas(meshes.vertices, char.triangles) <= 0
+    x, x0 = meshes.joints, meshes.joints[0]
+    shortened = np.linalg.norm(x[:, BONE_CHILD] - x[:, BONE_PARENT], axis=-1) / np.linalg.norm(
+        x0[BONE_CHILD] - x0[BONE_PARENT], axis=-1
+    )
+    bone = char.vertex_bone_weights[char.triangles].sum(axis=1).argmax(axis=1)  # (T,)
+    f, t = np.nonzero(flipped)
+    assert (shortened[f, bone[t]] < 0.65).all(), shortened[f, bone[t]].max()
+    assert flipped.mean() < 0.01
+    if name in ("dance_rokoko_jesse", "wave_hello_fair", "jumping_jacks_cmu14"):
+        assert flipped.sum() <= 2
+
+
+def test_another_clip_is_aligned_to_the_start_pose(walk, figure):
+    jump = clip("jump_fair")  # Z-up FAIR clip in other units, elsewhere in its world
+    anim = animate(figure, jump, frames="::10", fps="clip")
+    X0 = anim.poses[0]
+    # Same heading, size and place as X_o up to the difference in pose.
+    err = np.linalg.norm(X0 - figure.start_pose, axis=1).mean()
+    assert err < 0.15 * walk.height()
+    assert np.isfinite(anim.meshes().vertices).all()
+
+
+def test_layer_seams_share_vertices(figure):
+    """Stitched layers share their seam vertices (one index), so they stay together."""
+    layers_of = [set() for _ in range(len(figure.start_vertices))]
+    for t, layer in zip(figure.triangles, figure.triangle_layer, strict=True):
+        for v in t:
+            layers_of[v].add(int(layer))
+    seam = [v for v, s in enumerate(layers_of) if len(s) > 1]
+    assert INDEX["l_shoulder"] in seam and INDEX["r_shoulder"] in seam
+
+
+def test_clip_frames_are_exact(walk, figure):
+    anim = animate(figure, walk, frames="10:50:5", fps="clip", anchor=False)
+    assert anim.n_frames == 8
+    assert anim.fps == pytest.approx(walk.fps / 5)
+    np.testing.assert_array_equal(anim.poses, walk.positions[10:50:5])
+    np.testing.assert_array_equal(anim.source_frames, np.arange(10, 50, 5))
+    joints = anim.meshes().joints
+    np.testing.assert_allclose(joints, project(figure.P, walk.positions[10:50:5]), atol=1e-9)
+
+
+def test_anchor_starts_at_the_picture(walk, figure):
+    anim = animate(figure, walk, frames="40:80", fps="clip")
+    shift = figure.start_pose[INDEX["pelvis"]] - walk.positions[40, INDEX["pelvis"]]
+    shift[1] = 0.0
+    np.testing.assert_allclose(anim.poses, walk.positions[40:80] + shift, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    ("frames", "fps", "expected"),
+    [
+        ("0:240", None, 60),  # 2 s of a 120 fps clip at the default 30 fps
+        ("0:240", 24.0, 48),
+        ("0:240:2", None, 60),
+        ("0:240:8", None, 30),  # 15 fps selection: kept as it is
+        ("0:241", 30.0, 60),
+    ],
+)
+def test_resampling_gives_duration_times_fps(walk, figure, frames, fps, expected):
+    anim = animate(figure, walk, frames=frames, fps=fps, anchor=False)
+    assert walk.fps == pytest.approx(120.0, rel=1e-5)
+    assert anim.n_frames == expected
+    if fps is None and frames == "0:240":
+        np.testing.assert_array_equal(anim.poses, walk.positions[0:240:4])
+
+
+def test_resampling_interpolates_between_frames(walk, figure):
+    anim = animate(figure, walk, frames="0:120", fps=48.0, anchor=False)
+    # Output frame 1 shows time 1/48 s = clip frame 2.5.
+    # (The CMU clip runs at 120.0005 fps, hence the tolerance.)
+    mid = 0.5 * (walk.positions[2] + walk.positions[3])
+    np.testing.assert_allclose(anim.poses[1], mid, rtol=0, atol=1e-4)
+    assert anim.source_frames[1] == pytest.approx(2.5, abs=1e-4)
+
+
+def test_in_place_pins_the_pelvis_horizontally(walk, figure):
+    anim = animate(figure, walk, frames="::4", fps="clip", in_place=True)
+    pelvis = anim.poses[:, INDEX["pelvis"]]
+    want = np.broadcast_to(figure.start_pose[INDEX["pelvis"], [0, 2]], pelvis[:, [0, 2]].shape)
+    np.testing.assert_allclose(pelvis[:, [0, 2]], want)
+    np.testing.assert_allclose(pelvis[:, 1], walk.positions[::4, INDEX["pelvis"], 1])
+    # An untilted, unrolled camera turns that into a fixed pelvis column in the picture.
+    x = anim.meshes().joints[:, INDEX["pelvis"], 0]
+    np.testing.assert_allclose(x, x[0], atol=1e-9)
+    moving = animate(figure, walk, frames="::4", fps="clip").meshes().joints
+    assert np.ptp(moving[:, INDEX["pelvis"], 0]) > 20
+
+
+def test_blend_in_starts_at_the_picture_pose(walk, figure):
+    anim = animate(figure, walk, frames="200:400", fps=30.0, blend_in=0.5)
+    np.testing.assert_allclose(anim.poses[0], figure.start_pose, atol=1e-12)
+    meshes = anim.meshes()
+    np.testing.assert_allclose(meshes.vertices[0], figure.start_vertices, atol=1e-6)
+    plain = animate(figure, walk, frames="200:400", fps=30.0)
+    np.testing.assert_allclose(anim.poses[15:], plain.poses[15:])  # 0.5 s at 30 fps
+    bones = [(INDEX["l_hip"], INDEX["l_knee"]), (INDEX["r_elbow"], INDEX["r_wrist"])]
+    for p, c in bones:  # limbs keep their length through the blend
+        length = np.linalg.norm(anim.poses[:15, c] - anim.poses[:15, p], axis=-1)
+        ends = [
+            np.linalg.norm(figure.start_pose[c] - figure.start_pose[p]),
+            np.linalg.norm(plain.poses[14, c] - plain.poses[14, p]),
+        ]
+        assert length.min() >= min(ends) - 1e-9 and length.max() <= max(ends) + 1e-9
+
+
+def test_layer_order_follows_depth():
+    # Two one-triangle layers; layer 1 nearer in frame 0, farther in frame 1.
+    tris = np.array([[0, 1, 2], [3, 4, 5]])
+    order = DepthOrder(tris, np.array([0, 1]), 2, 6)
+    z = np.array([[5.0] * 3 + [3.0] * 3, [5.0] * 3 + [7.0] * 3])
+    np.testing.assert_array_equal(order.layer_order(z), [[0, 1], [1, 0]])
+    np.testing.assert_allclose(order.triangle_depth(z), [[5, 3], [5, 7]])
+    tie = np.zeros((1, 6))
+    np.testing.assert_array_equal(order.layer_order(tie), [[1, 0]])  # picture order
+
+
+def test_frames_render(walk, figure):
+    anim = animate(figure, walk, frames="0:40:10", fps="clip", backend="cpu", size=0.5)
+    frames = list(anim)
+    assert len(frames) == 4
+    assert all(f.shape == (160, 120, 4) and f.dtype == np.uint8 for f in frames)
+    assert (frames[0][..., 3] == 255).all()
+    clear = animate(figure, walk, frames="0:20:10", fps="clip", backend="cpu", transparent=True)
+    f = next(iter(clear))
+    covered = f[..., 3] > 0
+    assert 0.02 < covered.mean() < 0.6
+    # The front arm (layer 0, red) is drawn over the body where they overlap.
+    assert (f[covered][:, 0] > 0).any()
+
+
+def test_gpu_and_cpu_agree(walk, figure):
+    a = animate(figure, walk, frames="0:20:10", fps="clip", backend="cpu")
+    b = animate(figure, walk, frames="0:20:10", fps="clip", backend="auto")
+    for fa, fb in zip(a, b, strict=True):
+        diff = np.abs(fa.astype(int) - fb.astype(int)).max(axis=-1)
+        assert (diff > 40).mean() < 0.01
+
+
+@pytest.mark.parametrize(
+    ("kwargs", "message"),
+    [
+        ({"frames": "5:5"}, r"frames 5:5 select no frame"),
+        ({"frames": "1-5"}, r"frames '1-5' is not START:STOP\[:STEP\]"),
+        ({"frames": "0:10:0"}, r"STEP must be at least 1"),
+        ({"frames": "9999:"}, r"START 9999 is past the clip's last frame"),
+        ({"frames": "-3:"}, r"START must be a non-negative integer"),
+        ({"fps": 0}, r"fps must be positive, got 0"),
+        ({"fps": -24.0}, r"fps must be positive, got -24.0"),
+        ({"fps": "fast"}, r"fps must be positive, got 'fast'"),
+        ({"size": "12x"}, r"size '12x' is neither WIDTHxHEIGHT"),
+        ({"size": (0, 10)}, r"size must be positive, got 0x10"),
+        ({"size": 0.0}, r"size scale must be positive"),
+        ({"size": (40000, 10)}, r"more than 16384 pixels a side"),
+        ({"deformer": "lsd"}, r"deformer must be one of asap, arap"),
+        ({"blend_in": -1.0}, r"blend_in must be a non-negative number of seconds"),
+        ({"backend": "tpu"}, r"backend must be one of"),
+    ],
+)
+def test_bad_arguments(walk, figure, kwargs, message):
+    with pytest.raises(InputError, match=message):
+        animate(figure, walk, **kwargs)
+
+
+def test_parse_frames_defaults():
+    assert parse_frames(None, 10).indices.tolist() == list(range(10))
+    assert parse_frames("::3", 10).indices.tolist() == [0, 3, 6, 9]
+    assert parse_frames("4:", 10).indices.tolist() == list(range(4, 10))
+    assert parse_frames(slice(2, 100), 10).indices.tolist() == list(range(2, 10))
+    assert output_size("1280x720", 640, 480) == (1280, 720)
+    assert output_size(0.5, 641, 480) == (320, 240)
