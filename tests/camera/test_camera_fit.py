@@ -225,6 +225,21 @@ def test_left_right_swap_is_suspected():
     assert hits >= 0.95 * n, f"{hits}/{n} swaps suspected"
 
 
+def test_swap_check_shares_the_batch_without_changing_either_fit():
+    """The swapped picture rides in the same LM batches as the picture, with every selection
+    made per picture: the fit is the one without the check, and the swapped RMS is that of
+    fitting the swapped labels on their own."""
+    rng = np.random.default_rng(16)
+    clip = _clip("dab_fair")
+    obs, *_ = picture(rng, clip[25])
+    both = fit_camera(obs, clip, SIZE)
+    alone = fit_camera(obs, clip, SIZE, check_swap=False)
+    mirrored = fit_camera(obs[list(MIRROR)], clip, SIZE, check_swap=False)
+    assert both.start_frame == alone.start_frame
+    np.testing.assert_allclose(both.P, alone.P, rtol=1e-12)
+    assert both.swapped_rms_px == pytest.approx(mirrored.rms_px, rel=1e-12)
+
+
 def test_correct_labels_are_not_suspected():
     rng = np.random.default_rng(12)
     clip = _clip()
