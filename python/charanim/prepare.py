@@ -252,7 +252,15 @@ def prepare_character(
 
             fit = fit_camera(joints, motion, size, fov_deg=fov_deg)
             if not fit.converged:
-                log.warning("prepare: the camera fit did not converge (%.1f px RMS)", fit.rms_px)
+                log.warning("the camera fit did not converge (%.1f px RMS)", fit.rms_px)
+            if fit.swap_suspected:
+                log.warning(
+                    "the joints fit much better with left and right swapped (%.1f px vs %.1f "
+                    "px): were they labelled from the viewer's side? Left and right are the "
+                    "character's own.",
+                    fit.swapped_rms_px,
+                    fit.rms_px,
+                )
             start_pose = np.array(motion.positions[fit.start_frame], dtype=np.float64)
             full = complete_joints(joints, fit.reprojected)
         with steps.step("shape"):

@@ -208,3 +208,19 @@ def test_timings_table() -> None:
         "  shape     1.500 s",
         "  total     1.750 s",
     ]
+
+
+def test_pipeline_warnings_read_as_the_commands(tmp_path, monkeypatch, capsys) -> None:
+    import logging
+
+    import charanim.prepare
+
+    def warn(*args, **kwargs):
+        logging.getLogger("charanim.prepare").warning("the camera fit did not converge")
+        return make_character()
+
+    monkeypatch.setattr(charanim.prepare, "prepare_character", warn)
+    assert main(["prepare", "ad_char1", "--motion", CLIP, "-o", str(tmp_path / "c")]) == 0
+    err = capsys.readouterr().err
+    assert "charanim: warning: the camera fit did not converge" in err
+    assert not logging.getLogger("charanim.prepare").handlers

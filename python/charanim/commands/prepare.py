@@ -14,6 +14,7 @@ beside the picture (or the folder's ``char_cfg.yaml``).
 from __future__ import annotations
 
 import argparse
+import logging
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -100,16 +101,26 @@ def run(args: argparse.Namespace) -> int:
     inputs = resolve_inputs(args.picture, args.joints, args.mask)
     check_save_target(args.output, overwrite=args.overwrite)
     motion = load_motion(_motion_arg(args.motion))
-    character = prepare_character(
-        inputs.picture,
-        inputs.joints,
-        motion,
-        mask=inputs.mask,
-        template=args.template,
-        fov_deg=args.fov,
-        progress=not args.no_progress,
-        debug_dir=args.debug,
-    )
+    # The pipeline's warnings (a camera fit that did not converge, swapped sides) read as
+    # the command's own.
+    handler = logging.StreamHandler(sys.stderr)
+    handler.setLevel(logging.WARNING)
+    handler.setFormatter(logging.Formatter("charanim: warning: %(message)s"))
+    logger = logging.getLogger("charanim.prepare")
+    logger.addHandler(handler)
+    try:
+        character = prepare_character(
+            inputs.picture,
+            inputs.joints,
+            motion,
+            mask=inputs.mask,
+            template=args.template,
+            fov_deg=args.fov,
+            progress=not args.no_progress,
+            debug_dir=args.debug,
+        )
+    finally:
+        logger.removeHandler(handler)
     save_character(character, args.output, overwrite=args.overwrite)
     print(summary(character, args.output))
     if args.verbose:
