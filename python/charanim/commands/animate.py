@@ -219,6 +219,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     args.joints = args.mask = None
     args.export_rig = getattr(args, "export_rig", None)
     args.sprite_sheet = None
+    args.in_place = not args.root_motion  # the walk would leave the picture otherwise
 
     def character_from(a: argparse.Namespace, motion: Any) -> Any:
         from charanim.adimport import prepare_ad_character
@@ -296,5 +297,8 @@ def add_parsers(sub: Any) -> None:
     )
     d.add_argument("-o", "--output", default="demo.mp4", metavar="OUT", help="default demo.mp4")
     d.add_argument("--motion", help=f"another bundled clip (default {data.DEFAULT_MOTION})")
+    d.add_argument(
+        "--root-motion", action="store_true", help="let the character travel (default: in place)"
+    )
     _common(d)
     d.set_defaults(run=cmd_demo)

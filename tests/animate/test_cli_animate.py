@@ -1,0 +1,180 @@
+"""``charanim animate`` on a saved synthetic character: outputs and pinned errors."""
+
+from __future__ import annotations
+
+import json
+import re
+
+import numpy as np
+import pytest
+from synth import clip, strip_figure
+
+from charanim.animate import animate
+from charanim.cli import main
+from charanim.image import read_image
+
+
+@pytest.fixture(scope="module")
+def character_dir(tmp_path_factory):
+    char = strip_figure(clip("walk_cmu131_01"), 0, size=(120, 160))
+    folder = tmp_path_factory.mktemp("char") / "figure"
+    char.save(folder)
+    return folder, char
+
+
+def run(args, capsys):
+    code = main([str(a) for a in args])
+    return code, capsys.readouterr()
+
+
+def test_png_folder_holds_exactly_the_selected_clip_frames(character_dir, tmp_path, capsys):
+    folder, char = character_dir
+    out = tmp_path / "frames"
+    code, io = run(
+        [
+            "animate",
+            folder,
+            "--motion",
+            "walk_cmu131_01",
+            "-o",
+            f"{out}/",
+            "--frames",
+            "10:50:5",
+            "--backend",
+            "cpu",
+            "--no-anchor",
+            "-q",
+        ],
+        capsys,
+    )
+    assert code == 0, io.err
+    files = sorted(out.glob("*.png"))
+    assert len(files) == 8
+    want = list(
+        animate(
+            char, clip("walk_cmu131_01"), frames="10:50:5", fps="clip", anchor=False, backend="cpu"
+        )
+    )
+    for f, w in zip(files, want, strict=True):
+        np.testing.assert_array_equal(read_image(f)[..., :3], w[..., :3])
+
+
+def test_gif_rig_and_sheet(character_dir, tmp_path, capsys):
+    folder, _ = character_dir
+    gif, rig = tmp_path / "a.gif", tmp_path / "a.json"
+    code, io = run(
+        [
+            "animate",
+            folder,
+            "--motion",
+            "jump_fair",
+            "-o",
+            gif,
+            "--frames",
+            "0:60",
+            "--fps",
+            "10",
+            "--size",
+            "0.5",
+            "--export-rig",
+            rig,
+            "--blend-in",
+            "0.2",
+            "--in-place",
+            "--transparent",
+        ],
+        capsys,
+    )
+    assert code == 0, io.err
+    assert gif.is_file() and "frames" in io.out
+    doc = json.loads(rig.read_text())
+    assert doc["format"] == "charanim.rig/1" and doc["fps"] == pytest.approx(10.0)
+    assert len(doc["frames"]) == 5  # 60 frames of a 120-fps clip = 0.5 s at 10 fps
+    sheet = tmp_path / "sheet.png"
+    code, io = run(
+        [
+            "animate",
+            folder,
+            "--motion",
+            "wave_hello_fair",
+            "-o",
+            sheet,
+            "--frames",
+            "0:8",
+            "--fps",
+            "30",
+            "--sprite-sheet",
+            "4x2",
+            "-q",
+        ],
+        capsys,
+    )
+    assert code == 0, io.err
+    assert read_image(sheet).shape[:2] == (2 * 160, 4 * 120)
+
+
+NO_LEGS = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Spine
+  {
+    OFFSET 0 10 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 10 0
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.033333
+0 0 0 0 0 0 0 0 0
+0 0 0 0 0 0 0 0 0
+"""
+
+
+@pytest.mark.parametrize(
+    ("extra", "message"),
+    [
+        (["--frames", "a:b"], r"frames 'a:b' is not START:STOP\[:STEP\]"),
+        (["--frames", "30:10"], r"frames 30:10 select no frame"),
+        (["--fps", "0"], r"--fps must be positive, got 0"),
+        (["--size", "big"], r"size 'big' is neither WIDTHxHEIGHT"),
+        (["--size", "0x100"], r"size must be positive, got 0x100"),
+        (["--blend-in", "-2"], r"--blend-in must be zero or more seconds"),
+        (["--sprite-sheet", "4x2"], r"--sprite-sheet needs an -o OUT.png"),
+    ],
+)
+def test_bad_flags(character_dir, tmp_path, capsys, extra, message):
+    folder, _ = character_dir
+    code, io = run(
+        ["animate", folder, "--motion", "walk_cmu131_01", "-o", tmp_path / "o.mp4", *extra],
+        capsys,
+    )
+    assert code == 2
+    assert io.err.startswith("charanim: error: ")
+    assert re.search(message, io.err), io.err
+
+
+def test_clip_without_a_needed_joint(character_dir, tmp_path, capsys):
+    folder, _ = character_dir
+    bvh = tmp_path / "no_legs.bvh"
+    bvh.write_text(NO_LEGS)
+    code, io = run(["animate", folder, "--motion", bvh, "-o", tmp_path / "o.gif"], capsys)
+    assert code == 2
+    assert io.err.startswith("charanim: error: no_legs.bvh: cannot map canonical joint(s) ")
+    assert "l_knee" in io.err and "pass a mapping file" in io.err
+
+
+def test_nothing_to_write_and_missing_character(tmp_path, capsys):
+    code, io = run(["animate", tmp_path / "nope.png", "--motion", "walk_cmu131_01"], capsys)
+    assert code == 2 and "nothing to write" in io.err
+    code, io = run(
+        ["animate", tmp_path / "nope.png", "--motion", "walk_cmu131_01", "-o", "x.gif"], capsys
+    )
+    assert code == 2 and "no character or picture at" in io.err
+    code, io = run(["animate", tmp_path, "--motion", "walk_cmu131_01", "-o", "x.gif"], capsys)
+    assert code == 2 and "neither a saved character" in io.err
