@@ -837,7 +837,13 @@ def load_character(folder: str | os.PathLike[str]) -> Character:
 def _read_png(
     path: Path, size: tuple[int, int], read_image: Any, image_error: type[Exception]
 ) -> np.ndarray:
+    from charanim.image import image_size
+
     try:
+        # The size from the header first: a texture of the wrong size is refused undecoded.
+        w, h = image_size(path)
+        if (w, h) != size:
+            raise InputError(f"{path}: is {w}x{h} but the picture is {size[0]}x{size[1]}")
         img = read_image(path)
     except image_error as exc:
         raise InputError(str(exc)) from None

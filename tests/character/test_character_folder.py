@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from character_synth import make_character
+from character_synth import make_character, png_with_header
 from PIL import Image
 
 from charanim.character import (
@@ -355,7 +355,9 @@ def test_background_not_opaque(saved: Path) -> None:
 
 def test_corrupt_texture(saved: Path) -> None:
     (saved / "layer_0.png").write_bytes(b"\x89PNG\r\n\x1a\n garbage")
-    with pytest.raises(InputError, match=r"layer_0\.png: (not a picture|the picture data is)"):
+    with pytest.raises(
+        InputError, match=r"layer_0\.png: (not a picture|the picture data is|cannot be read)"
+    ):
         load_character(saved)
 
 
@@ -558,4 +560,13 @@ def test_mesh_arrays_over_the_limit_are_refused_unread(saved: Path, monkeypatch)
 
     monkeypatch.setattr(mod, "MAX_MESH_BYTES", 1000)
     with pytest.raises(InputError, match=r"mesh\.npz: the arrays take \d+ bytes, over 1000"):
+        load_character(saved)
+
+
+def test_huge_texture_is_refused_undecoded(saved: Path) -> None:
+    png_with_header(saved / "layer_0.png", 100_000, 100_000)
+    with pytest.raises(InputError, match=r"layer_0\.png: the picture is over the limit"):
+        load_character(saved)
+    png_with_header(saved / "layer_0.png", 4000, 4000)
+    with pytest.raises(InputError, match=r"layer_0\.png: is 4000x4000 but the picture is 40x30"):
         load_character(saved)

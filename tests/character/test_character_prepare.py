@@ -3,12 +3,9 @@ end to end, and a saved character loads back without any of the slow steps."""
 
 from __future__ import annotations
 
-import struct
-import zlib
-from pathlib import Path
-
 import numpy as np
 import pytest
+from character_synth import png_with_header
 from PIL import Image
 
 from charanim import data
@@ -32,20 +29,6 @@ def motion():
 @pytest.fixture(scope="module")
 def ad1():
     return read_ad_folder(data.character_dir("ad_char1"))
-
-
-def png_with_header(path: Path, width: int, height: int) -> Path:
-    """A PNG whose IHDR claims ``width`` x ``height`` (valid CRC) over a 1-pixel body."""
-    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
-    chunk = b"IHDR" + ihdr
-    body = zlib.compress(b"\x00\x00")
-    idat = b"IDAT" + body
-    with open(path, "wb") as f:
-        f.write(b"\x89PNG\r\n\x1a\n")
-        f.write(struct.pack(">I", len(ihdr)) + chunk + struct.pack(">I", zlib.crc32(chunk)))
-        f.write(struct.pack(">I", len(body)) + idat + struct.pack(">I", zlib.crc32(idat)))
-        f.write(struct.pack(">I", 0) + b"IEND" + struct.pack(">I", zlib.crc32(b"IEND")))
-    return path
 
 
 @pytest.fixture
