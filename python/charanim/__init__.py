@@ -14,6 +14,8 @@ from __future__ import annotations
 
 from charanim import errors
 from charanim._core import __version__
+from charanim.animate import Animation
+from charanim.animate import animate as animate_frames
 from charanim.camera import CameraFit, fit_camera
 from charanim.deform import Deformer
 from charanim.errors import CharanimError
@@ -22,6 +24,7 @@ from charanim.mesh import Layer, LayeredMesh, triangulate, triangulate_layers
 from charanim.motion import load_motion
 
 __all__ = [
+    "Animation",
     "CameraFit",
     "CharanimError",
     "Deformer",
@@ -29,6 +32,7 @@ __all__ = [
     "Layer",
     "LayeredMesh",
     "__version__",
+    "animate_frames",
     "errors",
     "fit_camera",
     "load_motion",
