@@ -119,11 +119,11 @@ def _hole_u8(hole: NDArray[np.bool_]) -> NDArray[np.uint8]:
 
 
 def _telea(rgb: NDArray[np.uint8], hole: NDArray[np.bool_]) -> NDArray[np.uint8]:
-    return cv2.inpaint(rgb, _hole_u8(hole), _TELEA_RADIUS, cv2.INPAINT_TELEA)
+    return np.asarray(cv2.inpaint(rgb, _hole_u8(hole), _TELEA_RADIUS, cv2.INPAINT_TELEA), np.uint8)
 
 
 def _navier_stokes(rgb: NDArray[np.uint8], hole: NDArray[np.bool_]) -> NDArray[np.uint8]:
-    return cv2.inpaint(rgb, _hole_u8(hole), _TELEA_RADIUS, cv2.INPAINT_NS)
+    return np.asarray(cv2.inpaint(rgb, _hole_u8(hole), _TELEA_RADIUS, cv2.INPAINT_NS), np.uint8)
 
 
 def _xphoto(flag: int, lab: bool = False) -> CompletionMethod:
@@ -132,14 +132,15 @@ def _xphoto(flag: int, lab: bool = False) -> CompletionMethod:
         dst = np.zeros_like(src)
         # xphoto's mask is the other way round: non-zero marks the *valid* pixels.
         cv2.xphoto.inpaint(src, _hole_u8(~hole), dst, flag)
-        return cv2.cvtColor(dst, cv2.COLOR_Lab2RGB) if lab else dst
+        return np.asarray(cv2.cvtColor(dst, cv2.COLOR_Lab2RGB) if lab else dst, np.uint8)
 
     return run
 
 
 def _inner_distance(hole: NDArray[np.bool_]) -> NDArray[np.float32]:
     """Distance of each hole pixel to the nearest known pixel (0 outside the hole)."""
-    return cv2.distanceTransform(hole.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    dist = cv2.distanceTransform(hole.astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return np.asarray(dist, np.float32)
 
 
 def _multiscale(rgb: NDArray[np.uint8], hole: NDArray[np.bool_]) -> NDArray[np.uint8]:
@@ -150,7 +151,7 @@ def _multiscale(rgb: NDArray[np.uint8], hole: NDArray[np.bool_]) -> NDArray[np.u
     if scale >= 1.0:
         return fsr(rgb, hole)
     lw, lh = max(1, round(w * scale)), max(1, round(h * scale))
-    small = cv2.resize(rgb, (lw, lh), interpolation=cv2.INTER_AREA)
+    small = np.asarray(cv2.resize(rgb, (lw, lh), interpolation=cv2.INTER_AREA), np.uint8)
     # A small pixel is a hole pixel if any picture pixel under it is: no colour of the
     # removed object may leak into the known part of the scaled copy. One more pixel of
     # margin covers the bilinear taps of the way back up.

@@ -139,7 +139,8 @@ def _to_float_rgb(image: NDArray[np.uint8]) -> NDArray[np.float32]:
 
 def _distance_outside(mask: NDArray[np.bool_]) -> NDArray[np.float32]:
     """Euclidean distance of every pixel outside ``mask`` to the nearest pixel inside it."""
-    return cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    dist = cv2.distanceTransform((~mask).astype(np.uint8), cv2.DIST_L2, cv2.DIST_MASK_PRECISE)
+    return np.asarray(dist, np.float32)
 
 
 def trimap_from_mask(mask: Any, band_px: float) -> NDArray[np.uint8]:

@@ -65,7 +65,7 @@ def default_band_px(height: int, width: int) -> float:
 
 def _disc(radius: float) -> NDArray[np.uint8]:
     k = 2 * int(np.ceil(radius)) + 1
-    return cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    return np.asarray(cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k)), np.uint8)
 
 
 #: The values ``matte`` accepts in :func:`character_matte` and :func:`cut_layers`.

@@ -65,7 +65,7 @@ def test_poisson_matte_errors() -> None:
         poisson_matte(PIC, TRI[None])
     with pytest.raises(InputError, match=r"trimap must be uint8 \(0, 128, 255\), got int64"):
         poisson_matte(PIC, TRI.astype(np.int64))
-    with pytest.raises(InputError, match="trimap must hold only 0 .background., 128"):
+    with pytest.raises(InputError, match=r"trimap must hold only 0 \(background\), 128"):
         poisson_matte(PIC, np.where(MASK, 200, 0).astype(np.uint8))
     with pytest.raises(InputError, match=r"trimap has no definite foreground \(255\) pixel"):
         poisson_matte(PIC, np.where(MASK, 128, 0).astype(np.uint8))
