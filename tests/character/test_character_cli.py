@@ -53,7 +53,8 @@ def test_prepare_an_animated_drawings_folder_end_to_end(tmp_path, drawing, capsy
     assert rc == 0
     printed = capsys.readouterr().out
     assert f"character saved to {out / 'hero'}" in printed
-    assert "time per step:" in printed and "shape" in printed and "total" in printed
+    assert "time per step:" in printed and "total" in printed
+    assert all(f"  {step} " in printed for step in ("read", "camera", "shape", "textures", "save"))
     c = load_character(out / "hero")
     assert (c.width, c.height) == (333, 392)
     assert sorted(p.name for p in tmp_path.iterdir()) == before

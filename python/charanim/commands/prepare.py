@@ -16,6 +16,7 @@ from __future__ import annotations
 import argparse
 import logging
 import sys
+import time
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -121,10 +122,12 @@ def run(args: argparse.Namespace) -> int:
         )
     finally:
         logger.removeHandler(handler)
+    t0 = time.perf_counter()
     save_character(character, args.output, overwrite=args.overwrite)
+    saved_s = time.perf_counter() - t0
     print(summary(character, args.output))
     if args.verbose:
-        print(timings_table(character.timings))
+        print(timings_table({**character.timings, "save": saved_s}))
     if args.debug:
         print(f"debug pictures written to {args.debug}")
     return 0
