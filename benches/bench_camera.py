@@ -3,7 +3,10 @@
 Fits a picture's joints against every frame of a 500-frame clip (the first 500 frames of
 ``walk_cmu131_01.bvh``) and compares the batched LM of :func:`charanim.camera.fit_camera` with
 a loop of ``scipy.optimize.least_squares(method="lm")`` over the frames (same residual, same
-analytic Jacobian, the same single start per frame), measured in the same run.
+analytic Jacobian, the same single start per frame), measured in the same run. Also timed: the
+fit without the focal prior (the paper's free ``f``), and the swap check run as a second search
+(the fit of the left-right swapped labels on its own) against the default, which shares the
+search's batches with the fit.
 
 Run as ``python benches/bench_camera.py [--runs N] [--scipy-runs N] [--frames N]``;
 :func:`main` returns the rows of the table for a driver. Wall-clock and CPU times are both
@@ -25,6 +28,7 @@ from scipy.optimize import least_squares
 from charanim.camera import fit_camera, project
 from charanim.camera.fit import start_parameters
 from charanim.camera.model import base_focal, principal_point, residuals_and_jacobian, rotation
+from charanim.skeleton import MIRROR
 
 CLIP = Path(__file__).resolve().parents[1] / "python/charanim/data/motions/walk_cmu131_01.bvh"
 WIDTH, HEIGHT = 640, 480
@@ -113,11 +117,18 @@ def main(argv: Sequence[str] = ()) -> list[dict[str, object]]:
         fit = fit_camera(obs, clip, size, **kw)
         return fit.start_frame, fit.rms_px, float("nan")
 
+    def two_searches():
+        out = ours(check_swap=False)
+        fit_camera(obs[list(MIRROR)], clip, size, check_swap=False)
+        return out
+
     cases: list[tuple[str, Callable[[], object]]] = [
         ("scipy least_squares loop, 1 start", lambda: scipy_loop(obs, clip)),
         ("fit_camera, 1 start", lambda: ours(yaw_starts=1, check_swap=False)),
         ("fit_camera, 8 yaw starts", lambda: ours(check_swap=False)),
+        ("fit_camera, 8 yaw starts, no focal prior", lambda: ours(check_swap=False, focal_prior=0)),
         ("fit_camera, 8 yaw starts + swap check", lambda: ours()),
+        ("  same, swap check as a second search", two_searches),
     ]
     ours()  # warm-up
     rows = []
@@ -132,11 +143,11 @@ def main(argv: Sequence[str] = ()) -> list[dict[str, object]]:
             rows[-1]["nfev_per_frame"] = nfev
     ref = rows[0]["ms"]
     print(f"camera fit, {len(clip)} frames x 16 joints ({CLIP.name}), median times")
-    print(f"{'case':<40} {'wall ms':>9} {'cpu ms':>9} {'x scipy':>8} {'frame':>6} {'rms px':>7}")
+    print(f"{'case':<42} {'wall ms':>9} {'cpu ms':>9} {'x scipy':>8} {'frame':>6} {'rms px':>7}")
     for r in rows:
         r["speedup"] = ref / r["ms"]
         print(
-            f"{r['case']:<40} {r['ms']:9.1f} {r['cpu_ms']:9.1f} {r['speedup']:8.1f} "
+            f"{r['case']:<42} {r['ms']:9.1f} {r['cpu_ms']:9.1f} {r['speedup']:8.1f} "
             f"{r['frame']:6d} {r['rms_px']:7.2f}"
         )
     nfev = rows[0].get("nfev_per_frame")
