@@ -122,3 +122,20 @@ def test_one_layer_drawing_from_its_mask() -> None:
     # The drawing's dark strokes are gone from the background.
     dark = background[..., :3].max(axis=2) < 60
     assert dark[mask > 0.5].mean() < 0.01
+
+
+def test_rendered_at_rest_the_layers_give_the_picture_back(cut: tuple) -> None:
+    """The same check through charanim's renderer (CPU rasteriser): each layer a quad over
+    the picture with uv = position, drawn back to front over the completed background
+    (measured mean error ~1 level of 255)."""
+    from charanim.render import Renderer
+
+    s, textures, background = cut
+    h, w = s.alpha.shape
+    quad = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [w - 0.5, h - 0.5], [-0.5, h - 0.5]])
+    tris = np.array([[0, 1, 2], [0, 2, 3]])  # positive signed area, as Character's
+    r = Renderer(w, h, list(reversed(textures)), background=background, backend="cpu")
+    frame = r.render([(quad, quad, tris, None)] * len(textures))
+    err = np.abs(frame[..., :3].astype(float) - s.picture[..., :3])
+    assert err.mean() < 3
+    assert np.percentile(err, 99) < 40
