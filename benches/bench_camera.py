@@ -4,9 +4,7 @@ Fits a picture's joints against every frame of a 500-frame clip (the first 500 f
 ``walk_cmu131_01.bvh``) and compares the batched LM of :func:`charanim.camera.fit_camera` with
 a loop of ``scipy.optimize.least_squares(method="lm")`` over the frames (same residual, same
 analytic Jacobian, the same single start per frame), measured in the same run. Also timed: the
-fit without the focal prior (the paper's free ``f``), and the swap check run as a second search
-(the fit of the left-right swapped labels on its own) against the default, which shares the
-search's batches with the fit.
+fit without the focal prior (the paper's free ``f``).
 
 Run as ``python benches/bench_camera.py [--runs N] [--scipy-runs N] [--frames N]``;
 :func:`main` returns the rows of the table for a driver. Wall-clock and CPU times are both
@@ -28,7 +26,6 @@ from scipy.optimize import least_squares
 from charanim.camera import fit_camera, project
 from charanim.camera.fit import start_parameters
 from charanim.camera.model import base_focal, principal_point, residuals_and_jacobian, rotation
-from charanim.skeleton import MIRROR
 
 CLIP = Path(__file__).resolve().parents[1] / "python/charanim/data/motions/walk_cmu131_01.bvh"
 WIDTH, HEIGHT = 640, 480
@@ -117,18 +114,12 @@ def main(argv: Sequence[str] = ()) -> list[dict[str, object]]:
         fit = fit_camera(obs, clip, size, **kw)
         return fit.start_frame, fit.rms_px, float("nan")
 
-    def two_searches():
-        out = ours(check_swap=False)
-        fit_camera(obs[list(MIRROR)], clip, size, check_swap=False)
-        return out
-
     cases: list[tuple[str, Callable[[], object]]] = [
         ("scipy least_squares loop, 1 start", lambda: scipy_loop(obs, clip)),
         ("fit_camera, 1 start", lambda: ours(yaw_starts=1, check_swap=False)),
         ("fit_camera, 8 yaw starts", lambda: ours(check_swap=False)),
         ("fit_camera, 8 yaw starts, no focal prior", lambda: ours(check_swap=False, focal_prior=0)),
         ("fit_camera, 8 yaw starts + swap check", lambda: ours()),
-        ("  same, swap check as a second search", two_searches),
     ]
     ours()  # warm-up
     rows = []

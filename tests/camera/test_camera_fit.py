@@ -225,10 +225,9 @@ def test_left_right_swap_is_suspected():
     assert hits >= 0.95 * n, f"{hits}/{n} swaps suspected"
 
 
-def test_swap_check_shares_the_batch_without_changing_either_fit():
-    """The swapped picture rides in the same LM batches as the picture, with every selection
-    made per picture: the fit is the one without the check, and the swapped RMS is that of
-    fitting the swapped labels on their own."""
+def test_swap_check_does_not_change_the_fit():
+    """The fit is the one without the check, and the swapped RMS is that of fitting the
+    swapped labels on their own."""
     rng = np.random.default_rng(16)
     clip = _clip("dab_fair")
     obs, *_ = picture(rng, clip[25])

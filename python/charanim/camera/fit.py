@@ -302,7 +302,7 @@ def start_parameters(
 
 
 def _solve(
-    obs_groups: Sequence[F64],
+    obs: F64,
     X: F64,
     width: float,
     height: float,
@@ -314,9 +314,8 @@ def _solve(
     max_iter: int,
     exhaustive: bool = False,
     focal_prior: float = 0.0,
-) -> list[_Best]:
-    """Batched LM over (frame, yaw start) pairs of one or more pictures of the same joints;
-    ``obs_groups``: G arrays (J, 2) (the picture and its left-right swap), ``X (F, J, 3)``.
+) -> _Best:
+    """Batched LM over (frame, yaw start) pairs; ``obs (J, 2)``, ``X (F, J, 3)``.
 
     1. every (frame, yaw) start is completed in closed form (:func:`start_parameters`) and
        ranked by its weak-perspective cost;
@@ -327,15 +326,10 @@ def _solve(
     5. the ``POLISH`` best (frame, start) candidates run to full convergence, and the best
        of them is the answer.
 
-    With ``exhaustive`` every (frame, start) pair runs to full convergence instead. Every
-    selection is made per picture, but all pictures' problems share each stage's batch, which
-    costs far less than a search per picture (the LM's time is mostly per-iteration overhead).
-    Returns one answer per picture.
+    With ``exhaustive`` every (frame, start) pair runs to full convergence instead.
     """
-    G = len(obs_groups)
     F = X.shape[0]
     S = yaw_starts
-    PF = G * F  # (picture, frame) pairs; problem b is pair b // S, start b % S
     delta0 = base_focal(width, fov0)
     pp = principal_point(width, height)
 
@@ -343,17 +337,13 @@ def _solve(
     # (see fit_camera); without it at the paper's f = 1.
     with_prior = focal_prior > 0 and not fixed_fov
     f0 = max(width, height) / width if with_prior else 1.0
-    parts = [start_parameters(o, X, delta0, pp, S, f0) for o in obs_groups]
-    p0, wp_cost, frame_of, diag_b = (np.concatenate(a) for a in zip(*parts, strict=True))
-    group_of = np.repeat(np.arange(G), F * S)
-    x_scale = np.ones((PF * S, N_PARAMS))
+    p0, wp_cost, frame_of, diag_b = start_parameters(obs, X, delta0, pp, S, f0)
+    x_scale = np.ones((F * S, N_PARAMS))
     x_scale[:, 4:7] = diag_b[:, None]
     min_depth = MIN_DEPTH * diag_b
     free = 1 if fixed_fov else 0
-    obs_all = np.stack(obs_groups)
 
     def fun(params, idx, jacobian=True):
-        obs = obs_all[0] if G == 1 else obs_all[group_of[idx]]
         return residuals_and_jacobian(params, X[frame_of[idx]], obs, delta0, pp, jacobian)
 
     prior = _focal_prior(focal_prior, f0) if with_prior else None
@@ -369,37 +359,32 @@ def _solve(
         )  # fmt: skip
         return state
 
-    def best_per_group(cost, groups, k):
-        """Indices of the ``k`` least ``cost`` entries of every group."""
-        order = np.lexsort((cost, groups))
-        rank_in = np.arange(len(order)) - np.searchsorted(groups[order], groups[order])
-        return order[rank_in < k]
-
     if exhaustive:
-        every = np.arange(PF * S)
+        every = np.arange(F * S)
         pool = run(every, None, max_iter)
-        win = best_per_group(pool.cost, group_of, 1)
-        return [_pick(pool, every, frame_of, F, int(w), group_of == g) for g, w in enumerate(win)]
+        pool_idx = every
+        polish = np.argsort(pool.cost, kind="stable")[:1]
+        return _pick(pool, pool_idx, frame_of, F, int(polish[0]))
 
     # 2. Coarse pass over the most promising starts of every frame.
     k1 = min(COARSE_STARTS, S)
-    order = np.argsort(wp_cost.reshape(PF, S), axis=1, kind="stable")[:, :k1]
-    coarse_idx = (np.arange(PF)[:, None] * S + order).ravel()
+    order = np.argsort(wp_cost.reshape(F, S), axis=1, kind="stable")[:, :k1]
+    coarse_idx = (np.arange(F)[:, None] * S + order).ravel()
     coarse = run(coarse_idx, None, min(COARSE_ITERATIONS, max_iter), **RANK_TOL)
     # 3. The best of them per frame; the most promising frames go on to a loose tolerance.
-    best_k = np.argmin(coarse.cost.reshape(PF, k1), axis=1)
-    pick = np.arange(PF) * k1 + best_k
+    best_k = np.argmin(coarse.cost.reshape(F, k1), axis=1)
+    pick = np.arange(F) * k1 + best_k
     rank = coarse.take(pick)
     rank_idx = coarse_idx[pick]
-    pf_group = np.repeat(np.arange(G), F)
     n_rank = min(F, max(RANK_MIN_FRAMES, int(np.ceil(RANK_FRACTION * F))))
-    sel = best_per_group(rank.cost, pf_group, n_rank)
+    sel = np.argsort(rank.cost, kind="stable")[:n_rank]
     sub = rank.take(sel)
     run(rank_idx[sel], sub, min(RANK_ITERATIONS, max_iter), **RANK_TOL)
     rank.put(sel, sub)
+    frame_cost = rank.cost
 
     # 4. Every other start of the best few frames, also to the loose tolerance.
-    top = best_per_group(rank.cost, pf_group, REFINE_FRAMES)
+    top = np.argsort(frame_cost, kind="stable")[: min(REFINE_FRAMES, F)]
     others = (top[:, None] * S + np.arange(S)[None, :]).ravel()
     others = others[~np.isin(others, rank_idx)]
     states = [rank]
@@ -409,15 +394,14 @@ def _solve(
         idxs.append(others)
     pool = lm.LMState.concat(states)
     pool_idx = np.concatenate(idxs)
-    pool_group = group_of[pool_idx]
 
-    # 5. The best few candidates of every picture, to full convergence.
-    polish = best_per_group(pool.cost, pool_group, POLISH)
+    # 5. The best few candidates overall, to full convergence.
+    polish = np.argsort(pool.cost, kind="stable")[: min(POLISH, len(pool.cost))]
     fin = pool.take(polish)
     run(pool_idx[polish], fin, max_iter)
     pool.put(polish, fin)
-    win = polish[best_per_group(fin.cost, pool_group[polish], 1)]
-    return [_pick(pool, pool_idx, frame_of, F, int(w), pool_group == g) for g, w in enumerate(win)]
+
+    return _pick(pool, pool_idx, frame_of, F, int(polish[int(np.argmin(fin.cost))]))
 
 
 def _focal_prior(kappa: float, f0: float = 1.0) -> lm.PriorFn:
@@ -445,18 +429,11 @@ def _focal_prior(kappa: float, f0: float = 1.0) -> lm.PriorFn:
 
 
 def _pick(
-    pool: lm.LMState,
-    pool_idx: NDArray[np.intp],
-    frame_of: NDArray[np.intp],
-    F: int,
-    win: int,
-    mine: NDArray[np.bool_],
+    pool: lm.LMState, pool_idx: NDArray[np.intp], frame_of: NDArray[np.intp], F: int, win: int
 ) -> _Best:
-    """The winning problem ``win`` of ``pool`` and the squared error of the best problem (by
-    cost) found per frame among the problems ``mine`` (one picture's)."""
+    """The winning problem ``win`` of ``pool`` and the best squared error found per frame."""
     pool_frame = frame_of[pool_idx]
     order = np.lexsort((pool.cost, pool_frame))
-    order = order[mine[order]]
     first = order[np.r_[True, pool_frame[order][1:] != pool_frame[order][:-1]]]
     frame_sq = np.full(F, np.inf)
     frame_sq[pool_frame[first]] = pool.sq[first]
@@ -662,27 +639,20 @@ def fit_camera(
     args = (width, height, fov0, fixed, loss, scale, int(yaw_starts), int(max_iter), exhaustive)
     kappa = 0.0 if fixed else kappa
 
-    # The swap check fits the picture with its left and right labels exchanged. When both use
-    # the same joints (the usual case) the two pictures share every stage's LM batch.
-    mirror = np.array([names.index(m) if (m := mirror_name(n)) in names else i
-                       for i, n in enumerate(names)])  # fmt: skip
-    usable_sw = usable[mirror]
-    swapped = check_swap and int(usable_sw.sum()) >= MIN_JOINTS
-    obs_sw = obs_all[mirror][usable_sw]
-    if swapped and np.array_equal(usable_sw, usable):
-        best, sw = _solve([pts, obs_sw], X[:, usable], *args, kappa)
-    else:
-        (best,) = _solve([pts], X[:, usable], *args, kappa)
-        if swapped:
-            (sw,) = _solve([obs_sw], X[:, usable_sw], *args, kappa)
+    best = _solve(pts, X[:, usable], *args, kappa)
 
     swapped_rms = None
     swap = False
     used_idx = np.flatnonzero(usable)
     rms = float(np.sqrt(best.sq / n_used))
-    if swapped:
-        swapped_rms = float(np.sqrt(sw.sq / int(usable_sw.sum())))
-        swap = bool(swapped_rms < SWAP_RATIO * rms and rms - swapped_rms > SWAP_MIN_GAIN_PX)
+    if check_swap:
+        mirror = np.array([names.index(m) if (m := mirror_name(n)) in names else i
+                           for i, n in enumerate(names)])  # fmt: skip
+        usable_sw = usable[mirror]
+        if usable_sw.sum() >= MIN_JOINTS:
+            sw = _solve(obs_all[mirror][usable_sw], X[:, usable_sw], *args, kappa)
+            swapped_rms = float(np.sqrt(sw.sq / int(usable_sw.sum())))
+            swap = bool(swapped_rms < SWAP_RATIO * rms and rms - swapped_rms > SWAP_MIN_GAIN_PX)
 
     K, R, C, P = camera_matrices(best.params, width, height, fov0)
     pose = X[best.frame]

@@ -246,8 +246,8 @@ def residuals_and_jacobian(
         ``(f, α, β, γ, Cx, Cy, Cz)`` per problem.
     X : (B, J, 3) float array
         World positions of the joints of each problem.
-    obs : (J, 2) or (B, J, 2) float array
-        Observed pixel positions, shared or per problem.
+    obs : (J, 2) float array
+        Observed pixel positions.
     delta0 : float
         Focal length in pixels at ``f = 1``.
     pp : (float, float)
@@ -285,8 +285,8 @@ def residuals_and_jacobian(
         inv_c = 1.0 / c
         xa = a * inv_c
         xb = b * inv_c
-        r[:, 0] = delta * xa + (pp[0] - obs[..., 0])
-        r[:, 1] = delta * xb + (pp[1] - obs[..., 1])
+        r[:, 0] = delta * xa + (pp[0] - obs[:, 0])
+        r[:, 1] = delta * xb + (pp[1] - obs[:, 1])
         if not jacobian:
             return r, None, c
         Jac = np.empty((B, N_PARAMS, 2, J))
