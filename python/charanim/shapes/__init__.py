@@ -1,0 +1,43 @@
+"""Shape templates and their fit to a picture (paper §6).
+
+* :mod:`~charanim.shapes.templates`: the front, half-profile and side templates, layered
+  meshes built around a 2D skeleton (Fig. 3);
+* :mod:`~charanim.shapes.select`: the template for a view, from the fitted camera;
+* :mod:`~charanim.shapes.silhouette`: the character's silhouette (mask, alpha or GrabCut);
+* :mod:`~charanim.shapes.snap`: snapping an outline to the silhouette (active contours);
+* :mod:`~charanim.shapes.fit`: T -> D -> T' -> T_o and :class:`FittedShape`;
+* :mod:`~charanim.shapes.draw`: debug pictures.
+"""
+
+from __future__ import annotations
+
+from charanim.shapes.draw import draw_mesh, draw_silhouette
+from charanim.shapes.fit import (
+    FittedShape,
+    fit_shape,
+    fit_template,
+    flipped_triangles,
+    snap_shape,
+    start_shape,
+)
+from charanim.shapes.select import TemplateChoice, select_template, view_angle
+from charanim.shapes.templates import LAYERS, PART_RADIUS, TEMPLATES, Template, build_template
+
+__all__ = [
+    "LAYERS",
+    "PART_RADIUS",
+    "TEMPLATES",
+    "FittedShape",
+    "Template",
+    "TemplateChoice",
+    "build_template",
+    "draw_mesh",
+    "draw_silhouette",
+    "fit_shape",
+    "fit_template",
+    "flipped_triangles",
+    "select_template",
+    "snap_shape",
+    "start_shape",
+    "view_angle",
+]

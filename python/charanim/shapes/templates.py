@@ -1,0 +1,738 @@
+"""The shape templates of paper §6 (Fig. 3), built around a 2D skeleton.
+
+A template is a layered, non-manifold triangle mesh (:class:`charanim.mesh.LayeredMesh`)
+whose vertices include every skeleton joint, extra constraint vertices along every bone
+(so limbs stay rigid under ARAP, §6), and interior vertices (which carry the inflation of
+§7). There is one template per view, cycling around the person in 45° steps:
+
+``front``
+    One layer, ``body``: the whole figure (used for front and back views).
+``half`` and ``side``
+    Four layers, front to back: ``front_arm`` (the arm nearer the camera), ``body``
+    (head, torso and the nearer leg), ``back_leg`` and ``back_arm``. The two share the
+    layer structure; they differ in the skeleton they are built on (the start pose seen
+    from 45° or 90°), hence in proportions and overlaps.
+
+Every body part is a capsule around its bone (a disc for the head, a band along the spine
+for the trunk) whose radius is a fraction of the figure's height
+(:data:`PART_RADIUS`), so the template adapts to the skeleton it is built on. A layer's
+outline is the union of its parts, rasterised and traced (``cv2.findContours``) and
+resampled to a simple polygon; its bones go in as constraint segments, so each joint is
+exactly a vertex.
+
+Stitching: a limb layer shares with the body layer its root joint (shoulder or hip) and a
+small ring of :data:`STITCH_POINTS` points around it, input with identical coordinates in
+both layers, so :func:`charanim.mesh.triangulate_layers` makes them one vertex each. Every
+deformation moves one vertex once, so the layers cannot tear apart there; the limb's
+rounded end overlaps the body and hides the seam (see ``docs/templates.md``).
+"""
+
+from __future__ import annotations
+
+import itertools
+from dataclasses import dataclass
+from typing import Final
+
+import cv2
+import numpy as np
+from numpy.typing import NDArray
+
+from charanim.errors import GeometryError, InputError
+from charanim.mesh import Layer, LayeredMesh, triangulate_layers
+from charanim.skeleton import BONES, INDEX, JOINTS
+
+__all__ = [
+    "BONE_INDEX",
+    "LAYERS",
+    "PART_RADIUS",
+    "TEMPLATES",
+    "Template",
+    "build_template",
+    "layer_bones",
+    "part_radii",
+    "polygon_self_intersects",
+    "retriangulate",
+    "segment_distance",
+]
+
+F64 = NDArray[np.float64]
+I64 = NDArray[np.int64]
+
+#: The template names, in 45° steps from the front.
+TEMPLATES: Final[tuple[str, ...]] = ("front", "half", "side")
+
+#: Index of each (parent, child) bone in :data:`charanim.skeleton.BONES`.
+BONE_INDEX: Final[dict[tuple[str, str], int]] = {b: i for i, b in enumerate(BONES)}
+
+#: Radius of each body part as a fraction of the figure's height (see :func:`part_radii`).
+#: ``torso`` is the half-width of the trunk, a band along pelvis-spine-neck cut flat at
+#: both ends (the shoulder and hip bones are capsules of the upper-arm and thigh radii);
+#: ``head`` is a disc at the head joint (at least 0.75 of the neck-head distance unless
+#: measured); ``hand`` and ``foot`` are discs just beyond the wrists and ankles.
+PART_RADIUS: Final[dict[str, float]] = {
+    "torso": 0.075,
+    "neck": 0.04,
+    "head": 0.075,
+    "upper_arm": 0.04,
+    "forearm": 0.035,
+    "hand": 0.04,
+    "thigh": 0.06,
+    "shin": 0.045,
+    "foot": 0.045,
+}
+
+#: Layer names and bones per template, front to back; ``{s}`` is the side nearer the
+#: camera (``l`` or ``r``), ``{b}`` the other one. Shoulder and hip bones (neck-shoulder,
+#: pelvis-hip) always belong to the body layer.
+LAYERS: Final[dict[str, tuple[tuple[str, tuple[tuple[str, str], ...]], ...]]] = {
+    "front": (("body", tuple(BONES)),),
+    "half": (
+        ("front_arm", (("{s}_shoulder", "{s}_elbow"), ("{s}_elbow", "{s}_wrist"))),
+        (
+            "body",
+            (
+                ("pelvis", "spine"),
+                ("spine", "neck"),
+                ("neck", "head"),
+                ("neck", "l_shoulder"),
+                ("neck", "r_shoulder"),
+                ("pelvis", "l_hip"),
+                ("pelvis", "r_hip"),
+                ("{s}_hip", "{s}_knee"),
+                ("{s}_knee", "{s}_ankle"),
+            ),
+        ),
+        ("back_leg", (("{b}_hip", "{b}_knee"), ("{b}_knee", "{b}_ankle"))),
+        ("back_arm", (("{b}_shoulder", "{b}_elbow"), ("{b}_elbow", "{b}_wrist"))),
+    ),
+}
+LAYERS["side"] = LAYERS["half"]  # type: ignore[index]
+
+#: Points of the stitch ring around a limb layer's root joint (fewer where a bone passes).
+STITCH_POINTS: Final[int] = 8
+
+_TORSO = ("neck", "l_shoulder", "r_shoulder", "spine", "pelvis", "l_hip", "r_hip")
+_BONE_PART = {
+    "spine": "torso",
+    "neck": "torso",
+    "head": "neck",
+    "shoulder": "upper_arm",
+    "elbow": "upper_arm",
+    "wrist": "forearm",
+    "hip": "thigh",
+    "knee": "thigh",
+    "ankle": "shin",
+}
+# Vertex cap per layer: a template has a few thousand; more means refinement ran away.
+_MAX_VERTICES = 30_000
+# Pixels per figure height when a layer's parts are rasterised to trace its outline.
+_RASTER = 700.0
+
+
+def layer_bones(template: str, foremost: str = "l") -> list[tuple[str, list[int]]]:
+    """The layers of a template and the bones (indices into BONES) of each.
+
+    Parameters
+    ----------
+    template : {"front", "half", "side"}
+    foremost : {"l", "r"}
+        The character's side nearer the camera (ignored by ``front``).
+
+    Returns
+    -------
+    list of (str, list of int)
+        ``(layer name, bone indices)`` front to back; every bone is in exactly one layer.
+    """
+    if template not in TEMPLATES:
+        raise InputError(f"template must be one of {TEMPLATES}, got {template!r}")
+    if foremost not in ("l", "r"):
+        raise InputError(f"foremost must be 'l' or 'r', got {foremost!r}")
+    back = "r" if foremost == "l" else "l"
+    out = []
+    for name, bones in LAYERS[template]:
+        idx = [
+            BONE_INDEX[(p.format(s=foremost, b=back), c.format(s=foremost, b=back))]
+            for p, c in bones
+        ]
+        out.append((name, idx))
+    return out
+
+
+def figure_height(skeleton: F64) -> float:
+    """Height of the figure a 2D skeleton stands for: the head-to-ankle chain length.
+
+    Parameters
+    ----------
+    skeleton : (16, 2) float array
+        Joints in :data:`charanim.skeleton.JOINTS` order.
+    """
+    s = skeleton
+
+    def d(a: str, b: str) -> float:
+        return float(np.linalg.norm(s[INDEX[a]] - s[INDEX[b]]))
+
+    legs = [d(f"{k}_hip", f"{k}_knee") + d(f"{k}_knee", f"{k}_ankle") for k in "lr"]
+    chain = d("pelvis", "spine") + d("spine", "neck") + 1.6 * d("neck", "head") + max(legs)
+    extent = float(np.hypot(*(s.max(axis=0) - s.min(axis=0))))
+    return max(chain, 0.5 * extent, 1e-6)
+
+
+def part_radii(skeleton: F64, widths: dict[str, float] | None = None) -> dict[str, float]:
+    """The radius in pixels of each part for this skeleton.
+
+    Parameters
+    ----------
+    skeleton : (16, 2) float array
+    widths : dict of str to float, optional
+        Radii as fractions of the figure height, overriding :data:`PART_RADIUS` (e.g.
+        measured on the character's silhouette). Without an override the head is at least
+        0.75 of the neck-head distance.
+    """
+    h = figure_height(skeleton)
+    frac = dict(PART_RADIUS)
+    if widths:
+        unknown = set(widths) - set(PART_RADIUS)
+        if unknown:
+            raise InputError(f"widths: unknown parts {sorted(unknown)}; parts: {list(PART_RADIUS)}")
+        frac.update(widths)
+    r = {k: v * h for k, v in frac.items()}
+    if not widths or "head" not in widths:
+        neck_head = float(np.linalg.norm(skeleton[INDEX["head"]] - skeleton[INDEX["neck"]]))
+        r["head"] = max(r["head"], 0.75 * neck_head)
+    return r
+
+
+def bone_radius(bone: int, radii: dict[str, float]) -> float:
+    """Radius of the capsule around bone ``bone`` (an index into BONES)."""
+    child = BONES[bone][1]
+    return radii[_BONE_PART[child.split("_")[-1]]]
+
+
+def segment_distance(p: F64, a: F64, b: F64) -> F64:
+    """Distances from points to segments.
+
+    Parameters
+    ----------
+    p : (N, 2) float array
+    a, b : (S, 2) float arrays
+        Segment end points (a segment may be a single point).
+
+    Returns
+    -------
+    (N, S) float array
+    """
+    ab = b - a
+    ll = np.maximum((ab**2).sum(axis=1), 1e-300)
+    t = ((p[:, None, :] - a[None]) * ab[None]).sum(axis=2) / ll
+    t = np.clip(t, 0.0, 1.0)
+    q = a[None] + t[..., None] * ab[None]
+    return np.linalg.norm(p[:, None, :] - q, axis=2)
+
+
+def regularise(skeleton: F64, min_distance: float, iterations: int = 30) -> F64:
+    """Push joints closer than ``min_distance`` apart (a side view puts both hips on the
+    pelvis), so the template built on the skeleton has no degenerate triangles.
+
+    Parameters
+    ----------
+    skeleton : (16, 2) float array
+    min_distance : float
+
+    Returns
+    -------
+    (16, 2) float array
+    """
+    s = np.array(skeleton, dtype=np.float64)
+    # A fixed, side-dependent direction breaks exact ties (l to +x, r to -x).
+    side = np.array(
+        [1.0 if n.startswith("l_") else -1.0 if n.startswith("r_") else 0.0 for n in JOINTS]
+    )
+    tie = np.stack([side, 0.3 * np.arange(len(JOINTS)) / len(JOINTS)], axis=1)
+    for _ in range(iterations):
+        d = s[:, None] - s[None]
+        dist = np.linalg.norm(d, axis=2)
+        close = (dist < min_distance) & ~np.eye(len(s), dtype=bool)
+        if not close.any():
+            break
+        dirs = np.where(
+            dist[..., None] > 1e-9,
+            d / np.maximum(dist, 1e-12)[..., None],
+            (tie[:, None] - tie[None]),
+        )
+        norm = np.linalg.norm(dirs, axis=2, keepdims=True)
+        dirs = dirs / np.maximum(norm, 1e-12)
+        push = np.where(close, 0.5 * (min_distance - dist) + 1e-3 * min_distance, 0.0)
+        s = s + (push[..., None] * dirs).sum(axis=1)
+    return s
+
+
+@dataclass(frozen=True, eq=False)
+class Template:
+    """A shape template T built on a 2D skeleton (paper §6, Fig. 3).
+
+    Attributes
+    ----------
+    name : str
+        ``"front"``, ``"half"`` or ``"side"``.
+    foremost : str
+        The character's side nearer the camera, ``"l"`` or ``"r"``.
+    mesh : LayeredMesh
+        Vertices (V, 2) in picture pixels, triangles (T, 3) with positive signed area,
+        ``triangle_layer`` (T,), layer names front to back.
+    skeleton : (16, 2) float array
+        The joints it was built on (after :func:`regularise`).
+    joint_vertex : (16,) int64 array
+        The vertex on each joint (``mesh.vertices[joint_vertex] == skeleton``).
+    bone_vertex, bone_vertex_bone : (K,) int64 arrays
+        Extra constraint vertices along bones, and the bone (index into BONES) of each.
+    bone_vertex_t : (K,) float array
+        Position along the bone, 0 at the parent joint, 1 at the child.
+    outline : tuple of (N_l,) int64 arrays
+        Per layer, every vertex of the layer's outline in order around it (the traced
+        polygon's corners and the vertices refinement added on its edges), counter-clockwise
+        in (x, y) like the triangles.
+    layer_bone_ids : tuple of tuples of int
+        Per layer, its bones.
+    bone_radius : (15,) float array
+        The capsule radius of each bone in pixels.
+    stitch : tuple of (int, int, (M,) int64 array)
+        ``(limb layer, body layer, shared vertices)`` for each stitched limb.
+    layer_inputs, layer_meta, point_vertex, max_area
+        What the layers were triangulated from (for :func:`retriangulate`):
+        ``point_vertex[l]`` is the vertex of each of layer ``l``'s input points.
+    """
+
+    name: str
+    foremost: str
+    mesh: LayeredMesh
+    skeleton: F64
+    joint_vertex: I64
+    bone_vertex: I64
+    bone_vertex_bone: I64
+    bone_vertex_t: F64
+    outline: tuple[I64, ...]
+    layer_bone_ids: tuple[tuple[int, ...], ...]
+    bone_radius: F64
+    stitch: tuple[tuple[int, int, I64], ...]
+    layer_inputs: tuple[Layer, ...] = ()
+    layer_meta: tuple = ()
+    point_vertex: tuple[I64, ...] = ()
+    max_area: float = 0.0
+
+    @property
+    def handle_indices(self) -> I64:
+        """(16 + K,) int64 array: joint vertices, then bone vertices."""
+        return np.concatenate([self.joint_vertex, self.bone_vertex]).astype(np.int64)
+
+
+def _capsule_mask(img: NDArray[np.uint8], a: F64, b: F64, r: float) -> None:
+    """Draw a filled capsule (in raster pixels, 1/16 subpixel) into ``img``."""
+    pa = np.round(a * 16).astype(np.int64)
+    pb = np.round(b * 16).astype(np.int64)
+    thick = max(1, round(2 * r))
+    cv2.line(img, (int(pa[0]), int(pa[1])), (int(pb[0]), int(pb[1])), 255, thick, cv2.LINE_8, 4)
+    for p in (pa, pb):
+        cv2.circle(img, (int(p[0]), int(p[1])), max(1, round(r * 16)), 255, -1, cv2.LINE_8, 4)
+
+
+def _layer_outline(skeleton: F64, bones: list[int], radii: dict[str, float], spacing: float) -> F64:
+    """The traced, resampled outline ``(N, 2)`` of the union of a layer's parts."""
+    h = figure_height(skeleton)
+    scale = _RASTER / h
+    pad = 0.3 * h
+    lo = skeleton.min(axis=0) - pad
+    size = np.ceil((skeleton.max(axis=0) + pad - lo) * scale).astype(int) + 1
+    img = np.zeros((int(size[1]), int(size[0])), dtype=np.uint8)
+
+    def px(p: F64) -> F64:
+        return (p - lo) * scale
+
+    joints = {BONES[b][0] for b in bones} | {BONES[b][1] for b in bones}
+    torso = [INDEX[n] for n in _TORSO if n in joints]
+    trunk = len(torso) >= 3 and ("spine", "neck") in [BONES[b] for b in bones]
+    if trunk:
+        # The torso: capsules along the spine chain with the torso radius (the belly's
+        # width), and along the shoulder and hip bones with the radius of the limbs they
+        # carry (no convex hull: it would fill the armpits).
+        for p, c, part in (
+            ("neck", "l_shoulder", "upper_arm"),
+            ("neck", "r_shoulder", "upper_arm"),
+            ("pelvis", "l_hip", "thigh"),
+            ("pelvis", "r_hip", "thigh"),
+        ):
+            _capsule_mask(img, px(skeleton[INDEX[p]]), px(skeleton[INDEX[c]]), radii[part] * scale)
+        # The trunk: a band of the torso radius either side of pelvis-spine-neck, cut flat
+        # at the neck and the pelvis (round caps there would swallow the neck and crotch).
+        chain = px(skeleton[[INDEX[n] for n in ("pelvis", "spine", "neck")]])
+        axis = chain[2] - chain[0]
+        axis = axis / max(float(np.linalg.norm(axis)), 1e-9)
+        side = np.array([-axis[1], axis[0]]) * radii["torso"] * scale
+        band = np.vstack([chain + side, (chain - side)[::-1]])
+        cv2.fillPoly(img, [np.round(band * 16).astype(np.int32)], 255, cv2.LINE_8, 4)
+    for b in bones:
+        p, c = BONES[b]
+        if trunk and c in _TORSO:
+            continue  # drawn with the trunk above
+        a, e = px(skeleton[INDEX[p]]), px(skeleton[INDEX[c]])
+        r = bone_radius(b, radii) * scale
+        if c == "head":
+            _capsule_mask(img, a, e, radii["neck"] * scale)
+            _capsule_mask(img, e, e, radii["head"] * scale)
+        else:
+            _capsule_mask(img, a, e, r)
+        if c.endswith("wrist") or c.endswith("ankle"):
+            part = "hand" if c.endswith("wrist") else "foot"
+            d = e - a
+            d = d / max(float(np.linalg.norm(d)), 1e-9)
+            _capsule_mask(img, e, e + d * radii[part] * scale, radii[part] * scale)
+    contours, _ = cv2.findContours(img, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
+    if not contours:
+        raise GeometryError("template layer is empty (the skeleton is degenerate)")
+    c = max(contours, key=cv2.contourArea)[:, 0, :].astype(np.float64)
+    # Simplify the pixel staircase to a polygon. No extra points on its straight edges:
+    # refinement splits long boundary edges itself (and nearly collinear input points make
+    # the constrained refinement run away).
+    eps = max(0.75, 0.15 * spacing * scale)
+    ring = cv2.approxPolyDP(c.astype(np.float32).reshape(-1, 1, 2), eps, True)[:, 0]
+    ring = ring.astype(np.float64)
+    return ring / scale + lo
+
+
+def boundary_loop(triangles: I64, n_vertices: int) -> I64:
+    """The outer boundary of a triangulated region, as an ordered vertex loop.
+
+    Parameters
+    ----------
+    triangles : (T, 3) int array
+        One layer's triangles, positive signed area, forming a disc.
+    n_vertices : int
+
+    Returns
+    -------
+    (N,) int64 array
+        The boundary vertices in the order of the triangles' edges (the region lies to the
+        left of each step in (x, y)); the longest loop when there are several.
+    """
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    key = e[:, 0] * n_vertices + e[:, 1]
+    rev = e[:, 1] * n_vertices + e[:, 0]
+    b = e[~np.isin(key, rev)]
+    nxt = np.full(n_vertices, -1, dtype=np.int64)
+    nxt[b[:, 0]] = b[:, 1]
+    # Order each loop by pointer doubling (log2 N vectorised steps, no loop over vertices).
+    best = np.zeros(0, dtype=np.int64)
+    left = np.zeros(n_vertices, dtype=bool)
+    left[b[:, 0]] = True
+    while left.any() and left.sum() > len(best):
+        start = int(np.argmax(left))
+        order = np.array([start], dtype=np.int64)
+        jump = nxt.copy()
+        while True:
+            new = jump[order]
+            stop = np.flatnonzero((new == start) | (new < 0))
+            if stop.size:
+                order = np.concatenate([order, new[: stop[0]]])
+                break
+            order = np.concatenate([order, new])
+            jump = np.where(jump >= 0, jump[np.maximum(jump, 0)], -1)
+        left[order] = False
+        if len(order) > len(best):
+            best = order
+    return best
+
+
+def _inside(poly: F64, pts: F64) -> NDArray[np.bool_]:
+    """Points strictly inside a polygon (even-odd rule), vectorised."""
+    x, y = pts[:, 0:1], pts[:, 1:2]
+    a, b = poly, np.roll(poly, -1, axis=0)
+    cond = (a[None, :, 1] > y) != (b[None, :, 1] > y)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        xs = a[None, :, 0] + (y - a[None, :, 1]) * (b[None, :, 0] - a[None, :, 0]) / (
+            b[None, :, 1] - a[None, :, 1]
+        )
+    return ((cond & (x < xs)).sum(axis=1) % 2) == 1
+
+
+def _segments_cross(a: F64, b: F64) -> bool:
+    """Whether any two of the segments ``a[i] - b[i]`` cross at interior points."""
+    d = b - a
+    cr = d[:, None, 0] * d[None, :, 1] - d[:, None, 1] * d[None, :, 0]
+    w = a[None] - a[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[..., 0] * d[None, :, 1] - w[..., 1] * d[None, :, 0]) / cr
+        u = (w[..., 0] * d[:, None, 1] - w[..., 1] * d[:, None, 0]) / cr
+    eps = 1e-6
+    hit = (np.abs(cr) > 1e-12) & (t > eps) & (t < 1 - eps) & (u > eps) & (u < 1 - eps)
+    return bool(hit.any())
+
+
+def build_template(
+    name: str,
+    skeleton: F64,
+    *,
+    foremost: str = "l",
+    spacing: float | None = None,
+    bone_spacing: float | None = None,
+    widths: dict[str, float] | None = None,
+) -> Template:
+    """Build the shape template ``name`` around a 2D skeleton (paper §6, Fig. 3).
+
+    Parameters
+    ----------
+    name : {"front", "half", "side"}
+    skeleton : (16, 2) float array
+        Joints in :data:`charanim.skeleton.JOINTS` order, picture pixels; usually the
+        start pose projected by the fitted camera. Joints closer than a fifth of the
+        thinnest part are first pushed apart (:func:`regularise`).
+    foremost : {"l", "r"}
+        The character's side nearer the camera (its arm is layer 0 of ``half``/``side``).
+    spacing : float, optional
+        Outline vertex spacing in pixels (default half the forearm radius).
+    bone_spacing : float, optional
+        Spacing of the extra constraint vertices along bones (default 1.2 forearm radii).
+    widths : dict of str to float, optional
+        Part radii as fractions of the figure height (see :func:`part_radii`).
+
+    Returns
+    -------
+    Template
+
+    Raises
+    ------
+    InputError
+        Unknown template or side, a skeleton not of shape (16, 2) or not finite.
+    GeometryError
+        Bones of one layer cross, or the parts cannot be triangulated.
+    """
+    layers = layer_bones(name, foremost)
+    sk = np.asarray(skeleton, dtype=np.float64)
+    if sk.shape != (len(JOINTS), 2) or not np.isfinite(sk).all():
+        raise InputError(f"skeleton must be a finite ({len(JOINTS)}, 2) array, got {sk.shape}")
+    radii = part_radii(sk, widths)
+    r_min = min(radii["forearm"], radii["upper_arm"], radii["shin"], radii["thigh"])
+    sk = regularise(sk, 0.4 * r_min)
+    radii = part_radii(sk, widths)
+    spacing = 0.5 * r_min if spacing is None else float(spacing)
+    bone_spacing = 1.2 * r_min if bone_spacing is None else float(bone_spacing)
+    brad = np.array([bone_radius(b, radii) for b in range(len(BONES))])
+
+    # Extra constraint vertices along every bone (shared by nobody: each bone is in one layer).
+    bv_bone, bv_t = [], []
+    for b, (p, c) in enumerate(BONES):
+        length = float(np.linalg.norm(sk[INDEX[c]] - sk[INDEX[p]]))
+        n = int(np.clip(np.floor(length / bone_spacing), 0, 6)) if length > r_min else 0
+        bv_bone += [b] * n
+        bv_t += list(np.arange(1, n + 1) / (n + 1))
+    bv_bone_a = np.array(bv_bone, dtype=np.int64)
+    bv_t_a = np.array(bv_t, dtype=np.float64)
+    pa = sk[[INDEX[BONES[b][0]] for b in bv_bone_a]].reshape(-1, 2)
+    pc = sk[[INDEX[BONES[b][1]] for b in bv_bone_a]].reshape(-1, 2)
+    bv_pos = pa + bv_t_a[:, None] * (pc - pa)
+
+    # Stitch rings: around each limb layer's root joint, shared with the body layer.
+    body = next(i for i, (n, _) in enumerate(layers) if n == "body")
+    rings: dict[int, F64] = {}
+    for li, (lname, bones) in enumerate(layers):
+        if li == body:
+            continue
+        root = BONES[bones[0]][0]
+        j = sk[INDEX[root]]
+        rho = 0.35 * min(brad[bones[0]], radii["torso"])
+        ang = 2 * np.pi * (np.arange(STITCH_POINTS) + 0.5) / STITCH_POINTS
+        pts = j + rho * np.stack([np.cos(ang), np.sin(ang)], axis=1)
+        both = bones + layers[body][1]
+        a = sk[[INDEX[BONES[b][0]] for b in both]]
+        c = sk[[INDEX[BONES[b][1]] for b in both]]
+        near = segment_distance(pts, a, c).min(axis=1) > 0.45 * rho
+        others = np.vstack([np.delete(sk, INDEX[root], axis=0), bv_pos])
+        far = np.linalg.norm(pts[:, None] - others[None], axis=2).min(axis=1) > 0.5 * rho
+        rings[li] = pts[near & far]
+        del lname
+
+    mesh_layers, metas = [], []
+    for li, (lname, bones) in enumerate(layers):
+        outline = _layer_outline(sk, bones, radii, spacing)
+        joints = sorted({INDEX[BONES[b][0]] for b in bones} | {INDEX[BONES[b][1]] for b in bones})
+        mine = np.flatnonzero(np.isin(bv_bone_a, bones))
+        pts = [sk[joints], bv_pos[mine]]
+        extra = [rings[li]] if li in rings else [rings[k] for k in rings]
+        pts += extra
+        points = np.vstack(pts)
+        n_j = len(joints)
+        local = {j: k for k, j in enumerate(joints)}
+        segs = []
+        for b in bones:
+            chain = [local[INDEX[BONES[b][0]]]]
+            chain += list(n_j + np.flatnonzero(bv_bone_a[mine] == b))
+            chain.append(local[INDEX[BONES[b][1]]])
+            segs += list(itertools.pairwise(chain))
+        segs_a = np.array(segs, dtype=np.int64).reshape(-1, 2)
+        if _segments_cross(points[segs_a[:, 0]], points[segs_a[:, 1]]):
+            raise GeometryError(f"template {name!r}: bones of layer {lname!r} cross")
+        ok = _inside(outline, points)
+        if not ok.all():
+            raise GeometryError(
+                f"template {name!r}: layer {lname!r} has a joint or bone vertex outside its parts"
+            )
+        mesh_layers.append(Layer(outline, points=points, segments=segs_a, name=lname))
+        metas.append((len(outline), joints, mine, [len(e) for e in extra]))
+
+    max_area = 0.8 * (spacing * 1.5) ** 2
+    return _assemble(
+        name,
+        foremost,
+        sk,
+        layers,
+        mesh_layers,
+        metas,
+        (bv_bone_a, bv_t_a),
+        brad,
+        max_area,
+    )
+
+
+def _assemble(
+    name: str,
+    foremost: str,
+    sk: F64,
+    layers: list[tuple[str, list[int]]],
+    mesh_layers: list[Layer],
+    metas: list[tuple[int, list[int], I64, list[int]]],
+    bv: tuple[I64, F64],
+    brad: F64,
+    max_area: float,
+) -> Template:
+    """Triangulate and stitch the layers and index the joints, bone vertices, outlines."""
+    bv_bone_a, bv_t_a = bv
+    body = next(i for i, (n, _) in enumerate(layers) if n == "body")
+    tri = triangulate_layers(
+        mesh_layers, min_angle_deg=25.0, max_area=max_area, max_vertices=_MAX_VERTICES
+    )
+    if not tri.refinement_complete:
+        raise GeometryError(f"template {name!r}: the triangulation did not complete")
+    mesh = tri.mesh
+    joint_vertex = np.full(len(JOINTS), -1, dtype=np.int64)
+    bone_vertex = np.full(len(bv_bone_a), -1, dtype=np.int64)
+    outlines, point_vertex = [], []
+    ring_vertex: dict[int, I64] = {}
+    for li, (n_out, joints, mine, extra_n) in enumerate(metas):
+        idx = tri.input_index[li]
+        outlines.append(boundary_loop(mesh.layer_triangles(li), mesh.num_vertices))
+        point_vertex.append(idx[n_out:].copy())
+        joint_vertex[joints] = idx[n_out : n_out + len(joints)]
+        start = n_out + len(joints)
+        bone_vertex[mine] = idx[start : start + len(mine)]
+        start += len(mine)
+        if li != body:
+            ring_vertex[li] = idx[start : start + extra_n[0]]
+    stitch = []
+    for li, verts in ring_vertex.items():
+        root = INDEX[BONES[layers[li][1][0]][0]]
+        stitch.append((li, body, np.concatenate([[joint_vertex[root]], verts]).astype(np.int64)))
+    return Template(
+        name=name,
+        foremost=foremost,
+        mesh=mesh,
+        skeleton=sk,
+        joint_vertex=joint_vertex,
+        bone_vertex=bone_vertex,
+        bone_vertex_bone=bv_bone_a,
+        bone_vertex_t=bv_t_a,
+        outline=tuple(outlines),
+        layer_bone_ids=tuple(tuple(b) for _, b in layers),
+        bone_radius=brad,
+        stitch=tuple(stitch),
+        layer_inputs=tuple(mesh_layers),
+        layer_meta=tuple(metas),
+        point_vertex=tuple(point_vertex),
+        max_area=max_area,
+    )
+
+
+def retriangulate(template: Template, vertices: F64, outlines: list[F64]) -> Template:
+    """The template re-triangulated with new layer outlines (the snapped T' of §6).
+
+    Every layer keeps its points (joints, bone vertices, stitch rings, in the same order)
+    at their positions in ``vertices``, so shared points stay shared, and takes the new
+    outline polygon.
+
+    Parameters
+    ----------
+    template : Template
+    vertices : (V, 2) float array
+        Positions of the template's vertices (D).
+    outlines : list of (N_l, 2) float arrays
+        A simple polygon per layer containing that layer's points.
+
+    Returns
+    -------
+    Template
+        With a new mesh; ``skeleton`` is ``vertices[joint_vertex]``.
+
+    Raises
+    ------
+    GeometryError
+        A polygon that is not simple or leaves a point outside.
+    """
+    layers = [
+        (lay.name or f"layer{i}", list(b))
+        for i, (lay, b) in enumerate(
+            zip(template.layer_inputs, template.layer_bone_ids, strict=True)
+        )
+    ]
+    new_layers, metas = [], []
+    for li, (lay, meta) in enumerate(zip(template.layer_inputs, template.layer_meta, strict=True)):
+        ring = np.asarray(outlines[li], dtype=np.float64)
+        pts = vertices[template.point_vertex[li]]
+        if len(ring) < 3 or polygon_self_intersects(ring):
+            raise GeometryError(f"layer {lay.name!r}: the outline is not a simple polygon")
+        if not _inside(ring, pts).all():
+            raise GeometryError(
+                f"layer {lay.name!r}: a joint or bone vertex is outside the outline"
+            )
+        segs = np.asarray(lay.segments, dtype=np.int64).reshape(-1, 2)
+        a, b = pts[segs[:, 0]], pts[segs[:, 1]]
+        ea, eb = ring, np.roll(ring, -1, axis=0)
+        if _cross_pairs(a, b, ea, eb).any():
+            raise GeometryError(f"layer {lay.name!r}: a bone crosses the outline")
+        new_layers.append(Layer(ring, points=pts, segments=segs, name=lay.name))
+        metas.append((len(ring), meta[1], meta[2], meta[3]))
+    return _assemble(
+        template.name,
+        template.foremost,
+        vertices[template.joint_vertex],
+        layers,
+        new_layers,
+        metas,
+        (template.bone_vertex_bone, template.bone_vertex_t),
+        template.bone_radius,
+        template.max_area,
+    )
+
+
+def _cross_pairs(a: F64, b: F64, c: F64, d: F64) -> NDArray[np.bool_]:
+    """(N, M) bool: segment ``a[i]-b[i]`` properly crosses segment ``c[j]-d[j]``."""
+
+    def orient(p, q, r):
+        return (q[..., 0] - p[..., 0]) * (r[..., 1] - p[..., 1]) - (q[..., 1] - p[..., 1]) * (
+            r[..., 0] - p[..., 0]
+        )
+
+    A, B = a[:, None], b[:, None]
+    C, D = c[None], d[None]
+    o1, o2 = orient(A, B, C), orient(A, B, D)
+    o3, o4 = orient(C, D, A), orient(C, D, B)
+    return (o1 * o2 < 0) & (o3 * o4 < 0)
+
+
+def polygon_self_intersects(ring: F64) -> bool:
+    """Whether two non-adjacent edges of a closed polygon cross (or it repeats a point)."""
+    n = len(ring)
+    a, b = ring, np.roll(ring, -1, axis=0)
+    hit = _cross_pairs(a, b, a, b)
+    i = np.arange(n)
+    adjacent = (np.abs(i[:, None] - i[None]) <= 1) | (np.abs(i[:, None] - i[None]) == n - 1)
+    if (hit & ~adjacent).any():
+        return True
+    d = np.linalg.norm(a - b, axis=1)
+    return bool((d < 1e-9).any())
