@@ -226,8 +226,8 @@ def test_left_right_swap_is_suspected():
 
 
 def test_swap_check_does_not_change_the_fit():
-    """The fit is the one without the check, and the swapped RMS is that of fitting the
-    swapped labels on their own."""
+    """The fit is the one without the check, and the swapped RMS (from a leaner search, see
+    SWAP_COARSE_STARTS) is that of fitting the swapped labels on their own."""
     rng = np.random.default_rng(16)
     clip = _clip("dab_fair")
     obs, *_ = picture(rng, clip[25])
@@ -236,7 +236,7 @@ def test_swap_check_does_not_change_the_fit():
     mirrored = fit_camera(obs[list(MIRROR)], clip, SIZE, check_swap=False)
     assert both.start_frame == alone.start_frame
     np.testing.assert_allclose(both.P, alone.P, rtol=1e-12)
-    assert both.swapped_rms_px == pytest.approx(mirrored.rms_px, rel=1e-12)
+    assert both.swapped_rms_px == pytest.approx(mirrored.rms_px, rel=0.02)
 
 
 def test_correct_labels_are_not_suspected():

@@ -82,6 +82,11 @@ MIN_DEPTH = 1e-3
 SWAP_RATIO = 0.7
 #: ... and at least this many pixels better.
 SWAP_MIN_GAIN_PX = 2.0
+#: The swapped fit only has to be told apart from the fit (30 % better), so its coarse pass
+#: tries only the best start of every frame (COARSE_STARTS for the fit): the swap check then
+#: costs ~70 % of a fit instead of 100 %, and finds the same swapped RMS on the bundled
+#: characters and the synthetic swaps of the tests.
+SWAP_COARSE_STARTS = 1
 #: Default robust-loss scale, as a fraction of the diagonal of the 2D joints' bounding box.
 DEFAULT_LOSS_SCALE = 0.05
 #: Default strength ``κ`` of the focal-factor prior: ``f = f0 e^{±1}`` (for a landscape picture
@@ -314,12 +319,13 @@ def _solve(
     max_iter: int,
     exhaustive: bool = False,
     focal_prior: float = 0.0,
+    coarse_starts: int = COARSE_STARTS,
 ) -> _Best:
     """Batched LM over (frame, yaw start) pairs; ``obs (J, 2)``, ``X (F, J, 3)``.
 
     1. every (frame, yaw) start is completed in closed form (:func:`start_parameters`) and
        ranked by its weak-perspective cost;
-    2. the best ``COARSE_STARTS`` starts of every frame get ``COARSE_ITERATIONS`` iterations;
+    2. the best ``coarse_starts`` starts of every frame get ``COARSE_ITERATIONS`` iterations;
     3. the best of those per frame runs on to a loose tolerance (``RANK_TOL``), which ranks
        the frames (``frame_rms_px``);
     4. every other start of the ``REFINE_FRAMES`` best frames is run to the loose tolerance;
@@ -367,7 +373,7 @@ def _solve(
         return _pick(pool, pool_idx, frame_of, F, int(polish[0]))
 
     # 2. Coarse pass over the most promising starts of every frame.
-    k1 = min(COARSE_STARTS, S)
+    k1 = min(coarse_starts, S)
     order = np.argsort(wp_cost.reshape(F, S), axis=1, kind="stable")[:, :k1]
     coarse_idx = (np.arange(F)[:, None] * S + order).ravel()
     coarse = run(coarse_idx, None, min(COARSE_ITERATIONS, max_iter), **RANK_TOL)
@@ -650,7 +656,9 @@ def fit_camera(
                            for i, n in enumerate(names)])  # fmt: skip
         usable_sw = usable[mirror]
         if usable_sw.sum() >= MIN_JOINTS:
-            sw = _solve(obs_all[mirror][usable_sw], X[:, usable_sw], *args, kappa)
+            sw = _solve(
+                obs_all[mirror][usable_sw], X[:, usable_sw], *args, kappa, SWAP_COARSE_STARTS
+            )
             swapped_rms = float(np.sqrt(sw.sq / int(usable_sw.sum())))
             swap = bool(swapped_rms < SWAP_RATIO * rms and rms - swapped_rms > SWAP_MIN_GAIN_PX)
 
