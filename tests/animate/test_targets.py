@@ -151,7 +151,7 @@ def test_inflation_avoids_the_cardboard_effect():
     assert areas[True] > 2 * areas[False]  # measured: 0.07 vs 0.16 of the rest area
 
 
-def test_guard_replaces_mirrored_targets():
+def test_guard_replaces_mirrored_and_blown_up_targets():
     rest = np.array([[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]] * 3)
     f = rest[None].copy()
     f[0, 1] = f[0, 1, [0, 2, 1]]  # mirrored
@@ -159,6 +159,13 @@ def test_guard_replaces_mirrored_targets():
     g = guard_targets(f, rest)
     np.testing.assert_array_equal(g[0, 0], f[0, 0])
     np.testing.assert_array_equal(g[0, 1:], rest[1:])
+    # A usable fallback (the flat template's targets) comes before the rest triangle.
+    flat = 2.0 * rest[None]
+    flat[0, 2] = flat[0, 2, [0, 2, 1]]  # unusable too
+    g = guard_targets(f, rest, flat)
+    np.testing.assert_array_equal(g[0, 0], f[0, 0])
+    np.testing.assert_array_equal(g[0, 1], flat[0, 1])
+    np.testing.assert_array_equal(g[0, 2], rest[2])
 
 
 def test_builder_rejects_bad_input(figure):

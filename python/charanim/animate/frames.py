@@ -126,6 +126,7 @@ class Animation:
         )
         self._order = DepthOrder(c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices))
         self._rest_triangles = np.asarray(c.start_vertices, np.float64)[c.triangles]
+        self._inflated = bool(np.any(np.asarray(c.inflation) != 0))
         self._solver: Deformer | None = None
         self._renderer: Any = None
 
@@ -176,8 +177,13 @@ class Animation:
         lifted = self._builder.lift(X)
         handles = self.handle_targets(X)
         if self.deformer == "asap":
-            targets = self._builder.project(lifted)[:, self.character.triangles]
-            targets = guard_targets(targets, self._rest_triangles)
+            tris = self.character.triangles
+            targets = self._builder.project(lifted)[:, tris]
+            if self._inflated:
+                flat = self._builder.project(self._builder.lift(X, flat=True))[:, tris]
+                targets = guard_targets(targets, self._rest_triangles, flat)
+            else:
+                targets = guard_targets(targets, self._rest_triangles)
             vertices = self._deformer().solve_many(handles, targets)
         else:
             vertices = self._deformer().solve_many(handles)

@@ -53,6 +53,7 @@ BONE_PARENT = np.array([INDEX[p] for p, _ in BONES], dtype=np.int64)
 BONE_CHILD = np.array([INDEX[c] for _, c in BONES], dtype=np.int64)
 
 _PARALLEL = 1e-6  # |sin| below which a cross product is taken as degenerate
+_MARGIN = 1.0  # depth clamp beyond the bone ends, in bone lengths
 _GRAZING = 0.05  # cos of the steepest ray/plane-normal angle used when inflating along the ray
 
 __all__ = ["BONE_CHILD", "BONE_PARENT", "TargetBuilder", "bone_frames", "guard_targets"]
@@ -110,6 +111,7 @@ class _BoneLift:
     vertices: NDArray[np.int64]  # (n,) vertices the bone moves
     weights: F64  # (n,) their weights
     local: F64  # (n, 3) their lifted start position in the bone's start frame
+    flat: F64  # (n, 3) the same without inflation
 
 
 class TargetBuilder:
@@ -193,26 +195,30 @@ class TargetBuilder:
             with np.errstate(divide="ignore", invalid="ignore"):
                 z = ((o - self.C) @ n) / den
             zp, zc = depth_joint[BONE_PARENT[k]], depth_joint[BONE_CHILD[k]]
-            lo, hi = min(zp, zc) - length, max(zp, zc) + length
+            lo, hi = min(zp, zc) - _MARGIN * length, max(zp, zc) + _MARGIN * length
             z = np.where(np.isfinite(z) & (z > 0), z, 0.5 * (zp + zc))
             z = np.clip(z, max(lo, 1e-9 * max(hi, 1.0)), hi)
-            V = self.C + z[:, None] * r
+            flat = self.C + z[:, None] * r
             a = alpha[verts] * z / focal  # pixels -> world units at this depth
             if inflate == "normal":
-                V = V + a[:, None] * n
+                V = flat + a[:, None] * n
             else:
                 back = -r / np.linalg.norm(r, axis=1, keepdims=True)  # towards the camera
-                V = V + (a / np.maximum(back @ n, _GRAZING))[:, None] * back
+                V = flat + (a / np.maximum(back @ n, _GRAZING))[:, None] * back
             # Local coordinates V_o = L_o^-1 (V - X_i,o); L_o is |b| times a rotation.
-            local = (V - o) @ L / length**2
-            self._lifts.append(_BoneLift(k, verts, W[verts, k], local))
+            lift = _BoneLift(
+                k, verts, W[verts, k], (V - o) @ L / length**2, (flat - o) @ L / length**2
+            )
+            self._lifts.append(lift)
 
-    def lift(self, poses: ArrayLike) -> F64:
+    def lift(self, poses: ArrayLike, *, flat: bool = False) -> F64:
         """3D positions of every vertex carried to each pose, ``V_t = Σ_b w_b (L_t V_o + X_i,t)``.
 
         Parameters
         ----------
         poses : (F, J, 3) float array
+        flat : bool
+            Leave the inflation out (the flat template's points).
 
         Returns
         -------
@@ -225,7 +231,8 @@ class TargetBuilder:
         frames, origins = bone_frames(X, self.C, self.R)
         out = np.zeros((len(X), self.n_vertices, 3))
         for lift in self._lifts:
-            carried = np.einsum("fij,nj->fni", frames[:, lift.bone], lift.local)
+            local = lift.flat if flat else lift.local
+            carried = np.einsum("fij,nj->fni", frames[:, lift.bone], local)
             carried += origins[:, lift.bone, None, :]
             out[:, lift.vertices] += lift.weights[:, None] * carried
         return out
@@ -256,19 +263,26 @@ class TargetBuilder:
         return self.project(self.lift(poses))[:, np.asarray(triangles)]
 
 
-def guard_targets(targets: ArrayLike, rest: ArrayLike, max_scale: float = 4.0) -> F64:
-    """Replace unusable targets by the rest triangle (ARAP for that triangle).
+def guard_targets(
+    targets: ArrayLike, rest: ArrayLike, fallback: ArrayLike | None = None, max_scale: float = 4.0
+) -> F64:
+    """Replace unusable targets: by ``fallback`` where that is usable, else by the rest
+    triangle (ARAP for that triangle).
 
-    The deformer fits a target by rotation only, so a target that is mirrored (its
-    signed area has the other sign than the rest triangle's) or whose area changed by
-    more than ``max_scale``² cannot be honoured; these come from vertices of one triangle
-    carried by bones that moved far apart (a coarse bone assignment), not from perspective.
+    The deformer fits a target by rotation only, so a target that is mirrored (its signed
+    area has the other sign than the rest triangle's) or whose area changed by more than
+    ``max_scale``² cannot be honoured. Inflated targets fold over where the bulge's side
+    turns away from the camera (a real back-facing surface); the flat template's targets
+    (``fallback``) fold only where the vertices of one triangle are carried by bones that
+    moved far apart.
 
     Parameters
     ----------
     targets : (F, T, 3, 2) float array
     rest : (T, 3, 2) float array
         The triangles of ``T_o``.
+    fallback : (F, T, 3, 2) float array, optional
+        Second choice, e.g. the uninflated targets.
     max_scale : float
         Largest accepted linear scale change.
 
@@ -278,11 +292,20 @@ def guard_targets(targets: ArrayLike, rest: ArrayLike, max_scale: float = 4.0) -
     """
     f = np.array(targets, dtype=np.float64)
     r = np.asarray(rest, dtype=np.float64)
-    ratio = _signed_area(f) / _signed_area(r)[None]
-    bad = ~((ratio > max_scale**-2) & (ratio < max_scale**2))
+    area = _signed_area(r)[None]
+    bad = ~_usable(_signed_area(f) / area, max_scale)
+    if fallback is not None and bad.any():
+        g = np.asarray(fallback, dtype=np.float64)
+        take = bad & _usable(_signed_area(g) / area, max_scale)
+        f[take] = g[take]
+        bad &= ~take
     if bad.any():
         f[bad] = np.broadcast_to(r, f.shape)[bad]
     return f
+
+
+def _usable(ratio: F64, max_scale: float) -> NDArray[np.bool_]:
+    return (ratio > max_scale**-2) & (ratio < max_scale**2)
 
 
 def _signed_area(p: F64) -> F64:
