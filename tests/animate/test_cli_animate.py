@@ -178,3 +178,31 @@ def test_nothing_to_write_and_missing_character(tmp_path, capsys):
     assert code == 2 and "no character or picture at" in io.err
     code, io = run(["animate", tmp_path, "--motion", "walk_cmu131_01", "-o", "x.gif"], capsys)
     assert code == 2 and "neither a saved character" in io.err
+
+
+def test_demo_end_to_end(tmp_path, capsys):
+    """The README's first command: the bundled character prepared in memory, then animated."""
+    out = tmp_path / "demo.gif"
+    code, io = run(["demo", "-o", out, "--frames", "0:6", "--size", "0.25"], capsys)
+    assert code == 0, io.err
+    assert out.is_file() and "6 frames" in io.out
+
+
+def test_animate_a_bundled_picture(tmp_path, capsys):
+    out = tmp_path / "frames"
+    code, io = run(
+        [
+            "animate",
+            "ad_char2",
+            "--motion",
+            "wave_hello_fair",
+            "-o",
+            f"{out}/",
+            "--frames",
+            "0:40:20",
+            "-q",
+        ],
+        capsys,
+    )
+    assert code == 0, io.err
+    assert len(list(out.glob("*.png"))) == 2

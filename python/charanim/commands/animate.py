@@ -52,7 +52,7 @@ def _load_motion(args: argparse.Namespace) -> Any:
     )
 
 
-def _prepare(picture: Any, joints: Any, motion: Any, mask: Any) -> Any:
+def _prepare(picture: Any, joints: Any, motion: Any, mask: Any, quiet: bool = False) -> Any:
     try:
         from charanim.prepare import prepare_character  # type: ignore[import-not-found]
     except ImportError:
@@ -60,8 +60,14 @@ def _prepare(picture: Any, joints: Any, motion: Any, mask: Any) -> Any:
             "preparing a character from a picture needs charanim.prepare, which this build "
             "does not have yet; animate a saved character folder instead"
         ) from None
-    options = {} if mask is None else {"mask": mask}
+    options: dict[str, Any] = {"progress": _show_progress(quiet)}
+    if mask is not None:
+        options["mask"] = mask
     return prepare_character(picture, joints, motion, **options)
+
+
+def _show_progress(quiet: bool) -> bool:
+    return not quiet and sys.stderr.isatty()
 
 
 def _character(args: argparse.Namespace, motion: Any) -> Any:
@@ -79,7 +85,10 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
         from charanim.adimport import is_ad_folder, prepare_ad_character
 
         if is_ad_folder(path):
-            return prepare_ad_character(path, motion, **({"mask": args.mask} if args.mask else {}))
+            options: dict[str, Any] = {"progress": _show_progress(args.quiet)}
+            if args.mask:
+                options["mask"] = args.mask
+            return prepare_ad_character(path, motion, **options)
         raise InputError(
             f"{arg} is a folder but neither a saved character (manifest.json) nor an "
             "AnimatedDrawings folder (texture.png, mask.png, char_cfg.yaml)"
@@ -94,13 +103,13 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
         guess = data.character_dir(arg) / "mask.png"
         mask = guess if guess.is_file() else None
     joints = read_joints(_joints_for(arg, args.joints))
-    return _prepare(picture, joints, motion, mask)
+    return _prepare(picture, joints, motion, mask, args.quiet)
 
 
 def _progress(frames: Iterable[np.ndarray], total: int, quiet: bool) -> Iterator[np.ndarray]:
     from tqdm import tqdm
 
-    disable = quiet or not sys.stderr.isatty()
+    disable = not _show_progress(quiet)
     with tqdm(total=total, unit="frame", file=sys.stderr, disable=disable, leave=False) as bar:
         for frame in frames:
             yield frame
@@ -229,7 +238,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
             import charanim.prepare  # type: ignore[import-not-found] # noqa: F401
         except ImportError:
             return _prepare(None, None, motion, None)  # raises the explanation
-        return prepare_ad_character(folder, motion)
+        return prepare_ad_character(folder, motion, progress=_show_progress(a.quiet))
 
     return _run(args, character_from)
 
