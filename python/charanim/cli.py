@@ -1,7 +1,7 @@
 """The ``charanim`` command.
 
 Subcommands follow the data flow: ``fit`` (camera and start pose, paper §5). Later
-stages (``prepare``, ``animate``, ``demo``) plug in here as they land. Every file
+stages (``prepare``, ``animate``, ``demo``) live in :mod:`charanim.commands`. Every file
 argument also accepts the name of a bundled clip or character (``charanim data``
 lists them), so ``charanim fit ad_char1 --motion zombie_walk_fair`` works anywhere.
 """
@@ -77,6 +77,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         (width, height),
         fov_deg=args.fov,
         loss=args.loss,
+        **({} if args.focal_prior is None else {"focal_prior": args.focal_prior}),
     )
     if args.overlay:
         from charanim.image import read_image, write_png
@@ -155,7 +156,19 @@ def build_parser() -> argparse.ArgumentParser:
     fit.add_argument("--motion", required=True, help="BVH clip (or a bundled clip's name)")
     fit.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     fit.add_argument("--overlay", metavar="OUT.png", help="draw the joints and the fitted pose")
-    fit.add_argument("--fov", type=float, metavar="DEG", help="fix the vertical field of view")
+    fit.add_argument(
+        "--fov",
+        type=float,
+        metavar="DEG",
+        help="fix the horizontal field of view (default: fitted, starting from 22.5)",
+    )
+    fit.add_argument(
+        "--focal-prior",
+        type=float,
+        metavar="K",
+        help="how strongly the fitted field of view is kept plausible "
+        "(default 0.5; 0: free, as in the paper)",
+    )
     fit.add_argument(
         "--inactive", nargs="+", default=[], metavar="JOINT", help="joints to leave out of the fit"
     )
