@@ -20,7 +20,8 @@ outline is the union of its parts, rasterised and traced (``cv2.findContours``) 
 resampled to a simple polygon; its bones go in as constraint segments, so each joint is
 exactly a vertex.
 
-Stitching: a limb layer shares with the body layer its root joint (shoulder or hip) and a
+Stitching: a limb layer shares with the body layer its root joint (the near shoulder for
+the front arm, the pelvis and the neck for the back leg and arm) and a
 small ring of :data:`STITCH_POINTS` points around it, input with identical coordinates in
 both layers, so :func:`charanim.mesh.triangulate_layers` makes them one vertex each. Every
 deformation moves one vertex once, so the layers cannot tear apart there; the limb's
@@ -82,8 +83,10 @@ PART_RADIUS: Final[dict[str, float]] = {
 }
 
 #: Layer names and bones per template, front to back; ``{s}`` is the side nearer the
-#: camera (``l`` or ``r``), ``{b}`` the other one. Shoulder and hip bones (neck-shoulder,
-#: pelvis-hip) always belong to the body layer.
+#: camera (``l`` or ``r``), ``{b}`` the other one. The near shoulder and hip bones belong to
+#: the body, the far ones to the back limbs (in a side view both hips project onto the
+#: pelvis: their bones would overlap in one layer). A limb layer is stitched to the body at
+#: the parent joint of its first bone: the near shoulder, the pelvis, the neck.
 LAYERS: Final[dict[str, tuple[tuple[str, tuple[tuple[str, str], ...]], ...]]] = {
     "front": (("body", tuple(BONES)),),
     "half": (
@@ -94,16 +97,17 @@ LAYERS: Final[dict[str, tuple[tuple[str, tuple[tuple[str, str], ...]], ...]]] = 
                 ("pelvis", "spine"),
                 ("spine", "neck"),
                 ("neck", "head"),
-                ("neck", "l_shoulder"),
-                ("neck", "r_shoulder"),
-                ("pelvis", "l_hip"),
-                ("pelvis", "r_hip"),
+                ("neck", "{s}_shoulder"),
+                ("pelvis", "{s}_hip"),
                 ("{s}_hip", "{s}_knee"),
                 ("{s}_knee", "{s}_ankle"),
             ),
         ),
-        ("back_leg", (("{b}_hip", "{b}_knee"), ("{b}_knee", "{b}_ankle"))),
-        ("back_arm", (("{b}_shoulder", "{b}_elbow"), ("{b}_elbow", "{b}_wrist"))),
+        ("back_leg", (("pelvis", "{b}_hip"), ("{b}_hip", "{b}_knee"), ("{b}_knee", "{b}_ankle"))),
+        (
+            "back_arm",
+            (("neck", "{b}_shoulder"), ("{b}_shoulder", "{b}_elbow"), ("{b}_elbow", "{b}_wrist")),
+        ),
     ),
 }
 LAYERS["side"] = LAYERS["half"]  # type: ignore[index]
@@ -261,6 +265,12 @@ def regularise(skeleton: F64, min_distance: float, iterations: int = 30) -> F64:
         )
         norm = np.linalg.norm(dirs, axis=2, keepdims=True)
         dirs = dirs / np.maximum(norm, 1e-12)
+        # Turn each push by 15° (antisymmetric, so pairs still move apart): joints that lie
+        # exactly on one line (a side view's spine, neck and shoulders) leave it.
+        c, s_ = np.cos(np.radians(15.0)), np.sin(np.radians(15.0))
+        dirs = np.stack(
+            [c * dirs[..., 0] - s_ * dirs[..., 1], s_ * dirs[..., 0] + c * dirs[..., 1]], -1
+        )
         push = np.where(close, 0.5 * (min_distance - dist) + 1e-3 * min_distance, 0.0)
         s = s + (push[..., None] * dirs).sum(axis=1)
     return s
@@ -551,7 +561,9 @@ def build_template(
 
     mesh_layers, metas = [], []
     for li, (lname, bones) in enumerate(layers):
-        outline = _layer_outline(sk, bones, radii, spacing)
+        # A layer-specific sub-pixel shift: outlines traced on one raster would otherwise
+        # share corners by accident (only the stitch points are meant to be shared).
+        outline = _layer_outline(sk, bones, radii, spacing) + 1e-3 * (li + 1)
         joints = sorted({INDEX[BONES[b][0]] for b in bones} | {INDEX[BONES[b][1]] for b in bones})
         mine = np.flatnonzero(np.isin(bv_bone_a, bones))
         pts = [sk[joints], bv_pos[mine]]
@@ -605,11 +617,22 @@ def _assemble(
     """Triangulate and stitch the layers and index the joints, bone vertices, outlines."""
     bv_bone_a, bv_t_a = bv
     body = next(i for i, (n, _) in enumerate(layers) if n == "body")
-    tri = triangulate_layers(
-        mesh_layers, min_angle_deg=25.0, max_area=max_area, max_vertices=_MAX_VERTICES
-    )
-    if not tri.refinement_complete:
-        raise GeometryError(f"template {name!r}: the triangulation did not complete")
+    for _ in range(4):
+        tri = triangulate_layers(
+            mesh_layers, min_angle_deg=25.0, max_area=max_area, max_vertices=_MAX_VERTICES
+        )
+        if not tri.refinement_complete:
+            raise GeometryError(f"template {name!r}: the triangulation did not complete")
+        # A sliver the deformer would refuse (points nearly on a bone): refine differently.
+        p = tri.mesh.vertices[tri.mesh.triangles]
+        e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+        cross = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+        longest2 = ((p - np.roll(p, -1, axis=1)) ** 2).sum(axis=2).max(axis=1)
+        if (cross > 1e-9 * longest2).all():
+            break
+        max_area *= 0.83
+    else:
+        raise GeometryError(f"template {name!r}: the triangulation has degenerate triangles")
     mesh = tri.mesh
     joint_vertex = np.full(len(JOINTS), -1, dtype=np.int64)
     bone_vertex = np.full(len(bv_bone_a), -1, dtype=np.int64)
