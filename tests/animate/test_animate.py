@@ -220,3 +220,24 @@ def test_parse_frames_defaults():
     assert parse_frames(slice(2, 100), 10).indices.tolist() == list(range(2, 10))
     assert output_size("1280x720", 640, 480) == (1280, 720)
     assert output_size(0.5, 641, 480) == (320, 240)
+
+
+def test_layers_are_drawn_far_to_near(walk, figure):
+    """Where the front arm (layer 0, red) covers the body (layer 1, blue), the nearer of the
+    two wins, whichever layer index it has."""
+    anim = animate(figure, walk, frames="0:1", backend="cpu", transparent=True)
+    V = figure.start_vertices.copy()
+    arm = np.unique(figure.triangles[figure.triangle_layer == 0])
+    body = np.unique(figure.triangles[figure.triangle_layer == 1])
+    only_arm = np.setdiff1d(arm, body)
+    # Slide the arm onto the torso's middle.
+    spine = V[INDEX["spine"]]
+    V[only_arm] += spine - V[only_arm].mean(axis=0)
+    x, y = np.round(spine).astype(int)
+    z = np.full(len(V), 10.0)
+    near, far = z.copy(), z.copy()
+    near[only_arm], far[only_arm] = 5.0, 20.0
+    in_front = anim.draw(V, near)[y, x]
+    behind = anim.draw(V, far)[y, x]
+    assert in_front[0] > in_front[2]  # red over blue
+    assert behind[2] > behind[0]  # blue over red
