@@ -794,6 +794,7 @@ def fit_shape(
     mask: ArrayLike | None = None,
     template: str | None = None,
     snake: bool = True,
+    passes: int = 3,
 ) -> FittedShape:
     """Fit a shape template to a picture (paper §6): T -> D -> T' -> T_o.
 
@@ -813,6 +814,8 @@ def fit_shape(
         Override the template chosen from the camera.
     snake : bool
         Refine the snapping with an active contour.
+    passes : int
+        Snapping passes (each starts from the previous T').
 
     Returns
     -------
@@ -863,6 +866,13 @@ def fit_shape(
         if cleaned.any():
             sil = np.where(cleaned, np.maximum(sil, 0.51), np.minimum(sil, 0.49)).astype(np.float32)
     aligned, _ = snap_shape(tmpl, fitted, j2, sil, snake=snake)
+    for _ in range(passes - 1):
+        # Snap again from T': the search limits are measured from the new outline, so a
+        # part far narrower or wider than the template gets there in steps.
+        again, ok = snap_shape(aligned, aligned.mesh.vertices, j2, sil, snake=snake)
+        if not ok:
+            break
+        aligned = again
     am = aligned.mesh
     rest = am.vertices
     start = start_shape(
