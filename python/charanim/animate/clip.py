@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import re
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -72,6 +73,7 @@ def parse_frames(spec: str | slice | tuple[int, ...] | None, n_frames: int) -> F
     if spec is None:
         start, stop, step = 0, n_frames, 1
     else:
+        fields: tuple[Any, ...]
         if isinstance(spec, slice):
             fields = (spec.start, spec.stop, spec.step)
         elif isinstance(spec, tuple) and len(spec) in (2, 3):
