@@ -6,17 +6,18 @@ import cv2
 import numpy as np
 from numpy.typing import NDArray
 
+from charanim.errors import InputError
 from charanim.shapes.fit import FittedShape
 
 __all__ = ["LAYER_COLOURS", "draw_mesh", "draw_silhouette"]
 
 #: RGB colour of each layer's edges, layer 0 (foremost) first.
 LAYER_COLOURS: tuple[tuple[int, int, int], ...] = (
-    (255, 60, 60),
-    (40, 200, 255),
-    (80, 230, 80),
-    (255, 200, 40),
-    (230, 90, 255),
+    (0, 230, 255),
+    (255, 220, 40),
+    (90, 240, 90),
+    (255, 80, 220),
+    (255, 90, 60),
 )
 
 
@@ -49,11 +50,11 @@ def draw_mesh(
     Returns
     -------
     (H', W', 3) uint8 array
-        Layers drawn back to front; joint vertices as white dots, snapped outline vertices
-        as small dots in the layer's colour.
+        Layers drawn back to front, each with its outline drawn thick (T' and T_o only);
+        the joints as white dots.
     """
     if vertices not in ("rest", "fitted", "template", "start"):
-        raise ValueError(f"vertices must be rest, fitted, template or start, got {vertices!r}")
+        raise InputError(f"vertices must be rest, fitted, template or start, got {vertices!r}")
     v = {
         "rest": shape.rest_vertices,
         "fitted": shape.fitted_vertices,
@@ -82,8 +83,8 @@ def draw_mesh(
             cv2.polylines(img, ring, True, colour, 2, cv2.LINE_AA, 4)
     dots = np.round((shape.joints + 0.5) * scale - 0.5).astype(np.int32)
     r = max(2, round(3 * max(h, w) * scale / 800))
-    pts = dots[:, None, :]
-    cv2.polylines(img, pts, False, (255, 255, 255), 2 * r, cv2.LINE_AA)
+    for x, y in dots.tolist():  # the 16 joints
+        cv2.circle(img, (x, y), r, (255, 255, 255), -1, cv2.LINE_AA)
     return img
 
 
