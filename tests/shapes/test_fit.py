@@ -65,14 +65,18 @@ def test_snapping_reaches_the_true_outline(synthetic, seed, with_mask):
     assert iou(d, s.silhouette) < iou(coverage(shape), s.silhouette)
 
 
+@pytest.mark.parametrize("with_mask", [True, False], ids=["mask", "grabcut"])
 @pytest.mark.parametrize(("yaw", "template"), [(45.0, "half"), (90.0, "side"), (-60.0, "half")])
-def test_layered_templates_fit(synthetic, yaw, template):
+def test_layered_templates_fit(synthetic, yaw, template, with_mask):
     s = synthetic(0, yaw)
-    shape = fit_shape(s.picture, s.joints, s.fit, s.start_pose, mask=s.silhouette)
+    mask = s.silhouette if with_mask else None
+    shape = fit_shape(s.picture, s.joints, s.fit, s.start_pose, mask=mask)
     assert shape.template == template
     assert shape.layer_names == ("front_arm", "body", "back_leg", "back_arm")
+    assert shape.foremost == ("l" if yaw > 0 else "r")
     check_shape(shape)
-    assert iou(coverage(shape), s.silhouette) >= 0.85
+    # Measured: 0.964-0.974, the layers' union against the true silhouette.
+    assert iou(coverage(shape), s.silhouette) >= 0.95
 
 
 def test_start_shape_puts_the_joints_on_the_projected_pose(synthetic):

@@ -272,6 +272,11 @@ def _targets(
         p = fitted[loop]
         bones = np.array(template.layer_bone_ids[k])
         d = segment_distance(p, joints[_PARENT_IDX[bones]], joints[_CHILD_IDX[bones]])
+        # The outline must not cross a bone nor pass over any of the layer's points (joints,
+        # bone vertices, the stitch points of other layers).
+        pts = fitted[template.point_vertex[k]] if template.point_vertex else fitted[:0]
+        if len(pts):
+            d = np.hstack([d, np.linalg.norm(p[:, None] - pts[None], axis=2)])
         near = d.min(axis=1)
         inward = 0.8 * near
         outward = 1.25 * near + 0.03 * h
@@ -323,9 +328,11 @@ def snap_shape(
     """
     targets, valids = _targets(template, fitted, joints, silhouette, snake)
     outlines = []
-    for t, v, loop in zip(targets, valids, template.outline, strict=True):
-        ring = _untangle(_smooth_loop(t, v), fitted[loop], v)
-        outlines.append(_clean_polygon(ring))
+    for k, (t, v, loop) in enumerate(zip(targets, valids, template.outline, strict=True)):
+        ring = _clean_polygon(_untangle(_smooth_loop(t, v), fitted[loop], v))
+        if not outline_fits(template, fitted, k, ring):
+            ring = _clean_polygon(fitted[loop])  # this layer keeps D's outline
+        outlines.append(ring)
     try:
         aligned = retriangulate(template, fitted, outlines)
         if flipped_triangles(aligned.mesh.vertices, aligned.mesh.triangles).size == 0:
@@ -336,6 +343,21 @@ def snap_shape(
     mesh = template.mesh
     moved = LayeredMesh(rest, mesh.triangles, mesh.triangle_layer, layer_names=mesh.layer_names)
     return replace(template, mesh=moved, skeleton=rest[template.joint_vertex]), False
+
+
+def outline_fits(template: Template, vertices: F64, layer: int, ring: F64) -> bool:
+    """Whether ``ring`` can outline ``layer``: simple, holding all the layer's points, crossed
+    by none of its bones (the checks of :func:`charanim.shapes.templates.retriangulate`)."""
+    from charanim.shapes.templates import _cross_pairs, _inside
+
+    if len(ring) < 3 or polygon_self_intersects(ring):
+        return False
+    pts = vertices[template.point_vertex[layer]]
+    if not _inside(ring, pts).all():
+        return False
+    segs = np.asarray(template.layer_inputs[layer].segments, dtype=np.int64).reshape(-1, 2)
+    edges = _cross_pairs(pts[segs[:, 0]], pts[segs[:, 1]], ring, np.roll(ring, -1, axis=0))
+    return not edges.any()
 
 
 def _smooth_loop(points: F64, valid: NDArray[np.bool_]) -> F64:
