@@ -467,8 +467,9 @@ def _snap_by_handles(
     """Fallback T': D's own mesh, the snapped outline vertices as extra ARAP handles.
 
     Joint and bone vertices stay where the fit put them; outline vertices with evidence
-    move to the silhouette's edge and become handles too; everything else follows by ARAP
-    from T. Outline vertices of triangles that would fold are let go, a few rounds.
+    move to their snapped position and become handles too; everything else follows by ARAP
+    from T, or, where that folds triangles, by spreading the offsets harmonically over D.
+    Outline handles of triangles that would still fold are let go, a few rounds.
 
     Parameters
     ----------
@@ -476,12 +477,13 @@ def _snap_by_handles(
     fitted : (V, 2) float array
         D.
     joints : (16, 2) float array
-    silhouette : (H, W) float32 array
+    targets, valids : lists of (N_l, 2) float and (N_l,) bool arrays
+        Per layer, the snapped outline positions and which have evidence.
 
     Returns
     -------
     rest : (V, 2) float array
-        T'.
+        T' on D's mesh.
     snapped : tuple of (N_l,) bool arrays
         Per layer, the outline vertices that are snapped handles in T'.
     """

@@ -122,14 +122,12 @@ def snap_loop(
     if blocked is not None:
         valid &= ~blocked
     offset = np.where(valid, pos[np.arange(n), best], 0.0)
-    found = valid.copy()
     # Outliers against their neighbours carry no evidence (a gap, another limb's edge).
     if valid.sum() >= 5:
         med = _median_periodic(offset, valid, 3)
         tol = np.maximum(0.35 * (inward + outward), 2.0)
         valid &= np.abs(offset - np.nan_to_num(med)) <= tol
     target = points + offset[:, None] * normals
-    snap_loop.debug = (found, valid.copy())  # type: ignore[attr-defined]
     out = points.copy()
     if not valid.any():
         return out, valid
