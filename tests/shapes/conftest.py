@@ -9,7 +9,7 @@ import pytest
 
 sys.path.insert(0, str(Path(__file__).parent))
 
-from synthetic import make_synthetic
+from shape_pictures import make_synthetic
 
 
 @pytest.fixture(scope="session")

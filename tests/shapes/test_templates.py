@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synthetic import camera_matrix, pose_array
+from shape_pictures import camera_matrix, pose_array
 
 from charanim.camera import project
 from charanim.errors import GeometryError, InputError
