@@ -51,12 +51,14 @@ import logging
 import math
 import os
 import re
+import threading
 import time
 import weakref
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Iterator
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
+from queue import Full, Queue
 from typing import Any
 
 import numpy as np
@@ -92,7 +94,7 @@ _FRAME_NAME = re.compile(r"frame_\d{6}\.png\Z")
 # H.264 in yuv420p at a constant quality that is visually lossless for drawn characters;
 # "medium" is x264's default preset. VP9 in constant-quality mode (crf with no bitrate
 # cap), "good" deadline at cpu-used 4 (libvpx's speed/quality sweet spot), row threading.
-_H264_OPTIONS = {"crf": "18", "preset": "medium"}
+_H264_OPTIONS = {"crf": "18", "preset": "veryfast"}
 _VP9_OPTIONS = {"crf": "30", "b": "0", "deadline": "good", "cpu-used": "4", "row-mt": "1"}
 
 
@@ -967,6 +969,7 @@ def write_video(
     fps: float,
     transparent: bool = False,
     progress: bool | Callable[[int], object] | None = None,
+    prefetch: int = 4,
     **options: Any,
 ) -> WriteReport:
     """Write every frame of an iterable to ``path`` and return what was written.
@@ -982,6 +985,9 @@ def write_video(
     progress : bool or callable, optional
         True shows a tqdm bar; a callable is called with the number of frames written
         after each frame.
+    prefetch : int
+        Make up to this many frames ahead in a worker thread while the encoder works
+        (default 4); 0 makes them in the calling thread.
     **options
         ``size``, ``sprite_sheet``, ``background``, ``overwrite`` of :func:`open_writer`.
 
@@ -1002,19 +1008,68 @@ def write_video(
 
         total = len(frames) if hasattr(frames, "__len__") else None  # type: ignore[arg-type]
         bar = tqdm(total=total, unit="frame", desc=Path(path).name)
+    source = _prefetched(frames, prefetch) if prefetch > 0 else iter(frames)
     try:
         with writer:
-            for frame in frames:
+            for frame in source:
                 writer.write(frame)
                 if bar is not None:
                     bar.update(1)
                 elif callable(progress):
                     progress(writer.n_frames)
     finally:
+        close = getattr(source, "close", None)
+        if close is not None:
+            close()
         if bar is not None:
             bar.close()
     assert writer.report is not None
     return writer.report
+
+
+def _prefetched(frames: Iterable[np.ndarray], depth: int) -> Iterator[np.ndarray]:
+    """Iterate ``frames`` in a worker thread, ``depth`` frames ahead of the consumer.
+
+    Making a frame (deforming and rendering: Rust, GIL released) then overlaps with
+    encoding the previous one (FFmpeg, GIL released), which on two cores nearly halves the
+    time of a clip. Exceptions raised while making frames are re-raised in the consumer;
+    closing the iterator (or an exception in the consumer) stops the worker.
+    """
+    queue: Queue[tuple[str, Any]] = Queue(maxsize=depth)
+    stop = threading.Event()
+
+    def put(item: tuple[str, Any]) -> bool:
+        while not stop.is_set():
+            try:
+                queue.put(item, timeout=0.1)
+                return True
+            except Full:
+                continue
+        return False
+
+    def work() -> None:
+        try:
+            for frame in frames:
+                if not put(("frame", frame)):
+                    return
+        except BaseException as exc:  # handed to the consumer, which re-raises it
+            put(("error", exc))
+            return
+        put(("end", None))
+
+    worker = threading.Thread(target=work, name="charanim-frames", daemon=True)
+    worker.start()
+    try:
+        while True:
+            kind, value = queue.get()
+            if kind == "end":
+                return
+            if kind == "error":
+                raise value
+            yield value
+    finally:
+        stop.set()
+        worker.join(timeout=5)
 
 
 __all__ = [

@@ -266,3 +266,35 @@ def test_png_folder_overwrite_false(tmp_path):
 
 def test_errors_are_one_family():
     assert issubclass(InputError, CharanimError)
+
+
+@pytest.mark.parametrize("prefetch", [0, 1, 4])
+def test_prefetch_writes_the_same_frames_in_order(tmp_path, prefetch):
+    frames = clip(10, 8, 9)
+    report = write_video(tmp_path / f"f{prefetch}", iter(frames), fps=24, prefetch=prefetch)
+    assert report.n_frames == 9
+    from charanim.image import read_image
+
+    for i, frame in enumerate(frames):
+        got = read_image(tmp_path / f"f{prefetch}" / f"frame_{i:06d}.png")
+        np.testing.assert_array_equal(got[..., :3], frame[..., :3])
+
+
+def test_prefetch_worker_stops_when_the_writer_fails(tmp_path):
+    made = []
+
+    def endless():
+        for frame in clip(10, 8, 1000):
+            made.append(1)
+            yield frame
+
+    def mixed():
+        yield clip(10, 8, 1)[0]
+        yield np.zeros((3, 3, 4), np.uint8)  # a frame of the wrong size stops the writer
+        yield from endless()
+
+    with pytest.raises(InputError, match="frame 1"):
+        write_video(tmp_path / "x.gif", mixed(), fps=24, prefetch=4)
+    count = len(made)
+    assert count < 1000, "the worker must stop rather than render the whole clip"
+    assert leftovers(tmp_path) == []
