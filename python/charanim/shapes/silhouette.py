@@ -90,6 +90,8 @@ def clean_silhouette(
         Foreground where above 0.5.
     seeds : (H, W) bool array
         The skeleton's pixels (its bones drawn as lines).
+    min_touch : int
+        Skeleton pixels a component must contain to be kept.
 
     Returns
     -------
