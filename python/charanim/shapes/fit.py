@@ -18,6 +18,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass, replace
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
@@ -57,6 +58,10 @@ __all__ = [
     "start_shape",
     "vertex_bone_weights",
 ]
+
+if TYPE_CHECKING:
+    from charanim.camera import CameraFit
+    from charanim.joints import Joints2D
 
 F64 = NDArray[np.float64]
 I64 = NDArray[np.int64]
@@ -696,7 +701,7 @@ def inflation_weights(
     return alpha
 
 
-def _complete_joints(joints, fit) -> F64:
+def _complete_joints(joints: Joints2D, fit: CameraFit) -> F64:
     """(16, 2) user joints, missing ones filled from the re-projected start pose."""
     arr = np.asarray(joints.to_array(JOINTS), dtype=np.float64)
     missing = ~np.isfinite(arr).all(axis=1)
@@ -811,8 +816,8 @@ def _build_and_fit(choice, candidates, joints, widths=None) -> tuple[Template, F
 
 def fit_shape(
     picture: ArrayLike,
-    joints,
-    fit,
+    joints: Joints2D,
+    fit: CameraFit,
     start_pose: ArrayLike,
     *,
     mask: ArrayLike | None = None,
