@@ -1,13 +1,23 @@
 # Type stubs of the Rust extension module `charanim._core` (crate rust/charanim-py).
 # Kept honest by `python -m mypy.stubtest charanim._core`.
 
-__version__: str
-
-# --- charanim.deform (rust/charanim-py/src/deform.rs) ---
 from typing import final
 
 import numpy as np
 from numpy.typing import NDArray
+
+__all__ = [
+    "Deformer",
+    "Renderer",
+    "__version__",
+    "mesh_vertex_layers",
+    "triangulate",
+    "triangulate_layers",
+]
+
+__version__: str
+
+# --- charanim.deform (rust/charanim-py/src/deform.rs) ---
 
 @final
 class Deformer:
