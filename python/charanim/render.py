@@ -138,6 +138,10 @@ def _depth(value: ArrayLike | None, name: str, n_triangles: int) -> NDArray[np.f
     return np.ascontiguousarray(arr, dtype=np.float32)
 
 
+def _is_index(value: object) -> bool:
+    return isinstance(value, int | np.integer) and not isinstance(value, bool)
+
+
 class Renderer:
     """Draws frames of ``width x height`` pixels from layered textured triangle meshes.
 
@@ -233,34 +237,64 @@ class Renderer:
 
         Parameters
         ----------
-        layers : list of (positions, uvs, triangles, depth) tuples
-            One per texture, back to front; layer ``i`` samples ``textures[i]``.
+        layers : list of ([texture, ]positions, uvs, triangles[, depth]) tuples
+            Drawn back to front in the order given. Without ``texture`` there is one tuple
+            per texture and layer ``i`` samples ``textures[i]``; with it (an ``int``, the
+            index into the renderer's textures; every tuple must then have one) any number
+            of layers may be given in any order, e.g. re-ordered by depth every frame.
             ``positions`` : (V, 2) float, output pixels; ``uvs`` : (V, 2) float, texture
             pixels; ``triangles`` : (T, 3) int; ``depth`` : (T,) float or None, larger is
-            farther and drawn first. The depth may be left out (a 3-tuple).
+            farther and drawn first (may be left out).
 
         Returns
         -------
         (height, width, 4) uint8 array
             Straight-alpha RGBA.
+
+        Examples
+        --------
+        Layer 1 drawn under layer 0:
+
+        >>> frame = r.render([(1, pos, uv, tris1, None), (0, pos, uv, tris0)])  # doctest: +SKIP
         """
         if isinstance(layers, np.ndarray | str) or not isinstance(layers, Sequence):
             raise InputError("layers must be a list of (positions, uvs, triangles, depth) tuples")
-        if len(layers) != self._n_textures:
+        explicit = [
+            isinstance(layer, Sequence) and len(layer) > 0 and _is_index(layer[0])
+            for layer in layers
+        ]
+        if any(explicit) and not all(explicit):
+            i = explicit.index(False)
             raise InputError(
-                f"got {len(layers)} layers for {self._n_textures} textures; give one per texture"
+                f"layers[{i}] has no texture index but others do; give every layer as "
+                "(texture, positions, uvs, triangles[, depth]) or none"
+            )
+        if not any(explicit) and len(layers) != self._n_textures:
+            raise InputError(
+                f"got {len(layers)} layers for {self._n_textures} textures; give one per "
+                "texture, or (texture, positions, uvs, triangles[, depth]) tuples"
             )
         args = []
         for i, layer in enumerate(layers):
-            if not isinstance(layer, Sequence) or len(layer) not in (3, 4):
+            if explicit[i]:
+                texture, body = int(layer[0]), layer[1:]
+                if not 0 <= texture < self._n_textures:
+                    raise InputError(
+                        f"layers[{i}] samples texture {texture}, out of range for "
+                        f"{self._n_textures} textures"
+                    )
+            else:
+                texture, body = i, layer
+            if not isinstance(layer, Sequence) or len(body) not in (3, 4):
+                form = "texture, " if explicit[i] else ""
                 raise InputError(
-                    f"layers[{i}] must be a (positions, uvs, triangles[, depth]) tuple"
+                    f"layers[{i}] must be a ({form}positions, uvs, triangles[, depth]) tuple"
                 )
-            positions = _points(layer[0], f"layers[{i}].positions")
-            uvs = _points(layer[1], f"layers[{i}].uvs", len(positions))
-            tris = _triangles(layer[2], f"layers[{i}].triangles", len(positions))
-            depth = _depth(layer[3] if len(layer) == 4 else None, f"layers[{i}].depth", len(tris))
-            args.append((i, positions, uvs, tris, depth))
+            positions = _points(body[0], f"layers[{i}].positions")
+            uvs = _points(body[1], f"layers[{i}].uvs", len(positions))
+            tris = _triangles(body[2], f"layers[{i}].triangles", len(positions))
+            depth = _depth(body[3] if len(body) == 4 else None, f"layers[{i}].depth", len(tris))
+            args.append((texture, positions, uvs, tris, depth))
         return self._inner.render(args)
 
     def __repr__(self) -> str:

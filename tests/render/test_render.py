@@ -207,3 +207,26 @@ def test_auto_falls_back_to_the_cpu_and_says_so_once(
     assert len(lines) == 1 and "rendering on the CPU" in lines[0]
     with pytest.raises(NumericalError, match="no wgpu adapter could be had"):
         Renderer(4, 4, tex, backend="gpu")
+
+
+@pytest.mark.parametrize("backend", BACKENDS)
+def test_layers_name_their_texture_and_draw_in_the_order_given(backend: str) -> None:
+    """(texture, positions, uvs, triangles, depth) tuples: any order, any count; the last
+    drawn is on top, and the identity order matches the one-per-texture form."""
+    red = np.zeros((4, 4, 4), np.uint8) + np.array([255, 0, 0, 255], np.uint8)
+    blue = np.zeros((4, 4, 4), np.uint8) + np.array([0, 0, 255, 255], np.uint8)
+    r = Renderer(8, 8, [red, blue], background=(0, 0, 0), backend=backend)
+    pos, tris = quad(8, 8)
+    uvs = np.array([[-0.5, -0.5], [3.5, -0.5], [3.5, 3.5], [-0.5, 3.5]])
+    left = pos * [0.5, 1.0] - [0.25, 0.0]  # the left half only
+    implicit = r.render([(pos, uvs, tris, None), (left, uvs, tris)])
+    explicit = r.render([(0, pos, uvs, tris, None), (1, left, uvs, tris)])
+    np.testing.assert_array_equal(implicit, explicit)
+    np.testing.assert_array_equal(explicit[:, :4, :3], np.broadcast_to([0, 0, 255], (8, 4, 3)))
+    np.testing.assert_array_equal(explicit[:, 4:, :3], np.broadcast_to([255, 0, 0], (8, 4, 3)))
+    # Blue first, red over it: the red layer covers everything.
+    swapped = r.render([(np.int64(1), left, uvs, tris, None), (0, pos, uvs, tris, None)])
+    np.testing.assert_array_equal(swapped[..., :3], np.broadcast_to([255, 0, 0], (8, 8, 3)))
+    # One texture twice, the other not at all.
+    twice = r.render([(1, pos, uvs, tris), (1, left, uvs, tris)])
+    np.testing.assert_array_equal(twice[..., :3], np.broadcast_to([0, 0, 255], (8, 8, 3)))

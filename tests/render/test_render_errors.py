@@ -62,6 +62,15 @@ def test_bad_construction(kwargs: dict[str, object], match: str) -> None:
         ([(POS, UV, TRI[:, :2])], r"triangles must have shape \(T, 3\), got \(1, 2\)"),
         ([(POS, UV, TRI, [1.0, 2.0])], r"depth must have shape \(1,\), one per triangle"),
         ([(POS, UV, TRI, [np.nan])], r"layers\[0\].depth of triangle 0 is nan, not finite"),
+        ([(0, POS, UV)], r"layers\[0\] must be a \(texture, positions, uvs, triangles\[, depth"),
+        ([(1, POS, UV, TRI)], r"layers\[0\] samples texture 1, out of range for 1 textures"),
+        ([(-1, POS, UV, TRI)], r"layers\[0\] samples texture -1, out of range"),
+        (
+            [(0, POS, UV, TRI), (POS, UV, TRI)],
+            r"layers\[1\] has no texture index but others do",
+        ),
+        ([(0, POS[:, :1], UV, TRI)], r"layers\[0\].positions must have shape \(V, 2\)"),
+        ([(True, POS, UV, TRI)], r"layers\[0\].positions must be a real array .* got bool"),
     ],
 )
 def test_bad_frames(layers: object, match: str) -> None:

@@ -260,10 +260,8 @@ class Animation:
                     np.ascontiguousarray(tri_depth[idx], dtype=np.float32),
                 )
             )
-        # The public Renderer.render binds layer i to texture i and draws in that order; the
-        # per-frame depth order needs (texture, ...) tuples in drawing order, which the
-        # binding takes as they are. The arrays here are built to its dtypes.
-        return self._renderer._inner.render(layers)
+        # (texture, ...) tuples: layer k samples texture k, drawn in this frame's depth order.
+        return self._renderer.render(layers)
 
     def __iter__(self) -> Iterator[NDArray[np.uint8]]:
         for vertices, lifted in self._chunks():
