@@ -141,7 +141,18 @@ def test_inflation_avoids_the_cardboard_effect():
         th = np.radians(85.0)
         rot = np.array([[np.cos(th), 0, -np.sin(th)], [0, 1, 0], [np.sin(th), 0, np.cos(th)]])
         X[w] = X[e] + rot @ (X[w] - X[e])
-        p = builder(char).targets(X[None], char.triangles)[0]
+        b = TargetBuilder(
+            char.start_vertices,
+            char.start_pose,
+            char.K,
+            char.R,
+            char.C,
+            char.vertex_bone_weights,
+            char.inflation,
+            inflation_scale=1.0,  # the shapes' round cross-section, as the paper's
+            inflation_cap=np.inf,
+        )
+        p = b.targets(X[None], char.triangles)[0]
         e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
         areas[inflate] = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
     rest = char.start_vertices[char.triangles]
@@ -149,6 +160,69 @@ def test_inflation_avoids_the_cardboard_effect():
     rest_area = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]).sum()
     assert areas[False] < 0.15 * rest_area
     assert areas[True] > 2 * areas[False]  # measured: 0.07 vs 0.16 of the rest area
+
+
+def _turned(X, deg):
+    """The wrist turned ``deg`` degrees about the vertical through the elbow (positive:
+    towards the camera)."""
+    e, w = INDEX["l_elbow"], INDEX["l_wrist"]
+    X = X.copy()
+    th = np.radians(deg)
+    rot = np.array([[np.cos(th), 0, -np.sin(th)], [0, 1, 0], [np.sin(th), 0, np.cos(th)]])
+    X[w] = X[e] + rot @ (X[w] - X[e])
+    return X
+
+
+def test_a_bone_pointing_at_the_camera_in_the_start_pose_gives_bounded_targets():
+    """X_o's forearm at 80 degrees to the image plane under a drawn 120 px limb (a drawing
+    that does not show the start pose's foreshortening): on the paper's plane through the
+    bone a pixel along the limb is 1 / cos 80° = 5.8 pixels deep, and when the clip turns
+    the forearm back into the image plane the targets grow eightfold. The tilted plane
+    (MAX_TILT) keeps them within twice the rest area."""
+    char, _ = limb_character()
+    start = _turned(char.start_pose, 80.0)
+    poses = np.array([_turned(char.start_pose, d) for d in np.linspace(80.0, 0.0, 9)])
+    rest = char.start_vertices[char.triangles]
+
+    def area_ratio(**options):
+        b = TargetBuilder(
+            char.start_vertices, start, char.K, char.R, char.C, char.vertex_bone_weights, **options
+        )
+        f = b.targets(poses, char.triangles)
+        np.testing.assert_allclose(f[0], rest, atol=1e-8)  # T_o itself, still
+        return _area(f) / _area(rest)
+
+    paper, tilted = area_ratio(max_tilt=90.0), area_ratio()
+    assert paper.max() > 6.0
+    assert tilted.max() < 2.0, tilted.max()
+    # Far beyond the wrist (five bone lengths) the depth clamp lets a few targets fold; the
+    # guard catches them.
+    assert (tilted > 0.2).mean() > 0.97, (tilted > 0.2).mean()
+
+
+def test_another_skeletons_proportions_do_not_resize_the_targets(figure):
+    """A clip whose neck-head bone is 0.77 of the start pose's (CMU against FAIR) moves the
+    head's handle, but the head's targets keep their size: only the pose's overall scale
+    and perspective resize a bone's triangles."""
+    X = figure.start_pose.copy()
+    neck, head = INDEX["neck"], INDEX["head"]
+    X[head] = X[neck] + 0.77 * (X[head] - X[neck])
+    b = builder(figure, inflation=False)
+    k = next(i for i in range(len(BONE_CHILD)) if BONE_CHILD[i] == head)
+    tris = figure.triangles[(figure.vertex_bone_weights[figure.triangles, k] == 1).all(axis=1)]
+    assert len(tris) > 0
+    before = _area(b.targets(figure.start_pose[None], tris)[0])
+    after = _area(b.targets(X[None], tris)[0])
+    np.testing.assert_allclose(after / before, 1.0, atol=0.05)
+    # The whole pose scaled about the pelvis scales them with it.
+    pelvis = X[INDEX["pelvis"]]
+    grown = _area(b.targets((pelvis + 1.1 * (figure.start_pose - pelvis))[None], tris)[0])
+    assert (grown / before > 1.1).all()
+
+
+def _area(p):
+    e1, e2 = p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :]
+    return e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
 
 
 def test_guard_replaces_mirrored_and_blown_up_targets():

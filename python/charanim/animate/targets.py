@@ -5,30 +5,50 @@ to 3D once (in the start pose ``X_o``), expressed in its bones' frames, carried 
 frame of pose ``X_t`` and projected back with ``P``. The triangles of the projected
 vertices are the targets the deformer fits (:meth:`charanim.Deformer.solve_many`).
 
-Conventions (all documented choices are marked *choice*):
+Conventions (documented choices are marked *choice*, departures from the paper
+*deviation*):
 
 * Bone ``b = X_i - X_j`` with ``X_j`` the **parent** and ``X_i`` the **child** joint of
   :data:`charanim.skeleton.BONES`, so ``b`` points parent -> child and the frame's origin
   is the child joint ``X_i``, as the paper writes it.
 * Frame (paper §7): ``l_x = (C - X_i) x b``, ``l_y = b``, ``l_z`` perpendicular to both.
-  *Choice*: every axis has the bone's length, ``L = |b| [x̂, ŷ, ẑ]`` with ``x̂, ŷ, ẑ``
-  orthonormal, so ``L`` is a similarity: a bone that grows in 3D (or comes nearer, which
-  the projection turns into growth on screen) grows its triangles in both directions,
-  a bone that turns towards the camera foreshortens them through the projection, and a
-  pose scaled uniformly gives exactly the scaled points. The paper's ``l_z = l_x x l_y``
-  points *away* from the camera; *choice*: ``ẑ`` is flipped to point **towards** the
-  camera (``ẑ · (C - X_i) >= 0``), so a positive inflation bulges towards the viewer.
-  Flipping it in every frame alike changes nothing but the sign of the inflation.
+  *Choice*: every axis has one length, ``L = s [x̂, ŷ, ẑ]`` with ``x̂, ŷ, ẑ`` orthonormal,
+  so ``L`` is a similarity: a bone that comes nearer grows its triangles on screen in both
+  directions, a bone that turns towards the camera foreshortens them through the
+  projection. The paper's ``l_z = l_x x l_y`` points *away* from the camera; *choice*:
+  ``ẑ`` is flipped to point **towards** the camera (``ẑ · (C - X_i) >= 0``), so a positive
+  inflation bulges towards the viewer.
+* Proportions (*deviation*): the scale ``s`` of a bone's frame in pose ``X_t`` is its
+  length in ``X_o`` times the pose's overall size against ``X_o`` (the ratio of the sums
+  of all bone lengths), not the bone's own ``|b_t|``. A clip's skeleton is rigid, so a
+  bone's length changes only when the clip comes from another skeleton than the start
+  pose's (CMU's neck-head bone is 0.77 of FAIR's, its spine-neck 0.62): with ``|b_t|`` the
+  drawn head shrank by a quarter and the torso by a third, which is no perspective effect.
+  A pose scaled as a whole still scales its targets.
 * Unprojection: the ray from ``C`` through the pixel ``v`` of ``T_o`` is cut with the
-  plane through ``X_i,o`` spanned by ``l_x, l_y`` of the start pose. Its camera depth is
-  clamped to the bone's depth range widened by one bone length (a ray nearly parallel to
-  the plane, or one meeting it behind the camera, takes the bone's mid depth).
+  plane through ``X_i,o`` spanned by ``l_x, l_y`` of the start pose. *Deviation*: where
+  that plane is steep -- the bone points towards the camera in ``X_o`` and the plane
+  nearly contains the viewing rays -- small pixel offsets become large depth offsets, which
+  later frames turn into large screen offsets. The plane's normal ``ẑ`` is therefore turned
+  towards the camera (about ``x̂``) until its angle with the direction to the camera is at
+  most :data:`MAX_TILT` (60°); the local coordinates are still taken in ``L_o``, so the
+  lifted points simply lie on a plane through the bone that is tilted off it. Bones up to
+  60° off the image plane keep the paper's plane. The camera depth is also clamped to
+  the bone's depth range widened by one bone length (a ray nearly parallel to the plane,
+  or one meeting it behind the camera, takes the bone's mid depth).
 * Inflation (§7, Fig. 6a): ``alpha`` is given in picture pixels and converted to world
-  units by ``depth / focal`` at the unprojected point. *Choice* (``inflate="ray"``,
-  default): the vertex slides along its own viewing ray towards the camera until it lies
-  ``alpha`` in front of the plane, so the start pose reproduces ``T_o`` exactly with
-  inflation too; ``inflate="normal"`` adds ``alpha ẑ`` as the paper writes it (the vertex
-  then projects a little off ``v`` by parallax).
+  units by ``depth / focal`` at the unprojected point. *Clamp at use time*: the shapes'
+  ``alpha`` is a round cross-section (``alpha = w``, the limb's half-width, at the bone);
+  it is multiplied by :data:`INFLATION_SCALE` (0.5: an ellipse half as deep as it is wide,
+  as bodies are) and capped at :data:`INFLATION_CAP` bone lengths. A full round bulge of a
+  drawn torso (125 px on ``ad_char1``, more than the bones that carry it) slid its middle
+  sideways by ``alpha sin(turn)`` against its flat outline whenever the bone turned, and
+  folded 15 % of the inflated targets. *Choice* (``inflate="ray"``, default): the vertex
+  comes ``alpha`` nearer the camera along its own viewing ray, so the start pose reproduces
+  ``T_o`` exactly with inflation too, and the offset does not grow on steep planes (the
+  former "``alpha`` in front of the plane" grew it by ``1 / cos`` of the plane's tilt);
+  ``inflate="normal"`` adds ``alpha ẑ`` as the paper writes it (the vertex then projects a
+  little off ``v`` by parallax).
 * Blending (§7, triangles near a joint): a vertex with several bones is lifted, carried
   and averaged in 3D with ``vertex_bone_weights`` (rows sum to 1); this is done per
   *vertex*, and triangle corners are gathered afterwards, since corners share vertices.
@@ -54,12 +74,47 @@ BONE_CHILD = np.array([INDEX[c] for _, c in BONES], dtype=np.int64)
 
 _PARALLEL = 1e-6  # |sin| below which a cross product is taken as degenerate
 _MARGIN = 1.0  # depth clamp beyond the bone ends, in bone lengths
-_GRAZING = 0.05  # cos of the steepest ray/plane-normal angle used when inflating along the ray
 
-__all__ = ["BONE_CHILD", "BONE_PARENT", "TargetBuilder", "bone_frames", "guard_targets"]
+#: Largest angle, in degrees, between an unprojection plane's normal and the direction from
+#: the bone to the camera (90 is the paper's plane through ``l_x, l_y``; see the module doc).
+MAX_TILT = 60.0
+#: Factor on the shapes' inflation ``alpha`` (their round cross-section, ``alpha = w`` at the
+#: bone): 0.5 makes it an ellipse half as deep as it is wide.
+INFLATION_SCALE = 0.5
+#: Largest inflation offset, in bone lengths.
+INFLATION_CAP = 0.5
+
+__all__ = [
+    "BONE_CHILD",
+    "BONE_PARENT",
+    "INFLATION_CAP",
+    "INFLATION_SCALE",
+    "MAX_TILT",
+    "TargetBuilder",
+    "bone_frames",
+    "guard_choice",
+    "guard_targets",
+]
 
 
-def bone_frames(poses: ArrayLike, C: ArrayLike, R: ArrayLike) -> tuple[F64, F64]:
+def _tilted_normal(z: F64, to_cam: F64, max_tilt: float) -> F64:
+    """The unit normal ``z`` (perpendicular to the bone, towards the camera) turned towards
+    ``to_cam`` until the angle between them is at most ``max_tilt`` degrees."""
+    d = to_cam / np.linalg.norm(to_cam)
+    cos = float(np.clip(z @ d, -1.0, 1.0))
+    cap = np.radians(max_tilt)
+    if np.arccos(cos) <= cap:
+        return z
+    u = z - cos * d
+    norm = float(np.linalg.norm(u))
+    if norm <= _PARALLEL:  # z already along d
+        return z
+    return np.cos(cap) * d + np.sin(cap) * (u / norm)
+
+
+def bone_frames(
+    poses: ArrayLike, C: ArrayLike, R: ArrayLike, lengths: ArrayLike | None = None
+) -> tuple[F64, F64]:
     """Local frames of every bone in every pose (paper §7).
 
     Parameters
@@ -70,12 +125,14 @@ def bone_frames(poses: ArrayLike, C: ArrayLike, R: ArrayLike) -> tuple[F64, F64]
         Camera centre.
     R : (3, 3) float array
         World-to-camera rotation (its rows give the fallback directions).
+    lengths : (F, B) float array, optional
+        The frames' scale; default the bones' own lengths ``|b|``.
 
     Returns
     -------
     frames : (F, B, 3, 3) float array
-        Columns ``l_x, l_y, l_z``, each of the bone's length: ``l_y = b``, ``l_x`` along
-        ``(C - X_i) x b`` and ``l_z`` towards the camera.
+        Columns ``l_x, l_y, l_z``, each of the same length (``|b|`` or ``lengths``):
+        ``l_y`` along ``b``, ``l_x`` along ``(C - X_i) x b`` and ``l_z`` towards the camera.
     origins : (F, B, 3) float array
         The child joints ``X_i``.
     """
@@ -101,6 +158,8 @@ def bone_frames(poses: ArrayLike, C: ArrayLike, R: ArrayLike) -> tuple[F64, F64]
     x /= np.linalg.norm(x, axis=-1, keepdims=True)
     z = np.cross(x, y)  # the paper's l_x × l_y, which faces away from the camera ...
     z = np.where((np.einsum("fbk,fbk->fb", z, to_cam) < 0)[..., None], -z, z)  # ... flipped
+    if lengths is not None:
+        length = np.asarray(lengths, dtype=np.float64).reshape(length.shape)
     frames = np.stack([x, y, z], axis=-1) * length[..., None]
     return frames, origin
 
@@ -133,6 +192,13 @@ class TargetBuilder:
         ``alpha`` in picture pixels (default zero: flat templates).
     inflate : {"ray", "normal"}
         How the inflation offset is applied (see the module docstring).
+    max_tilt : float
+        Largest angle in degrees between an unprojection plane's normal and the direction
+        to the camera; 90 is the paper's plane through the bone.
+    inflation_scale : float
+        Factor on ``inflation``; 1 is the shapes' round cross-section.
+    inflation_cap : float
+        Largest inflation offset in bone lengths.
     """
 
     def __init__(
@@ -146,6 +212,9 @@ class TargetBuilder:
         inflation: ArrayLike | None = None,
         *,
         inflate: str = "ray",
+        max_tilt: float = MAX_TILT,
+        inflation_scale: float = INFLATION_SCALE,
+        inflation_cap: float = INFLATION_CAP,
     ) -> None:
         v2 = np.asarray(start_vertices, dtype=np.float64)
         if v2.ndim != 2 or v2.shape[1] != 2:
@@ -163,6 +232,11 @@ class TargetBuilder:
             raise InputError(f"inflation must have shape ({len(v2)},), got {alpha.shape}")
         if inflate not in ("ray", "normal"):
             raise InputError(f"inflate must be 'ray' or 'normal', got {inflate!r}")
+        if not 0.0 <= max_tilt <= 90.0:
+            raise InputError(f"max_tilt must be an angle in 0..90 degrees, got {max_tilt!r}")
+        for name, value in (("inflation_scale", inflation_scale), ("inflation_cap", inflation_cap)):
+            if not value >= 0:  # NaN fails too
+                raise InputError(f"{name} must be a non-negative number, got {value!r}")
         self.K = np.asarray(K, dtype=np.float64)
         self.R = np.asarray(R, dtype=np.float64)
         self.C = np.asarray(C, dtype=np.float64).reshape(3)
@@ -173,6 +247,7 @@ class TargetBuilder:
             v = int(np.argmax(np.abs(total - 1.0)))
             raise InputError(f"vertex_bone_weights row {v} sums to {total[v]:g}, not 1")
 
+        self._start_lengths = np.linalg.norm(X_o[BONE_CHILD] - X_o[BONE_PARENT], axis=-1)
         frames_o, origin_o = bone_frames(X_o[None], self.C, self.R)
         frames_o, origin_o = frames_o[0], origin_o[0]
         # Viewing rays, scaled to unit camera depth: C + z * ray is at depth z.
@@ -188,7 +263,7 @@ class TargetBuilder:
                 continue
             L, o = frames_o[k], origin_o[k]
             length = float(np.linalg.norm(L[:, 1]))
-            n = L[:, 2] / length  # unit plane normal, towards the camera
+            n = _tilted_normal(L[:, 2] / length, self.C - o, max_tilt)
             r = ray[verts]
             # Ray-plane cut: n . (C + z r - o) = 0.
             den = r @ n
@@ -199,12 +274,12 @@ class TargetBuilder:
             z = np.where(np.isfinite(z) & (z > 0), z, 0.5 * (zp + zc))
             z = np.clip(z, max(lo, 1e-9 * max(hi, 1.0)), hi)
             flat = self.C + z[:, None] * r
-            a = alpha[verts] * z / focal  # pixels -> world units at this depth
+            # Inflation in world units at this depth, clamped to a fraction of the bone.
+            a = np.minimum(inflation_scale * alpha[verts] * z / focal, inflation_cap * length)
             if inflate == "normal":
                 V = flat + a[:, None] * n
-            else:
-                back = -r / np.linalg.norm(r, axis=1, keepdims=True)  # towards the camera
-                V = flat + (a / np.maximum(back @ n, _GRAZING))[:, None] * back
+            else:  # along the ray: the vertex comes ``a`` nearer, its pixel stays
+                V = flat - np.minimum(a, 0.5 * z)[:, None] * r
             # Local coordinates V_o = L_o^-1 (V - X_i,o); L_o is |b| times a rotation.
             lift = _BoneLift(
                 k, verts, W[verts, k], (V - o) @ L / length**2, (flat - o) @ L / length**2
@@ -228,7 +303,7 @@ class TargetBuilder:
         X = np.asarray(poses, dtype=np.float64)
         if X.ndim != 3 or X.shape[1:] != (len(JOINTS), 3):
             raise InputError(f"poses must have shape (F, {len(JOINTS)}, 3), got {X.shape}")
-        frames, origins = bone_frames(X, self.C, self.R)
+        frames, origins = bone_frames(X, self.C, self.R, self._lengths(X))
         out = np.zeros((len(X), self.n_vertices, 3))
         for lift in self._lifts:
             local = lift.flat if flat else lift.local
@@ -236,6 +311,13 @@ class TargetBuilder:
             carried += origins[:, lift.bone, None, :]
             out[:, lift.vertices] += lift.weights[:, None] * carried
         return out
+
+    def _lengths(self, X: F64) -> F64:
+        """``(F, B)`` frame scales: the start pose's bone lengths times the pose's overall
+        scale against it (the module docstring's *proportions* choice)."""
+        b = np.linalg.norm(X[:, BONE_CHILD] - X[:, BONE_PARENT], axis=-1)
+        scale = b.sum(axis=1, keepdims=True) / self._start_lengths.sum()
+        return self._start_lengths[None] * scale
 
     def project(self, points: ArrayLike) -> F64:
         """``(..., 3)`` world points to ``(..., 2)`` pixels with ``P``."""
@@ -291,17 +373,39 @@ def guard_targets(
     (F, T, 3, 2) float array
     """
     f = np.array(targets, dtype=np.float64)
-    r = np.asarray(rest, dtype=np.float64)
-    area = _signed_area(r)[None]
-    bad = ~_usable(_signed_area(f) / area, max_scale)
+    choice = guard_choice(f, rest, fallback, max_scale)
+    if fallback is not None:
+        take = choice == 1
+        f[take] = np.asarray(fallback, dtype=np.float64)[take]
+    bad = choice == 2
+    if bad.any():
+        f[bad] = np.broadcast_to(np.asarray(rest, dtype=np.float64), f.shape)[bad]
+    return f
+
+
+def guard_choice(
+    targets: ArrayLike, rest: ArrayLike, fallback: ArrayLike | None = None, max_scale: float = 4.0
+) -> NDArray[np.int8]:
+    """Which target :func:`guard_targets` keeps for every triangle of every frame.
+
+    Parameters
+    ----------
+    targets, rest, fallback, max_scale
+        As for :func:`guard_targets`.
+
+    Returns
+    -------
+    (F, T) int8 array
+        0: the target itself, 1: the fallback's, 2: the rest triangle.
+    """
+    area = _signed_area(np.asarray(rest, dtype=np.float64))[None]
+    bad = ~_usable(_signed_area(np.asarray(targets, dtype=np.float64)) / area, max_scale)
+    choice = np.zeros(bad.shape, dtype=np.int8)
+    choice[bad] = 2
     if fallback is not None and bad.any():
         g = np.asarray(fallback, dtype=np.float64)
-        take = bad & _usable(_signed_area(g) / area, max_scale)
-        f[take] = g[take]
-        bad &= ~take
-    if bad.any():
-        f[bad] = np.broadcast_to(r, f.shape)[bad]
-    return f
+        choice[bad & _usable(_signed_area(g) / area, max_scale)] = 1
+    return choice
 
 
 def _usable(ratio: F64, max_scale: float) -> NDArray[np.bool_]:
