@@ -234,7 +234,7 @@ def test_guard_replaces_mirrored_and_blown_up_targets():
     np.testing.assert_array_equal(g[0, 0], f[0, 0])
     np.testing.assert_array_equal(g[0, 1:], rest[1:])
     # A usable fallback (the flat template's targets) comes before the rest triangle.
-    flat = 2.0 * rest[None]
+    flat = 1.5 * rest[None]
     flat[0, 2] = flat[0, 2, [0, 2, 1]]  # unusable too
     g = guard_targets(f, rest, flat)
     np.testing.assert_array_equal(g[0, 0], f[0, 0])
@@ -262,3 +262,12 @@ def test_builder_rejects_bad_input(figure):
     X[5] = X[4]
     with pytest.raises(InputError, match="pose 0: bone l_shoulder-l_elbow has zero length"):
         bone_frames(X[None], figure.C, figure.R)
+
+
+def test_guard_allows_for_the_change_of_depth():
+    """A triangle that came twice as near grows fourfold by perspective alone: the guard
+    measures its growth against that."""
+    rest = np.array([[[0.0, 0.0], [1.0, 0.0], [0.0, 1.0]]])
+    f = 3.0 * rest[None]  # 9 times the area
+    np.testing.assert_array_equal(guard_targets(f, rest)[0], rest)
+    np.testing.assert_array_equal(guard_targets(f, rest, expected=np.full((1, 1), 4.0)), f)

@@ -127,6 +127,8 @@ class Animation:
         self._order = DepthOrder(c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices))
         self._rest_triangles = np.asarray(c.start_vertices, np.float64)[c.triangles]
         self._inflated = bool(np.any(np.asarray(c.inflation) != 0))
+        start_lift = self._builder.lift(np.asarray(c.start_pose, np.float64)[None])
+        self._start_depth = self._builder.depth(start_lift)[:, c.triangles].mean(axis=-1)
         self._solver: Deformer | None = None
         self._renderer: Any = None
 
@@ -177,17 +179,23 @@ class Animation:
         lifted = self._builder.lift(X)
         handles = self.handle_targets(X)
         if self.deformer == "asap":
-            tris = self.character.triangles
-            targets = self._builder.project(lifted)[:, tris]
-            if self._inflated:
-                flat = self._builder.project(self._builder.lift(X, flat=True))[:, tris]
-                targets = guard_targets(targets, self._rest_triangles, flat)
-            else:
-                targets = guard_targets(targets, self._rest_triangles)
-            vertices = self._deformer().solve_many(handles, targets)
+            vertices = self._deformer().solve_many(handles, self.targets(X, lifted))
         else:
             vertices = self._deformer().solve_many(handles)
         return vertices, lifted
+
+    def targets(self, poses: F64, lifted: F64 | None = None) -> F64:
+        """The guarded ASAP targets ``f'`` of ``(F, J, 3)`` poses, ``(F, T, 3, 2)`` picture
+        pixels (:func:`~charanim.animate.targets.guard_targets`: inflated, else flat, else
+        the rest triangle; the change of a triangle's depth against ``T_o``'s is allowed
+        for)."""
+        b, tris = self._builder, self.character.triangles
+        if lifted is None:
+            lifted = b.lift(poses)
+        targets = b.project(lifted)[:, tris]
+        flat = b.project(b.lift(poses, flat=True))[:, tris] if self._inflated else None
+        expected = (self._start_depth / b.depth(lifted)[:, tris].mean(axis=-1)) ** 2
+        return guard_targets(targets, self._rest_triangles, flat, expected=expected)
 
     def _chunks(self, chunk: int = CHUNK) -> Iterator[tuple[F64, F64]]:
         for start in range(0, self.n_frames, chunk):
