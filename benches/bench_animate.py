@@ -3,6 +3,15 @@
 character; then the whole pipeline (deform + render + encode) against encoding the same
 frames alone, in the same run. ``python benches/bench_animate.py`` or ``benches/run.py
 animate``.
+
+``python benches/bench_animate.py quality [CHARACTER ...] [CLIP ...] [--strips DIR]``
+measures instead how well the deformed meshes hold together, ASAP against ARAP, for the
+bundled characters (prepared once with ``prepare_character`` and cached in
+``/tmp/charanim_quality``; delete it after the shapes change) and three clips, played in
+place: the fraction of folded triangles (signed area against ``T_o``'s <= 0), which
+targets the guard kept (inflated / flat / rest triangle), the area ratio against ``T_o``
+(min, median, 99th percentile, max) and the mean edge-length distortion
+``mean |l / l_o - 1|``. ``--strips DIR`` also writes six frames of each side by side.
 """
 
 from __future__ import annotations
@@ -16,7 +25,7 @@ import numpy as np
 
 from charanim import data
 from charanim.animate import animate
-from charanim.animate.targets import guard_targets
+from charanim.animate.targets import guard_choice, guard_targets
 from charanim.errors import NumericalError
 from charanim.motion import load_motion
 
@@ -124,8 +133,149 @@ def pipeline_table(char, motion) -> None:
             )
 
 
+QUALITY_CHARACTERS = [
+    "ad_char1",
+    "ad_char2",
+    "ad_char4",
+    "photo_skier_coco785",
+    "photo_street_man_usgov",
+]
+QUALITY_CLIPS = ["zombie_walk_fair", "jumping_jacks_cmu14", "dance_rokoko_jesse"]
+CACHE = Path(tempfile.gettempdir()) / "charanim_quality"
+
+
+def prepared(name: str):
+    """The bundled character ``name`` prepared with the default clip, cached on disk."""
+    from charanim.character import load_character, save_character
+    from charanim.prepare import prepare_character
+
+    folder = CACHE / name
+    if folder.is_dir():
+        return load_character(folder)
+    motion = load_motion(data.motion_path(data.DEFAULT_MOTION))
+    mask = data.character_dir(name) / "mask.png"
+    char = prepare_character(
+        data.character_picture(name),
+        data.character_joints(name),
+        motion,
+        mask=mask if mask.is_file() else None,
+        progress=False,
+    )
+    CACHE.mkdir(parents=True, exist_ok=True)
+    save_character(char, folder, overwrite=True)
+    return char
+
+
+def _area(p):
+    e1, e2 = p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :]
+    return e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+
+
+def mesh_quality(anim) -> dict[str, float]:
+    """Fold, guard, area and edge figures of one animation (see the module docstring)."""
+    c = anim.character
+    tris = np.asarray(c.triangles)
+    rest = np.asarray(c.start_vertices)[tris]
+    D = anim.meshes().vertices[:, tris]
+    ratio = _area(D) / _area(rest)
+    e = np.array([[0, 1], [1, 2], [2, 0]])
+    l0 = np.linalg.norm(rest[:, e[:, 1]] - rest[:, e[:, 0]], axis=-1)
+    length = np.linalg.norm(D[:, :, e[:, 1]] - D[:, :, e[:, 0]], axis=-1)
+    out = {
+        "folded": float((ratio <= 0).mean()),
+        "min": float(ratio.min()),
+        "median": float(np.median(ratio)),
+        "p99": float(np.quantile(ratio, 0.99)),
+        "max": float(ratio.max()),
+        "edge": float(np.abs(length / l0 - 1).mean()),
+    }
+    if anim.deformer == "asap":
+        b, X = anim._builder, anim.poses
+        lifted = b.lift(X)
+        expected = (anim._start_depth / b.depth(lifted)[:, tris].mean(axis=-1)) ** 2
+        choice = guard_choice(
+            b.project(lifted)[:, tris],
+            rest,
+            b.project(b.lift(X, flat=True))[:, tris],
+            expected=expected,
+        )
+        out["flat"], out["rest"] = float((choice == 1).mean()), float((choice == 2).mean())
+    return out
+
+
+def strip(anim, path: Path, n: int = 6, height: int = 220, label: str = "") -> Path:
+    """``n`` frames side by side, cropped to the character, each ``height`` pixels high and
+    labelled with ``label`` and its clip frame."""
+    from PIL import Image, ImageDraw
+
+    idx = np.linspace(0, anim.n_frames - 1, n).round().astype(int)
+    vertices, lifted = anim.deform()
+    z = anim._builder.depth(lifted)
+    c = anim.character
+    lo, hi = vertices[idx].min(axis=(0, 1)), vertices[idx].max(axis=(0, 1))
+    pad = 0.06 * float((hi - lo).max())
+    x0, y0 = np.maximum(np.floor(lo - pad), 0).astype(int)
+    x1, y1 = np.minimum(np.ceil(hi + pad), [c.width - 1, c.height - 1]).astype(int)
+    tiles = []
+    for i in idx:
+        im = Image.fromarray(anim.draw(vertices[i], z[i])).convert("RGB")
+        im = im.crop((x0, y0, x1 + 1, y1 + 1))
+        im = im.resize(
+            (max(1, round(im.width * height / im.height)), height), Image.Resampling.LANCZOS
+        )
+        draw = ImageDraw.Draw(im)
+        draw.rectangle((0, 0, im.width, 11), fill=(255, 255, 255))
+        draw.text((3, 0), f"{label} f{int(anim.source_frames[i])}", fill=(0, 0, 0))
+        tiles.append(im)
+    out = Image.new("RGB", (sum(t.width for t in tiles), height))
+    x = 0
+    for t in tiles:
+        out.paste(t, (x, 0))
+        x += t.width
+    out.save(path, optimize=True)
+    return path
+
+
+def quality_table(args: list[str]) -> None:
+    strips = None
+    if "--strips" in args:
+        i = args.index("--strips")
+        strips = Path(args[i + 1])
+        strips.mkdir(parents=True, exist_ok=True)
+        args = args[:i] + args[i + 2 :]
+    chars = [a for a in args if a in data.characters()] or QUALITY_CHARACTERS
+    clips = [a for a in args if a in data.motions()] or QUALITY_CLIPS
+    print(
+        f"{'character':<23} {'clip':<20} {'':4} {'fold%':>6} {'flat%':>6} {'rest%':>6} "
+        f"{'a min':>7} {'a med':>6} {'a p99':>6} {'a max':>7} {'edge':>6}"
+    )
+    for name in chars:
+        char = prepared(name)
+        for clip in clips:
+            motion = load_motion(data.motion_path(clip))
+            for deformer in ("asap", "arap"):
+                anim = animate(char, motion, deformer=deformer, in_place=True)
+                q = mesh_quality(anim)
+                guard = (
+                    f"{100 * q['flat']:6.1f} {100 * q['rest']:6.1f}" if "flat" in q else " " * 13
+                )
+                print(
+                    f"{name:<23} {clip:<20} {deformer:4} {100 * q['folded']:6.2f} {guard} "
+                    f"{q['min']:7.2f} {q['median']:6.2f} {q['p99']:6.2f} {q['max']:7.2f} "
+                    f"{q['edge']:6.3f}",
+                    flush=True,
+                )
+                if strips is not None:
+                    strip(
+                        anim, strips / f"{name}_{clip}_{deformer}.png", label=f"{clip} {deformer}"
+                    )
+
+
 def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else argv
+    if args[:1] == ["quality"]:
+        quality_table(args[1:])
+        return
     name = args[0] if args else "photo_street_man_usgov"  # a real-size mesh (~1.6k vertices)
     motion = load_motion(data.motion_path(data.DEFAULT_MOTION))
     start = time.perf_counter()
