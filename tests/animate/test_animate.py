@@ -8,6 +8,7 @@ import pytest
 from synth import clip, strip_figure
 
 from charanim.animate import animate, output_size, parse_frames
+from charanim.animate.clip import heading, keep_heading
 from charanim.animate.order import DepthOrder
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT
 from charanim.camera.model import project
@@ -136,6 +137,46 @@ def test_in_place_pins_the_pelvis_horizontally(walk, figure):
     np.testing.assert_allclose(x, x[0], atol=1e-9)
     moving = animate(figure, walk, frames="::4", fps="clip").meshes().joints
     assert np.ptp(moving[:, INDEX["pelvis"], 0]) > 20
+
+
+def test_keep_heading_takes_out_slow_turns_only():
+    """A clip turned steadily by 180 degrees over 4 s with a +-10 degree sway of 1 Hz keeps
+    facing one way (the sway stays, the turn goes); the pelvis does not move; a clip that
+    faces one way is left as it is."""
+    walk = clip("walk_cmu131_01")
+    fps = 30.0
+    base = np.repeat(walk.positions[:1], 120, axis=0)  # one pose, 4 s
+    t = np.arange(120) / fps
+    yaw = np.pi * t / t[-1] + np.radians(10.0) * np.sin(2 * np.pi * t)
+    c, s = np.cos(yaw), np.sin(yaw)
+    pelvis = base[:, INDEX["pelvis"]][:, None]
+    d = base - pelvis
+    turned = d.copy()
+    turned[..., 0] = c[:, None] * d[..., 0] + s[:, None] * d[..., 2]
+    turned[..., 2] = -s[:, None] * d[..., 0] + c[:, None] * d[..., 2]
+    turned += pelvis
+    np.testing.assert_allclose(heading(turned) - heading(turned)[0], yaw - yaw[0], atol=1e-9)
+    kept = keep_heading(turned, fps)
+    np.testing.assert_allclose(kept[:, INDEX["pelvis"]], turned[:, INDEX["pelvis"]])
+    left = heading(kept) - heading(base[:1])[0]
+    sway = yaw - np.pi * t / t[-1]
+    # Where the 1 s window is full the turn is gone exactly and the sway is left.
+    np.testing.assert_allclose(left[15:-15], sway[15:-15], atol=np.radians(1.0))
+    assert np.ptp(heading(turned)) > np.radians(170.0)
+    np.testing.assert_allclose(keep_heading(base, fps), base, atol=1e-9)
+    # Towards a given facing: the start pose's.
+    np.testing.assert_allclose(
+        heading(keep_heading(base, fps, facing=heading(base[:1])[0] + 0.5)), heading(base) + 0.5
+    )
+
+
+def test_keep_heading_in_animate(figure):
+    zombie = clip("zombie_walk_fair")
+    anim = animate(figure, zombie, frames="::10", fps="clip", in_place=True, keep_heading=True)
+    turn = heading(anim.poses) - heading(figure.start_pose[None])[0]
+    assert np.abs(turn).max() < np.radians(45.0), np.degrees(np.abs(turn).max())
+    free = animate(figure, zombie, frames="::10", fps="clip", in_place=True)
+    assert np.ptp(heading(free.poses)) > np.radians(150.0)
 
 
 def test_blend_in_starts_at_the_picture_pose(walk, figure):

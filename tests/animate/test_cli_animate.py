@@ -81,6 +81,7 @@ def test_gif_rig_and_sheet(character_dir, tmp_path, capsys):
             "--blend-in",
             "0.2",
             "--in-place",
+            "--keep-heading",
             "--transparent",
         ],
         capsys,

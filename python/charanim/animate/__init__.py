@@ -21,11 +21,13 @@ from charanim.animate.clip import (
     MAX_DEFAULT_FPS,
     FrameRange,
     align_to_pose,
+    heading,
     parse_frames,
     pin_root,
     resample,
 )
 from charanim.animate.clip import blend_in as _blend_in
+from charanim.animate.clip import keep_heading as _keep_heading
 from charanim.animate.frames import DEFORMERS, Animation, AnimationMeshes
 from charanim.animate.order import DepthOrder
 from charanim.animate.targets import TargetBuilder, bone_frames
@@ -125,6 +127,7 @@ def animate(
     deformer: str = "asap",
     blend_in: float = 0.0,
     in_place: bool = False,
+    keep_heading: bool = False,
     align: bool | None = None,
     anchor: bool = True,
     transparent: bool = False,
@@ -157,6 +160,10 @@ def animate(
     in_place : bool
         Pin the pelvis horizontally at its position in the first frame (with ``anchor``,
         the picture's); root motion is kept by default.
+    keep_heading : bool
+        Keep the figure facing as in the picture's start pose ``X_o``: the clip's slow
+        turns about the vertical are taken out (:func:`~charanim.animate.clip.keep_heading`),
+        so a walk in circles stays on the side the picture shows.
     align : bool or None
         Move the clip onto ``X_o`` (yaw, scale and translation of its first selected frame,
         :func:`~charanim.animate.clip.align_to_pose`). ``None``: only when the clip is not
@@ -214,6 +221,8 @@ def animate(
         shift = character.start_pose[INDEX["pelvis"]] - X[0, INDEX["pelvis"]]
         shift[1] = 0.0  # horizontally: the clip keeps its own height above the floor
         X = X + shift
+    if keep_heading:
+        X = _keep_heading(X, rate, facing=float(heading(character.start_pose[None])[0]))
     if in_place:
         X = pin_root(X)
     source = sel.start + sel.step * np.arange(len(X), dtype=np.float64)

@@ -31,6 +31,8 @@ __all__ = [
     "FrameRange",
     "align_to_pose",
     "blend_in",
+    "heading",
+    "keep_heading",
     "parse_frames",
     "pin_root",
     "resample",
@@ -161,6 +163,71 @@ def pin_root(poses: ArrayLike, reference: int = 0) -> F64:
     shift = pelvis - pelvis[reference]
     shift[:, 1] = 0.0
     return X - shift[:, None, :]
+
+
+def heading(poses: ArrayLike) -> F64:
+    """The facing of every pose about the vertical, in radians, unwrapped.
+
+    Measured on the left-to-right vectors of the hips and the shoulders (their sum,
+    projected onto the ground), as the angle that the turn ``(x, z) -> (c x + s z, -s x +
+    c z)`` of :func:`align_to_pose` increases.
+
+    Parameters
+    ----------
+    poses : (F, J, 3) float array
+
+    Returns
+    -------
+    (F,) float array
+    """
+    X = np.asarray(poses, dtype=np.float64)
+    v = X[:, INDEX["l_hip"]] - X[:, INDEX["r_hip"]]
+    v = v + X[:, INDEX["l_shoulder"]] - X[:, INDEX["r_shoulder"]]
+    return np.unwrap(np.arctan2(-v[:, 2], v[:, 0]))
+
+
+def keep_heading(
+    poses: ArrayLike, fps: float, window: float = 1.0, facing: float | None = None
+) -> F64:
+    """Turn every pose about the vertical through its pelvis so that the figure keeps
+    facing one way: ``facing`` (a :func:`heading`), by default the first frame's.
+
+    A drawing shows one side of a figure; a clip that walks in circles (the zombie walk
+    turns 200° and back) shows it from the side and the back, which a picture's shape
+    template cannot. Only the slow turn is removed -- the :func:`heading` smoothed over
+    ``window`` seconds -- so the sway of the hips and shoulders in every step stays.
+
+    Parameters
+    ----------
+    poses : (F, J, 3) float array
+    fps : float
+        Frame rate of ``poses``.
+    window : float
+        Seconds over which the heading is averaged.
+    facing : float, optional
+        The heading to keep, radians (e.g. that of the start pose ``X_o``).
+
+    Returns
+    -------
+    (F, J, 3) float array
+    """
+    from scipy.ndimage import uniform_filter1d
+
+    X = np.array(poses, dtype=np.float64)
+    size = max(1, round(window * fps))
+    raw = heading(X)
+    yaw = uniform_filter1d(raw, size=size, mode="nearest")
+    to = raw[0] if facing is None else float(facing)
+    turn = yaw - to
+    turn -= 2 * np.pi * np.round(turn[0] / (2 * np.pi))  # the first frame's turn in -pi..pi
+    th = -turn
+    c, s = np.cos(th), np.sin(th)
+    pelvis = X[:, INDEX["pelvis"]][:, None, :]
+    d = X - pelvis
+    out = d.copy()
+    out[..., 0] = c[:, None] * d[..., 0] + s[:, None] * d[..., 2]
+    out[..., 2] = -s[:, None] * d[..., 0] + c[:, None] * d[..., 2]
+    return out + pelvis
 
 
 def align_to_pose(poses: ArrayLike, target: ArrayLike, frame: int = 0) -> F64:

@@ -195,6 +195,7 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         deformer=args.deformer,
         blend_in=args.blend_in,
         in_place=args.in_place,
+        keep_heading=args.keep_heading,
         anchor=not args.no_anchor,
         transparent=args.transparent,
         backend=args.backend,
@@ -229,6 +230,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     args.export_rig = getattr(args, "export_rig", None)
     args.sprite_sheet = None
     args.in_place = not args.root_motion  # the walk would leave the picture otherwise
+    # ... and the zombie walk turns 200 degrees and back, which a drawing cannot show.
+    args.keep_heading = args.keep_heading or not args.root_motion
 
     def character_from(a: argparse.Namespace, motion: Any) -> Any:
         from charanim.adimport import prepare_ad_character
@@ -244,6 +247,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 
 def _common(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--keep-heading",
+        action="store_true",
+        help="take the clip's slow turns out, so the figure keeps facing as in the picture "
+        "(the demo does unless --root-motion)",
+    )
     p.add_argument("--frames", metavar="START:STOP[:STEP]", help="clip frames (STOP exclusive)")
     p.add_argument("--size", metavar="WxH|SCALE", help="output size (default: the picture's)")
     p.add_argument(
