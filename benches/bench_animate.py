@@ -11,7 +11,8 @@ bundled characters (prepared once with ``prepare_character`` and cached in
 place: the fraction of folded triangles (signed area against ``T_o``'s <= 0), which
 targets the guard kept (inflated / flat / rest triangle), the area ratio against ``T_o``
 (min, median, 99th percentile, max) and the mean edge-length distortion
-``mean |l / l_o - 1|``. ``--strips DIR`` also writes six frames of each side by side.
+``mean |l / l_o - 1|``. ``--strips DIR`` also writes six frames of each side by side;
+``--keep-heading`` takes the clips' slow turns out (as the demo does).
 """
 
 from __future__ import annotations
@@ -237,6 +238,8 @@ def strip(anim, path: Path, n: int = 6, height: int = 220, label: str = "") -> P
 
 
 def quality_table(args: list[str]) -> None:
+    keep = "--keep-heading" in args
+    args = [a for a in args if a != "--keep-heading"]
     strips = None
     if "--strips" in args:
         i = args.index("--strips")
@@ -254,7 +257,7 @@ def quality_table(args: list[str]) -> None:
         for clip in clips:
             motion = load_motion(data.motion_path(clip))
             for deformer in ("asap", "arap"):
-                anim = animate(char, motion, deformer=deformer, in_place=True)
+                anim = animate(char, motion, deformer=deformer, in_place=True, keep_heading=keep)
                 q = mesh_quality(anim)
                 guard = (
                     f"{100 * q['flat']:6.1f} {100 * q['rest']:6.1f}" if "flat" in q else " " * 13
