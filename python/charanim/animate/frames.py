@@ -185,10 +185,23 @@ class Animation:
         return vertices, lifted
 
     def targets(self, poses: F64, lifted: F64 | None = None) -> F64:
-        """The guarded ASAP targets ``f'`` of ``(F, J, 3)`` poses, ``(F, T, 3, 2)`` picture
-        pixels (:func:`~charanim.animate.targets.guard_targets`: inflated, else flat, else
-        the rest triangle; the change of a triangle's depth against ``T_o``'s is allowed
-        for)."""
+        """The guarded ASAP targets ``f'`` of some poses (paper §7).
+
+        Inflated targets, else the flat template's, else the rest triangle
+        (:func:`~charanim.animate.targets.guard_targets`), allowing for each triangle's
+        change of depth against ``T_o``.
+
+        Parameters
+        ----------
+        poses : (F, J, 3) float array
+        lifted : (F, V, 3) float array, optional
+            ``TargetBuilder.lift(poses)`` when already at hand.
+
+        Returns
+        -------
+        (F, T, 3, 2) float array
+            Picture pixels.
+        """
         b, tris = self._builder, self.character.triangles
         if lifted is None:
             lifted = b.lift(poses)
