@@ -38,6 +38,16 @@ POSE = {
     "r_ankle": (-0.18, 0.08, 0.0),
 }
 
+#: The same figure with its arms hanging against the body (the front template's hard case:
+#: in the picture the arms overlap the trunk).
+POSE_ARMS_DOWN = {
+    **POSE,
+    "l_elbow": (0.21, 1.2, 0.03),
+    "l_wrist": (0.22, 0.95, 0.06),
+    "r_elbow": (-0.21, 1.2, 0.03),
+    "r_wrist": (-0.22, 0.95, 0.06),
+}
+
 #: Half-widths of the drawn parts, as fractions of the figure's pixel height.
 WIDTHS = {
     "torso": 0.1,
@@ -77,8 +87,9 @@ def camera_matrix(
     return K, R, C, P
 
 
-def pose_array() -> NDArray[np.float64]:
-    return np.array([POSE[n] for n in JOINTS], dtype=np.float64)
+def pose_array(pose: dict | None = None) -> NDArray[np.float64]:
+    pose = POSE if pose is None else pose
+    return np.array([pose[n] for n in JOINTS], dtype=np.float64)
 
 
 def draw_figure(joints2d: NDArray[np.float64], size: tuple[int, int]) -> NDArray[np.bool_]:
@@ -129,12 +140,17 @@ def draw_figure(joints2d: NDArray[np.float64], size: tuple[int, int]) -> NDArray
 
 
 def make_synthetic(
-    seed: int = 0, noise_px: float = 2.0, yaw_deg: float = 0.0, contrast: float = 1.0
+    seed: int = 0,
+    noise_px: float = 2.0,
+    yaw_deg: float = 0.0,
+    contrast: float = 1.0,
+    pose: dict | None = None,
 ) -> Synthetic:
-    """A synthetic picture, its true silhouette, noisy joints and the camera fit."""
+    """A synthetic picture, its true silhouette, noisy joints and the camera fit (of
+    ``pose``, default :data:`POSE`)."""
     rng = np.random.default_rng(seed)
     size = (480, 560)
-    X = pose_array()
+    X = pose_array(pose)
     _, _, _, P = camera_matrix(yaw_deg, size=size)
     true2d = project(P, X)
     sil = draw_figure(true2d, size)

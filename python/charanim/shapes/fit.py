@@ -42,6 +42,7 @@ from charanim.shapes.templates import (
     polygon_self_intersects,
     retriangulate,
     segment_distance,
+    spread_limbs,
 )
 from charanim.skeleton import BONES, INDEX, JOINTS
 
@@ -243,20 +244,15 @@ def _bones_mask(joints: F64, shape: tuple[int, int], thickness: int) -> NDArray[
 def _other_layers(
     vertices: F64, mesh_triangles: I64, triangle_layer: I64, n_layers: int, shape: tuple[int, int]
 ) -> list[NDArray[np.bool_]]:
-    """Per layer, the coverage of the layers other than it, eroded by 2 px."""
-    cover = [
-        rasterize_triangles(vertices, mesh_triangles[triangle_layer == k], shape)
-        for k in range(n_layers)
-    ]
-    out = []
+    """Per layer, where its outline has no silhouette evidence: the coverage of all the
+    layers, eroded by 2 px. An outline vertex inside it lies over another layer or over
+    another part of its own layer (an arm hanging over the trunk in the ``front``
+    template); a vertex on the figure's outer edge is never 2 px inside it."""
+    del triangle_layer
+    cover = rasterize_triangles(vertices, mesh_triangles, shape)
     kernel = np.ones((5, 5), np.uint8)
-    for k in range(n_layers):
-        others = np.zeros(shape, dtype=bool)
-        for m in range(n_layers):
-            if m != k:
-                others |= cover[m]
-        out.append(cv2.erode(others.astype(np.uint8), kernel) > 0)
-    return out
+    covered = cv2.erode(cover.astype(np.uint8), kernel) > 0
+    return [covered] * n_layers
 
 
 def _targets(
@@ -288,8 +284,7 @@ def _targets(
         xy = np.round(p).astype(np.int64)
         inside = (xy[:, 0] >= 0) & (xy[:, 0] < shape[1]) & (xy[:, 1] >= 0) & (xy[:, 1] < shape[0])
         blocked = np.zeros(len(p), dtype=bool)
-        if n_layers > 1:
-            blocked[inside] = others[k][xy[inside, 1], xy[inside, 0]]
+        blocked[inside] = others[k][xy[inside, 1], xy[inside, 0]]
         t, v = snap_loop(p, silhouette, inward, outward, blocked=blocked, snake=snake)
         targets.append(t)
         valids.append(v)
@@ -791,10 +786,68 @@ def measure_widths(silhouette: NDArray[np.float32], joints: F64) -> dict[str, fl
     return out
 
 
+def unfold(vertices: F64, triangles: I64, handles: I64, rest: F64, rounds: int = 40) -> F64:
+    """Folded triangles untangled by local Laplacian smoothing, the handles fixed.
+
+    The free vertices of folded triangles (and, every few rounds, their neighbours too)
+    move to the mean of their neighbours, a few Jacobi sweeps per round, until no triangle
+    folds or the rounds are spent; the rest of the mesh does not move.
+
+    Parameters
+    ----------
+    vertices : (V, 2) float array
+    triangles : (T, 3) int array
+    handles : (H,) int array
+        Vertices that stay.
+    rest : (V, 2) float array
+        The rest positions (see :func:`flipped_triangles`).
+    rounds : int
+
+    Returns
+    -------
+    (V, 2) float array
+        ``vertices`` itself when nothing folds.
+    """
+    from scipy.sparse import coo_matrix
+
+    bad = flipped_triangles(vertices, triangles, rest)
+    if bad.size == 0:
+        return vertices
+    n = len(vertices)
+    e = np.concatenate([triangles[:, [0, 1]], triangles[:, [1, 2]], triangles[:, [2, 0]]])
+    e = np.unique(np.sort(e, axis=1), axis=0)
+    i = np.concatenate([e[:, 0], e[:, 1]])
+    j = np.concatenate([e[:, 1], e[:, 0]])
+    adj = coo_matrix((np.ones(len(i)), (i, j)), shape=(n, n)).tocsr()
+    deg = np.maximum(np.asarray(adj.sum(axis=1)).ravel(), 1.0)
+    fixed = np.zeros(n, dtype=bool)
+    fixed[handles] = True
+    v = vertices.copy()
+    region = np.zeros(n, dtype=bool)
+    for r in range(rounds):
+        region[triangles[bad].ravel()] = True
+        if r % 4 == 3:
+            region |= (adj @ region.astype(np.float64)) > 0
+        move = region & ~fixed
+        for _ in range(5):
+            mean = (adj @ v) / deg[:, None]
+            v[move] = mean[move]
+        bad = flipped_triangles(v, triangles, rest)
+        if bad.size == 0:
+            break
+    return v
+
+
 def _build_and_fit(choice, candidates, joints, widths=None) -> tuple[Template, F64, str]:
     """The first candidate skeleton whose template fits the joints without folding."""
     best = None
     last_error: Exception | None = None
+    if choice.template == "front":
+        # The generic front template has its limbs apart (paper Fig. 3a): built on the
+        # candidate with the arms and legs spread, the outline runs between arm and trunk
+        # and the ARAP fit moves the arms back onto the joints (no web under the arms).
+        spread = [(f"{label}_spread", spread_limbs(sk, widths)) for label, sk in candidates]
+        candidates = spread + list(candidates)
     for label, skeleton in candidates:
         try:
             tmpl = build_template(
@@ -804,6 +857,9 @@ def _build_and_fit(choice, candidates, joints, widths=None) -> tuple[Template, F
         except (GeometryError, NumericalError) as exc:
             last_error = exc
             continue
+        if label.endswith("_spread"):
+            # Closing the armpit of a spread arm can fold a few triangles there.
+            fitted = unfold(fitted, tmpl.mesh.triangles, tmpl.handle_indices, tmpl.mesh.vertices)
         n_bad = flipped_triangles(fitted, tmpl.mesh.triangles, tmpl.mesh.vertices).size
         if n_bad == 0:
             return tmpl, fitted, label
@@ -915,7 +971,17 @@ def fit_shape(
         X,
     )
     lm = am.layer_mask()
-    weights = vertex_bone_weights(rest, j2, lm, aligned.layer_bone_ids, 0.04 * h)
+    # Bone weights where the parts are apart: on T when T' kept its mesh (the arms of the
+    # front template are spread there, while in T' a trunk vertex under an arm is nearest
+    # the arm's bone), else on T'.
+    same = am.triangles.shape == mesh.triangles.shape and np.array_equal(
+        am.triangles, mesh.triangles
+    )
+    weights = (
+        vertex_bone_weights(mesh.vertices, tmpl.skeleton, lm, aligned.layer_bone_ids, 0.04 * h)
+        if same
+        else vertex_bone_weights(rest, j2, lm, aligned.layer_bone_ids, 0.04 * h)
+    )
     infl = inflation_weights(rest, aligned.outline, lm, aligned.handle_indices)
     return FittedShape(
         template=choice.template,

@@ -54,6 +54,7 @@ __all__ = [
     "polygon_self_intersects",
     "retriangulate",
     "segment_distance",
+    "spread_limbs",
 ]
 
 F64 = NDArray[np.float64]
@@ -759,3 +760,107 @@ def polygon_self_intersects(ring: F64) -> bool:
         return True
     d = np.linalg.norm(a - b, axis=1)
     return bool((d < 1e-9).any())
+
+
+def spread_limbs(skeleton: F64, widths: dict[str, float] | None = None, margin: float = 1.0) -> F64:
+    """The skeleton with its limbs apart from the body: the rest pose of the ``front`` template.
+
+    The paper's generic templates have the limbs apart (Fig. 3a: arms abducted, legs
+    apart), so a layer's outline runs *between* an arm and the trunk and the
+    triangulation never joins them; the ARAP fit T -> D then moves the limbs onto the
+    user's joints, where they may overlap the trunk within the one layer. Each arm is
+    turned about its shoulder away from the body, its elbow straightened as it goes,
+    until its capsules clear the trunk band and the head by ``margin`` of the arm's
+    radius; each leg is turned about its hip until the two legs clear each other. A limb
+    already clear is left as it is.
+
+    Parameters
+    ----------
+    skeleton : (16, 2) float array
+        Joints in :data:`charanim.skeleton.JOINTS` order, picture pixels.
+    widths : dict of str to float, optional
+        Part radii as fractions of the figure height (see :func:`part_radii`).
+    margin : float
+        Clearance as a fraction of the limb radius.
+
+    Returns
+    -------
+    (16, 2) float array
+    """
+    sk = np.array(skeleton, dtype=np.float64)
+    radii = part_radii(sk, widths)
+    trunk_a = sk[[INDEX["pelvis"], INDEX["spine"]]]
+    trunk_b = sk[[INDEX["spine"], INDEX["neck"]]]
+    head = sk[INDEX["head"]]
+    axis = sk[INDEX["neck"]] - sk[INDEX["pelvis"]]
+    axis = axis / max(float(np.linalg.norm(axis)), 1e-9)
+    steps = np.linspace(0.0, 1.0, 25)
+
+    def rot(v: F64, ang: F64) -> F64:
+        c, s = np.cos(ang), np.sin(ang)
+        return np.stack([c * v[0] - s * v[1], s * v[0] + c * v[1]], axis=-1)
+
+    def angle(v: F64) -> float:
+        return float(np.arctan2(v[1], v[0]))
+
+    def wrap(a: float) -> float:
+        return float((a + np.pi) % (2 * np.pi) - np.pi)
+
+    for k in "lr":
+        sh, el, wr = (INDEX[f"{k}_{n}"] for n in ("shoulder", "elbow", "wrist"))
+        up, fore = sk[el] - sk[sh], sk[wr] - sk[el]
+        l_up, l_fore = float(np.linalg.norm(up)), float(np.linalg.norm(fore))
+        out = sk[sh] - sk[INDEX["neck"]]
+        out = out - (out @ axis) * axis  # away from the body, across the trunk's axis
+        if np.linalg.norm(out) < 1e-9:
+            continue
+        # Aim 30 degrees below the shoulder line: far enough out, not above the head.
+        down = -axis
+        aim = out / np.linalg.norm(out) * np.cos(np.radians(30)) + down * np.sin(np.radians(30))
+        a0, a1 = angle(up), angle(aim)
+        bend0 = wrap(angle(fore) - a0)
+        ang = a0 + steps * wrap(a1 - a0)
+        bend = bend0 * (1 - steps)
+        elbow = sk[sh] + l_up * rot(np.array([1.0, 0.0]), ang)
+        wrist = elbow + l_fore * rot(np.array([1.0, 0.0]), ang + bend)
+        r = radii["upper_arm"]
+        # The arm away from the shoulder: its outer half of the upper arm and the forearm.
+        probe = np.concatenate(
+            [sk[sh] + 0.5 * (elbow - sk[sh]), elbow, 0.5 * (elbow + wrist), wrist], axis=0
+        ).reshape(4, len(steps), 2)
+        d_trunk = segment_distance(probe.reshape(-1, 2), trunk_a, trunk_b).min(axis=1)
+        d_head = np.linalg.norm(probe.reshape(-1, 2) - head, axis=1)
+        clear = (d_trunk > radii["torso"] + (1 + margin) * r) & (
+            d_head > radii["head"] + (1 + margin) * r
+        )
+        ok = clear.reshape(4, len(steps)).all(axis=0)
+        i = int(np.argmax(ok)) if ok.any() else len(steps) - 1
+        sk[el], sk[wr] = elbow[i], wrist[i]
+    # Legs: turn each about its hip, away from the other, until the two clear each other.
+    hips = [INDEX["l_hip"], INDEX["r_hip"]]
+    r_leg = radii["thigh"]
+    legs = {}
+    for k in "lr":
+        hp, kn, an = (INDEX[f"{k}_{n}"] for n in ("hip", "knee", "ankle"))
+        out = sk[hp] - sk[INDEX["pelvis"]]
+        sign = 1.0 if (out[0] * axis[1] - out[1] * axis[0]) > 0 else -1.0
+        legs[k] = (hp, kn, an, sign)
+    for deg in np.arange(0.0, 31.0, 2.0):
+        pts = {}
+        for k, (hp, kn, an, sign) in legs.items():
+            ang = sign * np.radians(deg)
+            pts[k] = (
+                sk[hp] + rot(sk[kn] - sk[hp], np.array(ang)),
+                sk[hp] + rot(sk[an] - sk[hp], np.array(ang)),
+            )
+        lk, la = pts["l"]
+        rk, ra = pts["r"]
+        d = segment_distance(np.stack([lk, la, 0.5 * (lk + la)]), np.stack([rk]), np.stack([ra]))
+        mid_l = sk[hips[0]] + 0.6 * (lk - sk[hips[0]])
+        mid_r = sk[hips[1]] + 0.6 * (rk - sk[hips[1]])
+        d2 = np.linalg.norm(mid_l - mid_r)
+        if d.min() > (2 + margin) * radii["shin"] and d2 > (2 + margin) * 0.8 * r_leg:
+            break
+    for k, (_, kn, an, _) in legs.items():
+        sk[kn], sk[an] = pts[k]
+    return sk
