@@ -135,8 +135,20 @@ def test_in_place_pins_the_pelvis_horizontally(walk, figure):
     # An untilted, unrolled camera turns that into a fixed pelvis column in the picture.
     x = anim.meshes().joints[:, INDEX["pelvis"], 0]
     np.testing.assert_allclose(x, x[0], atol=1e-9)
-    moving = animate(figure, walk, frames="::4", fps="clip").meshes().joints
+    # Unpinned, the walk comes towards this camera: its first 500 frames stay well in front.
+    moving = animate(figure, walk, frames="0:500:4", fps="clip").meshes().joints
     assert np.ptp(moving[:, INDEX["pelvis"], 0]) > 20
+
+
+def test_a_clip_walking_past_the_camera_is_refused_by_name(walk, figure):
+    """Root motion that brings the character to the camera would blow the picture up
+    without bound (and flip it behind the camera): a clear error names the clip frame."""
+    with pytest.raises(
+        InputError,
+        match=r"at clip frame \d+ the motion brings the character "
+        r"within \d+% of the camera's distance at the start .*--in-place",
+    ):
+        animate(figure, walk, frames="::4", fps="clip")
 
 
 def test_keep_heading_takes_out_slow_turns_only():

@@ -99,6 +99,32 @@ def output_size(
     return (w, h)
 
 
+#: A joint may come no nearer to the camera than this fraction of the start pose's distance:
+#: nearer, perspective blows the picture up without bound (and behind the camera it flips).
+NEAR_FRACTION = 0.2
+
+
+def _check_in_front(X: np.ndarray, character: Character, source: np.ndarray, pinned: bool) -> None:
+    """Refuse poses that reach the camera (a walk towards it, passing it), naming the frame."""
+    R, C = np.asarray(character.R, float), np.asarray(character.C, float)
+    depth = (X - C) @ R[2]
+    start = float(np.min((np.asarray(character.start_pose, float) - C) @ R[2]))
+    near = NEAR_FRACTION * start
+    nearest = depth.min(axis=1)
+    if nearest.min() < near:
+        k = int(np.argmax(nearest < near))
+        hint = (
+            "choose --frames before it"
+            if pinned
+            else "pin the character with --in-place, or choose --frames before it"
+        )
+        raise InputError(
+            f"at clip frame {source[k]:.0f} the motion brings the character within "
+            f"{max(nearest[k], 0.0) / start:.0%} of the camera's distance at the start "
+            f"(the clip walks towards or past the camera): {hint}"
+        )
+
+
 def _positive(value: object) -> bool:
     try:
         v = float(value)  # type: ignore[arg-type]
@@ -231,6 +257,7 @@ def animate(
         source = resample(source[:, None, None], rate, out_fps)[:, 0, 0]
     if blend > 0:
         X = _blend_in(X, character.start_pose, round(blend * out_fps))
+    _check_in_front(X, character, source, in_place)
     return Animation(
         character,
         X,
