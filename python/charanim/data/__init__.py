@@ -16,7 +16,7 @@ MOTIONS_DIR = _ROOT / "motions"
 CHARACTERS_DIR = _ROOT / "characters"
 
 #: The clip and character the README's first command and ``charanim demo`` use.
-DEFAULT_MOTION = "zombie_walk_fair"
+DEFAULT_MOTION = "jumping_jacks_cmu14"
 DEFAULT_CHARACTER = "ad_char1"
 
 
