@@ -26,7 +26,11 @@ Conventions
 
 from __future__ import annotations
 
+import atexit
 import logging
+import os
+import shutil
+import tempfile
 from collections.abc import Sequence
 from typing import Any
 
@@ -142,6 +146,19 @@ def _is_index(value: object) -> bool:
     return isinstance(value, int | np.integer) and not isinstance(value, bool)
 
 
+def _quiet_mesa() -> None:
+    """Give Mesa a runtime folder when the session has none (containers, CI, ssh).
+
+    Without ``XDG_RUNTIME_DIR`` Mesa's Vulkan loader prints "error: XDG_RUNTIME_DIR is
+    invalid or not set" on every renderer it creates, which reads like a failure of ours.
+    A private folder (mode 0700) for this process is what the variable promises.
+    """
+    if not os.environ.get("XDG_RUNTIME_DIR"):
+        folder = tempfile.mkdtemp(prefix="charanim-xdg-")
+        os.environ["XDG_RUNTIME_DIR"] = folder
+        atexit.register(shutil.rmtree, folder, ignore_errors=True)
+
+
 class Renderer:
     """Draws frames of ``width x height`` pixels from layered textured triangle meshes.
 
@@ -198,6 +215,8 @@ class Renderer:
             image = _rgba_image(background, "background", size)
         else:
             colour = _colour(background, "background")
+        if backend != "cpu":
+            _quiet_mesa()
         self._inner = _core.Renderer(size[0], size[1], texs, colour, image, backend)
         self._n_textures = len(texs)
         reason = self._inner.fallback_reason
