@@ -950,12 +950,14 @@ def fit_shape(
         cleaned = clean_silhouette(sil, seeds)
         if cleaned.any():
             sil = np.where(cleaned, np.maximum(sil, 0.51), np.minimum(sil, 0.49)).astype(np.float32)
-    aligned, _ = snap_shape(tmpl, fitted, j2, sil, snake=snake)
+    aligned, first_ok = snap_shape(tmpl, fitted, j2, sil, snake=snake)
     for _ in range(passes - 1):
         # Snap again from T': the search limits are measured from the new outline, so a
-        # part far narrower or wider than the template gets there in steps.
+        # part far narrower or wider than the template gets there in steps. When T' kept
+        # D's mesh (the arms of a spread front template over the trunk), each pass snaps
+        # by ARAP from the previous T', a smaller step than the first one from T.
         again, ok = snap_shape(aligned, aligned.mesh.vertices, j2, sil, snake=snake)
-        if not ok:
+        if not ok and first_ok:
             break
         aligned = again
     am = aligned.mesh
