@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import struct
-import zlib
-from pathlib import Path
-
 import numpy as np
 import pytest
 from PIL import Image
@@ -13,19 +9,7 @@ from PIL import Image
 from charanim import data
 from charanim.errors import ImageError
 from charanim.image import image_size, read_image, read_mask, write_png
-
-
-def _png_with_header(path: Path, width: int, height: int) -> None:
-    """A PNG whose IHDR claims ``width`` x ``height`` (valid CRC) over a 1-pixel body."""
-    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
-    chunk = b"IHDR" + ihdr
-    body = zlib.compress(b"\x00\x00")
-    idat = b"IDAT" + body
-    with open(path, "wb") as f:
-        f.write(b"\x89PNG\r\n\x1a\n")
-        f.write(struct.pack(">I", len(ihdr)) + chunk + struct.pack(">I", zlib.crc32(chunk)))
-        f.write(struct.pack(">I", len(body)) + idat + struct.pack(">I", zlib.crc32(idat)))
-        f.write(struct.pack(">I", 0) + b"IEND" + struct.pack(">I", zlib.crc32(b"IEND")))
+from pictures import png_with_header
 
 
 def test_bundled_pictures_read_as_rgba():
@@ -73,7 +57,7 @@ def test_truncated_picture(tmp_path):
 
 def test_huge_picture_refused_before_decoding(tmp_path):
     p = tmp_path / "bomb.png"
-    _png_with_header(p, 100_000, 100_000)
+    png_with_header(p, 100_000, 100_000)
     with pytest.raises(
         ImageError, match=r"bomb\.png: the picture is over the limit of 64000000 pixels"
     ):
@@ -115,7 +99,7 @@ def test_write_png_atomic_roundtrip(tmp_path):
 
 def test_limit_names_the_size(tmp_path):
     p = tmp_path / "big.png"
-    _png_with_header(p, 300, 200)
+    png_with_header(p, 300, 200)
     with pytest.raises(
         ImageError, match=r"big\.png: 300x200 = 60000 pixels is over the limit of 1000"
     ):

@@ -2,10 +2,6 @@
 
 from __future__ import annotations
 
-import struct
-import zlib
-from pathlib import Path
-
 import numpy as np
 
 from charanim.character import Character
@@ -69,17 +65,3 @@ def make_character(width: int = 40, height: int = 30, seed: int = 0) -> Characte
         fit_rms_px=2.5,
         timings={"camera": 0.5, "shape": 1.5},
     )
-
-
-def png_with_header(path: Path, width: int, height: int) -> Path:
-    """A PNG whose IHDR claims ``width`` x ``height`` (valid CRC) over a 1-pixel body."""
-    ihdr = struct.pack(">IIBBBBB", width, height, 8, 0, 0, 0, 0)
-    chunk = b"IHDR" + ihdr
-    body = zlib.compress(b"\x00\x00")
-    idat = b"IDAT" + body
-    with open(path, "wb") as f:
-        f.write(b"\x89PNG\r\n\x1a\n")
-        f.write(struct.pack(">I", len(ihdr)) + chunk + struct.pack(">I", zlib.crc32(chunk)))
-        f.write(struct.pack(">I", len(body)) + idat + struct.pack(">I", zlib.crc32(idat)))
-        f.write(struct.pack(">I", 0) + b"IEND" + struct.pack(">I", zlib.crc32(b"IEND")))
-    return path

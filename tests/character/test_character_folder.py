@@ -8,7 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from character_synth import make_character, png_with_header
+from character_synth import make_character
 from PIL import Image
 
 from charanim.character import (
@@ -19,6 +19,7 @@ from charanim.character import (
     save_character,
 )
 from charanim.errors import InputError
+from pictures import png_with_header
 
 ARRAYS = (
     "K",

@@ -5,7 +5,6 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from character_synth import png_with_header
 from PIL import Image
 
 from charanim import data
@@ -17,6 +16,7 @@ from charanim.joints import Joints2D, read_joints
 from charanim.motion import load_motion
 from charanim.prepare import STEPS, complete_joints, over_checkerboard, prepare_character
 from charanim.skeleton import JOINTS
+from pictures import png_with_header
 
 CLIP = "walk_cmu131_01"
 
