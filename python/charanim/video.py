@@ -565,8 +565,13 @@ class _AVWriter(_VideoWriter):
 
     def _write(self, frame: np.ndarray) -> None:
         av = self._av
-        pixels = self._pixels(frame)
-        vf = av.VideoFrame.from_ndarray(pixels, format="rgba" if self.transparent else "rgb24")
+        if self._pad == (0, 0) and frame.shape[2] == 4 and frame[..., 3].min() == 255:
+            # Opaque RGBA goes to the colour conversion as it is: dropping the alpha
+            # channel first would copy every frame once more for nothing.
+            pixels = frame
+        else:
+            pixels = self._pixels(frame)
+        vf = av.VideoFrame.from_ndarray(pixels, format="rgba" if pixels.shape[2] == 4 else "rgb24")
         vf = vf.reformat(
             format=self._pix_fmt,
             dst_colorspace=av.video.reformatter.Colorspace.ITU709,
