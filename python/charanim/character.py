@@ -35,7 +35,6 @@ import os
 import re
 import shutil
 import tempfile
-import uuid
 import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass, field, fields, replace
@@ -44,6 +43,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from charanim._fs import swap_in_folder
 from charanim.errors import InputError
 from charanim.skeleton import BONES, JOINTS
 
@@ -555,17 +555,8 @@ def save_character(
         os.chmod(tmp, 0o755)
         _write_folder(c, tmp)
         if existing:
-            old = parent / f".{folder.name}.{uuid.uuid4().hex[:12]}.old"
-            os.rename(folder, old)
-            try:
-                os.rename(tmp, folder)
-            except BaseException:
-                os.rename(old, folder)
-                raise
-            if old_is_character:
-                shutil.rmtree(old)
-            else:
-                old.rmdir()
+            # Only a character folder is removed whole; anything else must be empty.
+            swap_in_folder(tmp, folder, shutil.rmtree if old_is_character else Path.rmdir)
         else:
             os.rename(tmp, folder)
     except BaseException:

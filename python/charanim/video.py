@@ -64,6 +64,7 @@ from typing import Any
 import numpy as np
 from PIL import GifImagePlugin, Image
 
+from charanim._fs import swap_in_folder
 from charanim.errors import CharanimError, InputError
 from charanim.image import write_png
 
@@ -883,14 +884,7 @@ class _PngFolderWriter(FrameWriter):
         if final.is_dir():
             # Re-check: the folder may have changed since open_writer().
             self._check_target()
-            old = final.with_name(f".{final.name}.old-{os.getpid()}")
-            os.rename(final, old)
-            try:
-                os.rename(tmp, final)
-            except BaseException:
-                os.rename(old, final)
-                raise
-            _remove_frame_folder(old)
+            swap_in_folder(tmp, final, _remove_frame_folder)
         else:
             os.rename(tmp, final)
         self._temp.path = None  # type: ignore[assignment]
