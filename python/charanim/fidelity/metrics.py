@@ -1,0 +1,174 @@
+"""What the benchmark measures: silhouette IoU, the do-nothing baseline and camera errors."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from charanim.camera.model import project
+from charanim.fidelity.scene import TruthCamera
+from charanim.skeleton import INDEX
+
+F64 = NDArray[np.float64]
+
+#: Alpha (0-1) from which a rendered pixel counts as covered.
+ALPHA_THRESHOLD = 0.5
+
+
+def iou(a: ArrayLike, b: ArrayLike) -> F64:
+    """Intersection over union of boolean masks, per leading index.
+
+    Parameters
+    ----------
+    a, b : (..., H, W) bool arrays
+
+    Returns
+    -------
+    (...) float array
+        1 where both masks are empty.
+    """
+    a = np.asarray(a, dtype=bool)
+    b = np.asarray(b, dtype=bool)
+    inter = np.logical_and(a, b).sum(axis=(-2, -1))
+    union = np.logical_or(a, b).sum(axis=(-2, -1))
+    return np.where(union > 0, inter / np.maximum(union, 1), 1.0)
+
+
+def coverage(frames: ArrayLike) -> NDArray[np.bool_]:
+    """Rendered RGBA frames to silhouettes: alpha at or above :data:`ALPHA_THRESHOLD`.
+
+    Parameters
+    ----------
+    frames : (N, H, W, 4) uint8 array
+
+    Returns
+    -------
+    (N, H, W) bool array
+    """
+    f = np.asarray(frames)
+    return f[..., 3] >= round(ALPHA_THRESHOLD * 255)
+
+
+def rigid_baseline(mask: ArrayLike, P: ArrayLike, poses: ArrayLike) -> NDArray[np.bool_]:
+    """The do-nothing animation: the start mask moved rigidly with the projected pelvis.
+
+    Parameters
+    ----------
+    mask : (H, W) bool array
+        The picture's silhouette (frame 0).
+    P : (3, 4) float array
+        The camera the pelvis is projected with.
+    poses : (N, 16, 3) float array
+        The poses shown; pose 0 is the picture's.
+
+    Returns
+    -------
+    (N, H, W) bool array
+        ``mask`` translated (bilinear, then thresholded at 0.5) by the projected pelvis's
+        displacement from pose 0.
+    """
+    import cv2
+
+    m = np.asarray(mask, dtype=np.float32)
+    pelvis = project(P, np.asarray(poses, dtype=np.float64)[:, INDEX["pelvis"]])
+    shift = pelvis - pelvis[0]
+    h, w = m.shape
+    out = np.empty((len(shift), h, w), dtype=bool)
+    for k, (dx, dy) in enumerate(shift):  # one warp per frame, not per pixel
+        M = np.array([[1.0, 0.0, dx], [0.0, 1.0, dy]], dtype=np.float64)
+        moved = cv2.warpAffine(m, M, (w, h), flags=cv2.INTER_LINEAR, borderValue=0.0)
+        out[k] = moved >= 0.5
+    return out
+
+
+@dataclass(frozen=True)
+class CameraError:
+    """How far a fitted camera and start frame are from the truth.
+
+    Attributes
+    ----------
+    start_frame, true_start_frame : int
+    pose_error : float
+        Mean joint distance between the fitted and the true start pose after removing
+        translation, as a fraction of the figure height (0 when the frame is the true one).
+    rms_px : float
+        The fit's own reprojection RMS against the (possibly noisy) joints it was given.
+    truth_px : float
+        RMS pixel distance between the true start pose projected by the fitted camera and
+        by the true camera (the exact, noise-free joints).
+    rotation_deg : float
+        Angle of ``R_fit R_true^T``.
+    centre_error : float
+        ``|C_fit - C_true|`` as a fraction of the true camera's distance to the figure.
+    fov_deg, true_fov_deg : float
+        Fitted and true horizontal fields of view.
+    """
+
+    start_frame: int
+    true_start_frame: int
+    pose_error: float
+    rms_px: float
+    truth_px: float
+    rotation_deg: float
+    centre_error: float
+    fov_deg: float
+    true_fov_deg: float
+
+
+def pose_error(a: ArrayLike, b: ArrayLike, height: float) -> float:
+    """Mean joint distance of poses ``a``, ``b`` (J, 3) after removing translation / height."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    d = (a - a.mean(axis=0)) - (b - b.mean(axis=0))
+    return float(np.mean(np.linalg.norm(d, axis=1)) / height)
+
+
+def camera_error(
+    fit: dict, positions: ArrayLike, true_start: int, truth: TruthCamera, height: float
+) -> CameraError:
+    """Compare ``charanim fit --json``'s output with the truth camera.
+
+    Parameters
+    ----------
+    fit : dict
+        The JSON object of ``charanim fit --json`` (``start_frame``, ``P``, ``R``, ``C``,
+        ``rms_px``, ``fov_deg``).
+    positions : (F, 16, 3) float array
+        The clip's joints.
+    true_start : int
+    truth : TruthCamera
+    height : float
+        The figure height (world units).
+    """
+    X = np.asarray(positions, dtype=np.float64)
+    f = int(fit["start_frame"])
+    R = np.asarray(fit["R"], dtype=np.float64)
+    C = np.asarray(fit["C"], dtype=np.float64)
+    P = np.asarray(fit["P"], dtype=np.float64)
+    cos = np.clip((np.trace(R @ truth.R.T) - 1.0) / 2.0, -1.0, 1.0)
+    x_fit = project(P, X[true_start])
+    x_true = project(truth.P, X[true_start])
+    return CameraError(
+        start_frame=f,
+        true_start_frame=int(true_start),
+        pose_error=pose_error(X[f], X[true_start], height),
+        rms_px=float(fit["rms_px"]),
+        truth_px=float(np.sqrt(np.mean(np.sum((x_fit - x_true) ** 2, axis=1)))),
+        rotation_deg=float(np.degrees(np.arccos(cos))),
+        centre_error=float(np.linalg.norm(C - truth.C) / truth.distance),
+        fov_deg=float(fit["fov_deg"]),
+        true_fov_deg=float(truth.fov_deg),
+    )
+
+
+__all__ = [
+    "ALPHA_THRESHOLD",
+    "CameraError",
+    "camera_error",
+    "coverage",
+    "iou",
+    "pose_error",
+    "rigid_baseline",
+]

@@ -1,0 +1,404 @@
+"""Run the real pipeline on ground-truth scenes: one :class:`Case` -> one :class:`CaseResult`.
+
+Every case goes through the commands a user types, in-process through
+:func:`charanim.cli.main`, on files written to a scratch folder::
+
+    charanim fit picture.png --joints joints.json --motion CLIP.bvh --json
+    charanim prepare picture.png --joints joints.json --mask mask.png --motion CLIP.bvh -o char/
+    charanim animate char/ --motion CLIP.bvh -o asap/ --frames S:E:STEP --transparent \
+        --deformer asap          (and again with --deformer arap)
+
+Root motion is on (no ``--in-place``), as in the truth (:mod:`charanim.fidelity.scene`);
+the PNG folder's frame ``k`` is clip frame ``S + k STEP``. Each frame's alpha (threshold
+0.5) is compared with the exact silhouette, and so is the do-nothing baseline
+(:func:`~charanim.fidelity.metrics.rigid_baseline`, moved with the pelvis projected by the
+**truth** camera, which favours it).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import io
+import json
+import tempfile
+import time
+from collections.abc import Callable, Iterable, Sequence
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+
+import numpy as np
+from numpy.typing import NDArray
+
+from charanim.errors import InputError
+from charanim.fidelity.metrics import (
+    CameraError,
+    camera_error,
+    coverage,
+    iou,
+    rigid_baseline,
+)
+from charanim.fidelity.scene import Scene, View, make_scene
+from charanim.motion import Motion, load_motion
+from charanim.skeleton import JOINTS
+
+F64 = NDArray[np.float64]
+
+#: Where the benchmark's clips live: the shared data of the workspace, else the bundled ones.
+SHARED_MOTIONS = Path(__file__).resolve().parents[3].parent / "shared" / "data" / "motions"
+
+#: What is compared per frame, in the order tables and plots show it.
+METHODS = ("baseline", "arap", "asap")
+
+
+def motions_dir() -> Path:
+    """``../shared/data/motions`` beside the repository, or the bundled clips without it."""
+    if SHARED_MOTIONS.is_dir():
+        return SHARED_MOTIONS
+    from charanim.data import MOTIONS_DIR
+
+    return Path(MOTIONS_DIR)
+
+
+@dataclass(frozen=True)
+class Case:
+    """One benchmark case: a clip, a view and the joint noise.
+
+    Attributes
+    ----------
+    clip : str
+        A clip's file stem in :func:`motions_dir` (or a path to a BVH file).
+    view : View
+        The truth camera.
+    noise : float
+        Standard deviation of the Gaussian noise added to each 2D joint coordinate, as a
+        fraction of the figure's height in the picture.
+    n_frames : int
+        Frames checked, the start frame included.
+    seconds : float
+        Clip time they span (the STEP is chosen from it and the clip's rate).
+    start : float
+        Where the start frame sits in the clip, as a fraction of the frames before the
+        last start that leaves room for the span.
+    seed : int
+        Seeds the joint noise.
+    """
+
+    clip: str
+    view: View = field(default_factory=View)
+    noise: float = 0.0
+    n_frames: int = 10
+    seconds: float = 2.0
+    start: float = 0.3
+    seed: int = 0
+
+    @property
+    def label(self) -> str:
+        """A short name: ``clip yaw/pitch/fov noise``."""
+        v = self.view
+        return (
+            f"{Path(self.clip).stem} y{v.yaw_deg:g} p{v.pitch_deg:g} f{v.fov_deg:g} n{self.noise:g}"
+        )
+
+    def frames(self, motion: Motion) -> NDArray[np.int64]:
+        """The clip frames this case checks (``START + k STEP``)."""
+        if self.n_frames < 2:
+            raise InputError(f"a case needs at least 2 frames, got {self.n_frames}")
+        step = max(1, round(self.seconds * motion.fps / (self.n_frames - 1)))
+        span = step * (self.n_frames - 1)
+        if span >= motion.n_frames:
+            step = max(1, (motion.n_frames - 1) // (self.n_frames - 1))
+            span = step * (self.n_frames - 1)
+        last = motion.n_frames - 1 - span
+        if last < 0:
+            raise InputError(f"{motion.name} has too few frames for {self.n_frames} frames")
+        first = round(float(np.clip(self.start, 0.0, 1.0)) * last)
+        return first + step * np.arange(self.n_frames, dtype=np.int64)
+
+
+@dataclass
+class CaseResult:
+    """What one case measured.
+
+    Attributes
+    ----------
+    case : Case
+    frames : (N,) int array
+        The clip frames compared.
+    iou : dict of str to (N,) float array
+        Per method of :data:`METHODS`, the silhouette IoU of every frame (frame 0 is the
+        picture's own pose).
+    camera : CameraError or None
+    joint_noise_px : float
+        RMS length of the noise vectors added to the 2D joints.
+    error : str or None
+        Why a command refused the case (then ``iou`` holds what was measured).
+    seconds : float
+        Wall time of the case (scene, commands, comparison).
+    """
+
+    case: Case
+    frames: NDArray[np.int64]
+    iou: dict[str, F64]
+    camera: CameraError | None
+    joint_noise_px: float
+    error: str | None = None
+    seconds: float = 0.0
+
+    def mean_iou(self, method: str, *, skip_first: bool = True) -> float:
+        """Mean IoU of ``method`` over the frames (without the picture's own by default)."""
+        v = self.iou.get(method)
+        if v is None or len(v) == 0:
+            return float("nan")
+        v = v[1:] if skip_first and len(v) > 1 else v
+        return float(np.mean(v))
+
+    def to_json(self) -> dict:
+        """A JSON-serialisable dict."""
+        return {
+            "case": {**asdict(self.case), "label": self.case.label},
+            "frames": self.frames.tolist(),
+            "iou": {k: np.round(v, 5).tolist() for k, v in self.iou.items()},
+            "camera": None if self.camera is None else asdict(self.camera),
+            "joint_noise_px": self.joint_noise_px,
+            "error": self.error,
+            "seconds": self.seconds,
+        }
+
+
+_MOTIONS: dict[str, Motion] = {}
+
+
+def load_clip(clip: str) -> Motion:
+    """A clip by stem (in :func:`motions_dir`) or path, loaded once per process."""
+    if clip not in _MOTIONS:
+        path = Path(clip)
+        if not path.suffix:
+            path = motions_dir() / f"{clip}.bvh"
+        if not path.is_file():
+            raise InputError(f"no clip {clip!r} (looked for {path})")
+        _MOTIONS[clip] = load_motion(path)
+    return _MOTIONS[clip]
+
+
+def clip_path(clip: str) -> Path:
+    """The BVH file of a clip name or path."""
+    path = Path(clip)
+    return path if path.suffix else motions_dir() / f"{clip}.bvh"
+
+
+def cli(args: Sequence[str | Path]) -> tuple[int, str, str]:
+    """Run ``charanim ARGS`` in-process; returns the exit status, stdout and stderr."""
+    from charanim.cli import main
+
+    out, err = io.StringIO(), io.StringIO()
+    with contextlib.redirect_stdout(out), contextlib.redirect_stderr(err):
+        code = main([str(a) for a in args])
+    return code, out.getvalue(), err.getvalue()
+
+
+def write_inputs(scene: Scene, folder: Path, joints: F64) -> tuple[Path, Path, Path]:
+    """The picture, mask and joints files a user would hand to ``charanim``."""
+    from charanim.image import write_png
+    from charanim.joints import Joints2D, write_joints
+
+    w, h = scene.view.size
+    picture, mask, jfile = folder / "picture.png", folder / "mask.png", folder / "joints.json"
+    write_png(picture, scene.picture)
+    write_png(mask, np.repeat(scene.mask[..., None], 3, axis=2).astype(np.uint8) * 255)
+    placed = {n: (float(x), float(y)) for n, (x, y) in zip(JOINTS, joints, strict=True)}
+    write_joints(jfile, Joints2D(w, h, placed), overwrite=True)
+    return picture, mask, jfile
+
+
+def noisy_joints(scene: Scene, noise: float, seed: int) -> tuple[F64, float]:
+    """The exact joints plus Gaussian noise of ``noise`` x the figure's pixel height."""
+    rng = np.random.default_rng(seed)
+    fig_px = float(np.ptp(scene.joints[:, 1]))
+    delta = rng.normal(size=scene.joints.shape) * noise * fig_px
+    return scene.joints + delta, float(np.sqrt(np.mean(np.sum(delta**2, axis=1))))
+
+
+def read_frames(folder: Path) -> NDArray[np.uint8]:
+    """The ``frame_*.png`` of an animate output folder, in order, as (N, H, W, 4)."""
+    from charanim.image import read_image
+
+    files = sorted(folder.glob("frame_*.png"))
+    return np.stack([read_image(f) for f in files]) if files else np.zeros((0, 1, 1, 4), np.uint8)
+
+
+def run_case(
+    case: Case,
+    *,
+    workdir: str | Path | None = None,
+    deformers: Iterable[str] = ("asap", "arap"),
+    scene: Scene | None = None,
+    backend: str = "auto",
+) -> CaseResult:
+    """Make the case's scene, run ``charanim fit``, ``prepare`` and ``animate`` on it and
+    compare every frame with the truth.
+
+    Parameters
+    ----------
+    case : Case
+    workdir : path, optional
+        Keep the files there (``picture.png``, ``mask.png``, ``joints.json``, ``char/``,
+        ``asap/``, ``arap/``); by default a temporary folder, removed afterwards.
+    deformers : iterable of {"asap", "arap"}
+    scene : Scene, optional
+        A ready scene (tests pass a tampered one); by default :func:`make_scene` of the case.
+    backend : {"auto", "gpu", "cpu"}
+        The renderer ``charanim animate`` uses.
+    """
+    t0 = time.perf_counter()
+    motion = load_clip(case.clip)
+    frames = case.frames(motion)
+    if scene is None:
+        scene = make_scene(motion, frames, case.view)
+    joints, noise_px = noisy_joints(scene, case.noise, case.seed)
+    ious: dict[str, F64] = {}
+    cam: CameraError | None = None
+    error: str | None = None
+    with contextlib.ExitStack() as stack:
+        if workdir is None:
+            folder = Path(stack.enter_context(tempfile.TemporaryDirectory(prefix="fidelity-")))
+        else:
+            folder = Path(workdir)
+            folder.mkdir(parents=True, exist_ok=True)
+        picture, mask, jfile = write_inputs(scene, folder, joints)
+        clip = clip_path(case.clip)
+        base = rigid_baseline(scene.mask, scene.camera.P, motion.positions[scene.frames])
+        ious["baseline"] = iou(base, scene.silhouettes)
+        code, out, err = cli(["fit", picture, "--joints", jfile, "--motion", clip, "--json"])
+        if code != 0:
+            error = f"fit: {err.strip()}"
+        else:
+            fit = json.loads(out)
+            cam = camera_error(
+                fit, motion.positions, scene.start_frame, scene.camera, motion.height()
+            )
+            char = folder / "char"
+            code, _, err = cli(
+                [
+                    *("prepare", picture, "--joints", jfile, "--mask", mask),
+                    *("--motion", clip, "-o", char, "--no-progress", "--overwrite"),
+                ]
+            )
+            if code != 0:
+                error = f"prepare: {err.strip()}"
+            spec = f"{int(frames[0])}:{int(frames[-1]) + 1}:{int(frames[1] - frames[0])}"
+            for d in deformers if error is None else ():
+                out_dir = folder / d
+                code, _, err = cli(
+                    [
+                        *("animate", char, "--motion", clip, "-o", f"{out_dir}/"),
+                        *("--frames", spec, "--transparent", "--deformer", d),
+                        *("--backend", backend, "-q"),
+                    ]
+                )
+                if code != 0:
+                    error = f"animate --deformer {d}: {err.strip()}"
+                    break
+                rendered = coverage(read_frames(out_dir))
+                if rendered.shape != scene.silhouettes.shape:
+                    error = f"animate --deformer {d}: {rendered.shape} frames, wanted " + str(
+                        scene.silhouettes.shape
+                    )
+                    break
+                ious[d] = iou(rendered, scene.silhouettes)
+    return CaseResult(
+        case=case,
+        frames=scene.frames,
+        iou=ious,
+        camera=cam,
+        joint_noise_px=noise_px,
+        error=error,
+        seconds=time.perf_counter() - t0,
+    )
+
+
+#: The clips of the full grid (every clip in ``../shared/data/motions``).
+GRID_CLIPS = (
+    "jumping_jacks_cmu14",
+    "walk_cmu131_01",
+    "wave_hello_fair",
+    "dab_fair",
+    "jump_fair",
+    "zombie_walk_fair",
+    "dance_rokoko_jesse",
+)
+#: Camera yaws around the figure: front, half profile, the character's left side, back.
+GRID_YAWS = (0.0, 45.0, 90.0, 180.0)
+
+
+def grid(clips: Sequence[str] = GRID_CLIPS, *, focus: Sequence[str] | None = None) -> list[Case]:
+    """The full grid.
+
+    Every clip is seen from every yaw of :data:`GRID_YAWS` with the default view (pitch 10°,
+    20° horizontal field of view, exact joints); the ``focus`` clips (default the first two)
+    are also seen from every yaw with one factor changed at a time: pitch -10° and 30°, a
+    45° field of view, and joint noise of 1 % and 2.5 % of the figure's height.
+    """
+    focus = list(clips[:2] if focus is None else focus)
+    cases = [Case(c, View(yaw_deg=y)) for c in clips for y in GRID_YAWS]
+    for c in focus:
+        for y in GRID_YAWS:
+            cases += [Case(c, View(yaw_deg=y, pitch_deg=p)) for p in (-10.0, 30.0)]
+            cases.append(Case(c, View(yaw_deg=y, fov_deg=45.0)))
+            cases += [Case(c, View(yaw_deg=y), noise=n, seed=1) for n in (0.01, 0.025)]
+    return cases
+
+
+def run_grid(
+    cases: Sequence[Case],
+    *,
+    progress: bool = True,
+    keep: str | Path | None = None,
+    on_result: Callable[[CaseResult], None] | None = None,
+    backend: str = "auto",
+) -> list[CaseResult]:
+    """Run every case, with a progress bar on stderr.
+
+    Parameters
+    ----------
+    cases : sequence of Case
+    progress : bool
+    keep : path, optional
+        Keep every case's files in a subfolder named after it.
+    on_result : callable, optional
+        Called with each result as it comes (e.g. to save partial results).
+    backend : {"auto", "gpu", "cpu"}
+    """
+    import sys
+
+    from tqdm import tqdm
+
+    results = []
+    bar = tqdm(cases, desc="fidelity", unit="case", file=sys.stderr, disable=not progress)
+    for case in bar:
+        bar.set_postfix_str(case.label)
+        workdir = None if keep is None else Path(keep) / case.label.replace(" ", "_")
+        try:
+            result = run_case(case, workdir=workdir, backend=backend)
+        except InputError as exc:  # the truth itself cannot be made (e.g. a pose at the camera)
+            motion = load_clip(case.clip)
+            result = CaseResult(case, case.frames(motion), {}, None, 0.0, error=f"scene: {exc}")
+        results.append(result)
+        if on_result is not None:
+            on_result(result)
+    return results
+
+
+__all__ = [
+    "GRID_CLIPS",
+    "GRID_YAWS",
+    "METHODS",
+    "Case",
+    "CaseResult",
+    "cli",
+    "clip_path",
+    "grid",
+    "load_clip",
+    "motions_dir",
+    "run_case",
+    "run_grid",
+]

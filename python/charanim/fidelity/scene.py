@@ -1,0 +1,279 @@
+"""Ground-truth scenes: a clip's inflated body seen through a known camera.
+
+:func:`make_scene` poses the :class:`~charanim.fidelity.body.Body` by a real clip and ray
+casts it (:mod:`charanim.fidelity.raycast`) through a :class:`TruthCamera` into
+
+* the input picture of the start frame: Lambert-shaded parts in their own colours with a
+  solid checker texture, over a patterned background (so matting and completion have
+  something to do), its exact mask, and the exact 2D joints (the start pose projected with
+  :func:`charanim.camera.project`);
+* the exact silhouette of every later frame the benchmark checks.
+
+Root motion: the truth shows the clip as it is, travel included -- the convention of
+``charanim animate`` without ``--in-place``, whose ``anchor`` leaves the clip in place when
+the frames start at the character's start frame.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from charanim.camera.model import intrinsics, projection_matrix, rotation
+from charanim.camera.model import project as project_points
+from charanim.errors import InputError
+from charanim.fidelity.body import Body, body_from_pose
+from charanim.fidelity.raycast import cast, pixel_rays, silhouette
+from charanim.motion import Motion
+from charanim.skeleton import INDEX
+
+F64 = NDArray[np.float64]
+
+#: Direction towards the light in the camera frame (x right, y down, z forward): from above,
+#: to the left and behind the camera.
+LIGHT_CAMERA = np.array([-0.45, -0.65, -1.0]) / np.linalg.norm([-0.45, -0.65, -1.0])
+#: Ambient share of the Lambert shading.
+AMBIENT = 0.32
+#: Cell of the solid checker texture, as a fraction of the figure height.
+CHECKER = 0.045
+
+
+@dataclass(frozen=True)
+class View:
+    """Where the truth camera stands, relative to the figure's start pose.
+
+    Attributes
+    ----------
+    yaw_deg : float
+        Around the figure from its front: 0 front, 90 the character's left side, 180 back.
+    pitch_deg : float
+        Tilt; positive looks down at the figure from above.
+    fov_deg : float
+        Horizontal field of view (the camera model's ``φ`` at ``f = 1``).
+    fill : float
+        The figure height's share of the picture height at the start frame.
+    size : (int, int)
+        Picture ``(width, height)``.
+    """
+
+    yaw_deg: float = 0.0
+    pitch_deg: float = 10.0
+    fov_deg: float = 20.0
+    fill: float = 0.7
+    size: tuple[int, int] = (320, 400)
+
+    def __post_init__(self) -> None:
+        w, h = self.size
+        if not (16 <= w <= 4096 and 16 <= h <= 4096):
+            raise InputError(f"view size must be 16..4096 pixels a side, got {w}x{h}")
+        if not (1.0 <= self.fov_deg <= 150.0):
+            raise InputError(f"view fov must be 1..150 degrees, got {self.fov_deg:g}")
+        if not (0.05 <= self.fill <= 1.5):
+            raise InputError(f"view fill must be 0.05..1.5, got {self.fill:g}")
+        if not abs(self.pitch_deg) < 80.0:
+            raise InputError(f"view pitch must be within +-80 degrees, got {self.pitch_deg:g}")
+
+
+@dataclass(frozen=True, eq=False)
+class TruthCamera:
+    """The camera a scene is rendered with, in the pipeline's model (:mod:`charanim.camera`).
+
+    Attributes
+    ----------
+    K, R : (3, 3) float arrays
+    C : (3,) float array
+    P : (3, 4) float array
+        ``K R [I | -C]``.
+    alpha, beta, gamma : float
+        The Euler angles of ``R`` (radians; ``gamma`` = 0).
+    fov_deg : float
+        Horizontal field of view.
+    distance : float
+        From ``C`` to the start pose's centre (world units).
+    """
+
+    K: F64
+    R: F64
+    C: F64
+    P: F64
+    alpha: float
+    beta: float
+    gamma: float
+    fov_deg: float
+    distance: float
+
+
+def facing_yaw(pose: F64) -> float:
+    """The yaw ``β`` of a camera that sees ``pose (16, 3)`` from the front (radians).
+
+    The figure's forward is ``(l - r) x up`` over the hips and shoulders; a camera with yaw
+    ``β`` looks along ``(-sin β, 0, -cos β)`` (:mod:`charanim.camera.model`).
+    """
+    side = pose[INDEX["l_hip"]] - pose[INDEX["r_hip"]]
+    side = side + pose[INDEX["l_shoulder"]] - pose[INDEX["r_shoulder"]]
+    forward = np.cross(side, [0.0, 1.0, 0.0])
+    return float(np.arctan2(forward[0], forward[2]))
+
+
+def truth_camera(pose: F64, height: float, view: View) -> TruthCamera:
+    """The camera of ``view`` for a start pose: aimed at the pose's centre, unrolled, at the
+    distance where a figure ``height`` tall fills ``view.fill`` of the picture's height."""
+    w, h = view.size
+    K = intrinsics(w, h, 1.0, view.fov_deg)
+    alpha = float(np.radians(view.pitch_deg))
+    beta = facing_yaw(pose) + float(np.radians(view.yaw_deg))
+    R = rotation(alpha, beta, 0.0)
+    centre = 0.5 * (pose.min(axis=0) + pose.max(axis=0))
+    distance = float(K[0, 0] * height / (view.fill * h))
+    C = centre - distance * R[2]  # R[2]: the viewing direction in the world
+    return TruthCamera(
+        K=K,
+        R=R,
+        C=C,
+        P=projection_matrix(K, R, C),
+        alpha=alpha,
+        beta=beta,
+        gamma=0.0,
+        fov_deg=float(view.fov_deg),
+        distance=distance,
+    )
+
+
+def _extras(motion: Motion, frame: int) -> dict[str, F64]:
+    return {k: v[frame] for k, v in motion.extras.items()}
+
+
+def pose_body(motion: Motion, frame: int) -> Body:
+    """The inflated body of clip frame ``frame``."""
+    return body_from_pose(motion.positions[frame], motion.height(), _extras(motion, frame))
+
+
+def _background(width: int, height: int) -> F64:
+    """(H, W, 3) float: a soft gradient with faint diagonal bands (not the body's colours)."""
+    yy, xx = np.mgrid[0:height, 0:width].astype(np.float64)
+    v = yy / max(height - 1, 1)
+    base = np.stack([0.78 - 0.18 * v, 0.80 - 0.10 * v, 0.70 + 0.05 * v], axis=-1)
+    bands = 0.04 * np.sin((xx + 0.6 * yy) * (2 * np.pi / 37.0))
+    return base + bands[..., None]
+
+
+def render_picture(body: Body, camera: TruthCamera, size: tuple[int, int]):
+    """Ray cast and shade ``body``.
+
+    Returns
+    -------
+    picture : (H, W, 3) uint8 array
+        Lambert shading of every part's colour times a solid checker, over the background.
+    mask : (H, W) bool array
+        The exact silhouette (pixel centres whose ray hits the body).
+    """
+    w, h = size
+    hits = cast(body, camera.C, pixel_rays(camera.K, camera.R, w, h))
+    hit = hits.part >= 0
+    light = LIGHT_CAMERA @ camera.R  # to world
+    lambert = np.clip(hits.normal[hit] @ light, 0.0, 1.0)
+    cell = CHECKER * body.height
+    cells = np.floor(hits.point[hit] / cell).astype(np.int64).sum(axis=1)
+    texture = np.where(cells % 2 == 0, 1.0, 0.8)
+    rgb = _background(w, h).reshape(-1, 3)
+    rgb[hit] = (
+        body.colours()[hits.part[hit]] * ((AMBIENT + (1.0 - AMBIENT) * lambert) * texture)[:, None]
+    )
+    picture = np.clip(rgb * 255.0 + 0.5, 0, 255).astype(np.uint8).reshape(h, w, 3)
+    return picture, hit.reshape(h, w)
+
+
+@dataclass(frozen=True, eq=False)
+class Scene:
+    """One ground-truth case: the input of the pipeline and the truth to check it against.
+
+    Attributes
+    ----------
+    motion : Motion
+        The clip.
+    view : View
+    camera : TruthCamera
+    start_frame : int
+        The clip frame the picture shows.
+    frames : (N,) int array
+        The clip frames checked (``frames[0] == start_frame``).
+    picture : (H, W, 3) uint8 array
+    mask : (H, W) bool array
+        The picture's exact silhouette (= ``silhouettes[0]``).
+    joints : (16, 2) float array
+        The start pose's exact 2D joints, :data:`charanim.skeleton.JOINTS` order.
+    silhouettes : (N, H, W) bool array
+        The exact silhouette of every frame of ``frames``.
+    """
+
+    motion: Motion
+    view: View
+    camera: TruthCamera
+    start_frame: int
+    frames: NDArray[np.int64]
+    picture: NDArray[np.uint8]
+    mask: NDArray[np.bool_]
+    joints: F64
+    silhouettes: NDArray[np.bool_]
+
+
+def make_scene(motion: Motion, frames: NDArray[np.int64] | list[int], view: View) -> Scene:
+    """The ground truth of ``motion`` over clip ``frames`` (the first is the picture's).
+
+    Parameters
+    ----------
+    motion : Motion
+    frames : (N,) int array
+        Clip frame numbers, the start frame first.
+    view : View
+
+    Raises
+    ------
+    InputError
+        Frames outside the clip, or a pose that reaches the truth camera.
+    """
+    idx = np.asarray(frames, dtype=np.int64).reshape(-1)
+    if len(idx) == 0 or idx.min() < 0 or idx.max() >= motion.n_frames:
+        raise InputError(
+            f"frames must lie in 0..{motion.n_frames - 1} of {motion.name}, got {idx.tolist()}"
+        )
+    start = int(idx[0])
+    pose = np.asarray(motion.positions[start], dtype=np.float64)
+    camera = truth_camera(pose, motion.height(), view)
+    depth = (motion.positions[idx] - camera.C) @ camera.R[2]
+    if depth.min() < 0.25 * camera.distance:
+        k = int(np.argmax(depth.min(axis=1) < 0.25 * camera.distance))
+        raise InputError(
+            f"{motion.name} frame {int(idx[k])} comes within a quarter of the truth camera's "
+            "distance: choose other frames or a narrower field of view"
+        )
+    w, h = view.size
+    picture, mask = render_picture(pose_body(motion, start), camera, view.size)
+    sils = [mask] + [
+        silhouette(pose_body(motion, int(f)), camera.K, camera.R, camera.C, w, h) for f in idx[1:]
+    ]
+    return Scene(
+        motion=motion,
+        view=view,
+        camera=camera,
+        start_frame=start,
+        frames=idx,
+        picture=picture,
+        mask=mask,
+        joints=project_points(camera.P, pose),
+        silhouettes=np.stack(sils),
+    )
+
+
+__all__ = [
+    "Scene",
+    "TruthCamera",
+    "View",
+    "facing_yaw",
+    "make_scene",
+    "pose_body",
+    "render_picture",
+    "truth_camera",
+]
