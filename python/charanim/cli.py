@@ -192,6 +192,10 @@ def build_parser() -> argparse.ArgumentParser:
     from charanim.commands.animate import add_parsers as _animate_parsers
 
     _animate_parsers(sub)  # animate, demo
+
+    from charanim.commands import edit as edit_command
+
+    edit_command.add_parser(sub)
     return parser
 
 

@@ -1,0 +1,584 @@
+"""One editing session: the picture, where its joints are read from and saved to, the current
+edit state, the last fit and the preview, behind one lock.
+
+The web page (:mod:`charanim.edit.server`) sends every request through an
+:class:`EditSession`; the session never reads or writes a file the user did not name, and never
+writes the picture.
+
+Where the joints come from and go to (:func:`resolve_joints_paths`):
+
+* ``--joints FILE``: read from FILE when it exists; saved to FILE, unless FILE is another
+  format (an AnimatedDrawings ``char_cfg.yaml``, COCO keypoints): then to ``FILE`` with the
+  suffix ``.joints.json``, so that the original is kept.
+* a bundled character by name (``charanim edit ad_char1``): saved to ``NAME.joints.json`` in
+  the current folder (the bundled data is never written), read from there if it exists, else
+  from the bundled joints.
+* a picture: ``NAME.joints.json`` (or ``joints.json``) beside it, as ``charanim fit`` finds
+  them; saved to that file, or to ``NAME.joints.json`` when there is none.
+
+With nothing to read, the page starts from a standing skeleton scaled to the figure
+(:func:`charanim.edit.initial.initial_joints`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import shutil
+import tempfile
+import threading
+import time
+from collections.abc import Mapping
+from pathlib import Path
+from typing import Any, Final
+
+import numpy as np
+
+from charanim import data
+from charanim.edit.initial import initial_joints
+from charanim.edit.preview import PreviewJob
+from charanim.errors import CharanimError, InputError
+from charanim.joints import FORMAT, MARGIN, Joints2D, read_joints
+from charanim.skeleton import ALL_JOINTS, JOINTS, PARENT, mirror_name
+
+#: Picture suffixes a browser shows as they are; others are sent as PNG.
+BROWSER_PICTURES: Final[dict[str, str]] = {
+    ".png": "image/png",
+    ".jpg": "image/jpeg",
+    ".jpeg": "image/jpeg",
+    ".gif": "image/gif",
+    ".webp": "image/webp",
+}
+
+#: Keys of the edit state the page sends.
+STATE_KEYS: Final[frozenset[str]] = frozenset({"joints", "inactive", "motion", "fov_deg"})
+
+
+@dataclasses.dataclass(frozen=True)
+class JointsPaths:
+    """Where a session reads its joints from and saves them to.
+
+    Attributes
+    ----------
+    read_from : Path or None
+        The file the starting joints come from (None: the starting skeleton).
+    save_to : Path
+        Where "Save" writes (``charanim.joints/1``).
+    """
+
+    read_from: Path | None
+    save_to: Path
+
+
+def _is_own_format(path: Path) -> bool:
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8-sig"))
+    except (OSError, UnicodeDecodeError, ValueError):
+        return False
+    return isinstance(doc, dict) and doc.get("format") == FORMAT
+
+
+def resolve_joints_paths(
+    picture_arg: str, picture: Path, joints: str | None, cwd: Path | None = None
+) -> JointsPaths:
+    """Where the joints of ``picture`` are read from and saved to (see the module docstring).
+
+    Parameters
+    ----------
+    picture_arg : str
+        The picture as the user gave it (a path or a bundled character's name).
+    picture : Path
+        The picture file it names.
+    joints : str, optional
+        The ``--joints`` argument.
+    cwd : Path, optional
+        The folder a bundled character's joints are saved to (default: the current one).
+
+    Raises
+    ------
+    InputError
+        If the save target is the picture itself, a folder, or inside the bundled data.
+    """
+    cwd = Path.cwd() if cwd is None else cwd
+    bundled = picture_arg in data.characters() and not Path(picture_arg).exists()
+    if joints is not None:
+        given = Path(joints)
+        if given.is_dir():
+            raise InputError(f"--joints {given}: is a folder, not a joints file")
+        read_from = given if given.exists() else None
+        save_to = given
+        if read_from is not None and not _is_own_format(given):
+            save_to = given.with_name(given.name.rsplit(".", 1)[0] + ".joints.json")
+    elif bundled:
+        save_to = cwd / f"{picture_arg}.joints.json"
+        read_from = save_to if save_to.is_file() else data.character_joints(picture_arg)
+    else:
+        candidates = [picture.with_suffix(".joints.json"), picture.parent / "joints.json"]
+        read_from = next((c for c in candidates if c.is_file()), None)
+        save_to = candidates[0]
+        if read_from is not None and _is_own_format(read_from):
+            save_to = read_from
+    if save_to.resolve() == picture.resolve():
+        raise InputError(f"{save_to}: the joints file would overwrite the picture")
+    if save_to.is_dir():
+        raise InputError(f"{save_to}: is a folder, not a joints file")
+    if save_to.resolve().is_relative_to(data.CHARACTERS_DIR.resolve()):
+        raise InputError(
+            f"{save_to}: is inside charanim's bundled data; pass --joints FILE to save elsewhere"
+        )
+    return JointsPaths(read_from, save_to)
+
+
+def parse_state(doc: object, width: int, height: int) -> tuple[Joints2D, str, float | None]:
+    """Check an edit state sent by the page.
+
+    Parameters
+    ----------
+    doc : object
+        The parsed JSON: ``{"joints": {name: [x, y]}, "inactive": [names], "motion": key,
+        "fov_deg": degrees or null}``.
+    width, height : int
+        The picture's size.
+
+    Returns
+    -------
+    (Joints2D, str, float or None)
+        The joints, the clip's key and the fixed field of view.
+
+    Raises
+    ------
+    InputError
+        A malformed state; the message names the field.
+    """
+    if not isinstance(doc, Mapping):
+        raise InputError("the edit state must be a JSON object")
+    unknown = sorted(set(doc) - STATE_KEYS)
+    if unknown:
+        raise InputError(f"unknown key(s) in the edit state: {', '.join(unknown)}")
+    for key in ("joints", "inactive", "motion"):
+        if key not in doc:
+            raise InputError(f"the edit state has no {key!r}")
+    joints = Joints2D._checked(width, height, doc["joints"], doc["inactive"], "edit state")
+    motion = doc["motion"]
+    if not isinstance(motion, str) or not motion:
+        raise InputError(f"edit state: 'motion' must be a clip's name, got {motion!r}")
+    fov = doc.get("fov_deg")
+    if fov is not None:
+        if not isinstance(fov, int | float) or isinstance(fov, bool) or not 1 <= fov <= 170:
+            raise InputError(f"edit state: 'fov_deg' must be null or 1..170 degrees, got {fov!r}")
+        fov = float(fov)
+    return joints, motion, fov
+
+
+def state_json(joints: Joints2D, motion: str, fov: float | None) -> dict[str, Any]:
+    """The edit state as the page reads it (the inverse of :func:`parse_state`)."""
+    return {
+        "joints": {k: [float(x), float(y)] for k, (x, y) in joints.joints.items()},
+        "inactive": [n for n in ALL_JOINTS if n in joints.inactive],
+        "motion": motion,
+        "fov_deg": fov,
+    }
+
+
+class EditSession:
+    """The state of one ``charanim edit`` run.
+
+    Parameters
+    ----------
+    picture : Path
+        The picture (only ever read).
+    paths : JointsPaths
+        Where the joints come from and go to (:func:`resolve_joints_paths`).
+    motions : dict of str to Path
+        The clips offered, by key (bundled clips by name).
+    motion : str
+        The key of the clip selected at the start.
+    mask : Path, optional
+        The character's mask (sizes the starting skeleton; used by the preview).
+    fov_deg : float, optional
+        Fixed field of view at the start (None: fitted).
+
+    Raises
+    ------
+    InputError
+        An unreadable picture or mask, joints of another picture size, an unknown clip.
+    """
+
+    def __init__(
+        self,
+        picture: Path,
+        paths: JointsPaths,
+        motions: Mapping[str, Path],
+        motion: str,
+        *,
+        mask: Path | None = None,
+        fov_deg: float | None = None,
+    ) -> None:
+        from charanim.image import read_image, read_mask
+
+        self.picture = Path(picture)
+        self.paths = paths
+        rgba = read_image(self.picture)
+        self.height, self.width = rgba.shape[:2]
+        self.mask = mask
+        coverage = None
+        if mask is not None:
+            coverage = read_mask(mask, size=(self.width, self.height))
+        elif rgba[..., 3].min() < 255:
+            coverage = rgba[..., 3]
+        self.initial = initial_joints(self.width, self.height, coverage)
+        self._picture_bytes, self.picture_type = self._encode_picture(rgba)
+        if motion not in motions:
+            raise InputError(f"no clip {motion!r} among {', '.join(motions)}")
+        self._motion_paths: dict[str, Path] = dict(motions)
+        self._motions: dict[str, Any] = {}
+        self._motion_lock = threading.Lock()
+
+        self.notice: str | None = None
+        joints = self.initial
+        self._known_text: str | None = None
+        if paths.read_from is not None:
+            joints = self._read_start(paths.read_from)
+            if paths.read_from == paths.save_to:
+                self._known_text = paths.save_to.read_text(encoding="utf-8")
+
+        self._lock = threading.Lock()
+        self._state = (joints, motion, fov_deg)
+        self._saved_joints = joints if self._known_text is not None else None
+        self._fit: dict[str, Any] | None = None
+        self._fit_order = 0  # the latest fit request's number; its result is the one kept
+        self._stored_fit_order = 0
+        self._preview: PreviewJob | None = None
+        self._previews = 0
+        self._tmp = Path(tempfile.mkdtemp(prefix="charanim-edit-"))
+
+    # -- start ----------------------------------------------------------------------------
+
+    def _encode_picture(self, rgba: np.ndarray) -> tuple[bytes, str]:
+        kind = BROWSER_PICTURES.get(self.picture.suffix.lower())
+        if kind is not None:
+            return self.picture.read_bytes(), kind
+        import io
+
+        from PIL import Image
+
+        buf = io.BytesIO()
+        Image.fromarray(rgba).save(buf, format="PNG")
+        return buf.getvalue(), "image/png"
+
+    def _read_start(self, path: Path) -> Joints2D:
+        joints = read_joints(path)
+        if (joints.width, joints.height) != (self.width, self.height):
+            raise InputError(
+                f"{path}: the joints were placed on a {joints.width}x{joints.height} picture "
+                f"but {self.picture} is {self.width}x{self.height}"
+            )
+        missing = [n for n in JOINTS if n not in joints.joints]
+        if missing:
+            # The page edits every joint: the missing ones start on the standing skeleton,
+            # inactive, so that the fit leaves them out until the user places them.
+            placed = dict(joints.joints)
+            placed.update({n: self.initial.joints[n] for n in missing})
+            joints = Joints2D(self.width, self.height, placed, joints.inactive | frozenset(missing))
+            self.notice = (
+                f"{path.name} has no {', '.join(missing)}: they start on a standing skeleton, "
+                "marked inactive"
+            )
+        return joints
+
+    # -- reading --------------------------------------------------------------------------
+
+    @property
+    def picture_bytes(self) -> bytes:
+        """The picture as the browser gets it (its own bytes, or PNG for other formats)."""
+        return self._picture_bytes
+
+    def motion_list(self) -> list[dict[str, Any]]:
+        """The clips offered: ``key``, ``name`` and whether it is ``bundled``."""
+        bundled = set(data.motions())
+        with self._motion_lock:
+            keys = list(self._motion_paths)
+        return [
+            {"key": k, "name": Path(k).stem if k not in bundled else k, "bundled": k in bundled}
+            for k in keys
+        ]
+
+    def motion(self, key: str) -> Any:
+        """The clip ``key``, loaded once (:func:`charanim.motion.load_motion`)."""
+        from charanim.motion import load_motion
+
+        with self._motion_lock:
+            if key not in self._motion_paths:
+                raise InputError(f"no clip {key!r} in this session")
+            if key not in self._motions:
+                self._motions[key] = load_motion(self._motion_paths[key])
+            return self._motions[key]
+
+    def add_motion(self, path: str) -> str:
+        """Offer the BVH clip at ``path`` too (it is loaded to check it); returns its key."""
+        from charanim.motion import load_motion
+
+        p = Path(path).expanduser()
+        if not p.is_file():
+            raise InputError(f"{p}: no such clip file")
+        key = str(p.resolve())
+        with self._motion_lock:
+            if key not in self._motions:
+                self._motions[key] = load_motion(p)
+                self._motion_paths[key] = p
+        return key
+
+    def snapshot(self) -> dict[str, Any]:
+        """Everything the page needs to show the session (``GET /api/session``)."""
+        with self._lock:
+            joints, motion, fov = self._state
+            fit = self._fit
+            preview = None if self._preview is None else self._preview.status()
+            saved = self._saved_joints == joints
+        return {
+            "picture": {
+                "name": self.picture.name,
+                "width": self.width,
+                "height": self.height,
+                "url": "/api/picture",
+            },
+            "joints_file": str(self.paths.save_to),
+            "read_from": None if self.paths.read_from is None else str(self.paths.read_from),
+            "notice": self.notice,
+            "state": state_json(joints, motion, fov),
+            "initial": state_json(self.initial, motion, fov)["joints"],
+            "saved": saved,
+            "motions": self.motion_list(),
+            "fit": fit,
+            "preview": preview,
+            "skeleton": {
+                "joints": list(ALL_JOINTS),
+                "required": list(JOINTS),
+                "parent": PARENT,
+                "mirror": {n: mirror_name(n) for n in ALL_JOINTS},
+            },
+            "margin": MARGIN,
+        }
+
+    # -- edits ----------------------------------------------------------------------------
+
+    def set_state(self, doc: object) -> dict[str, Any]:
+        """Keep the page's edit state (so that a reload restores it); returns it checked."""
+        joints, motion, fov = parse_state(doc, self.width, self.height)
+        self.motion_key_exists(motion)
+        with self._lock:
+            self._state = (joints, motion, fov)
+            saved = self._saved_joints == joints
+        return {"state": state_json(joints, motion, fov), "saved": saved}
+
+    def motion_key_exists(self, key: str) -> None:
+        """Raise :class:`InputError` unless ``key`` is a clip of the session."""
+        with self._motion_lock:
+            if key not in self._motion_paths:
+                raise InputError(f"no clip {key!r} in this session")
+
+    def fit(self, doc: object) -> dict[str, Any]:
+        """Fit the camera and start pose for an edit state (paper §5).
+
+        Fits run in the calling thread, side by side; the session keeps the result of the
+        latest request (not of the last to finish), together with the state it was fitted
+        for, so the overlay a reload shows always belongs to its joints.
+
+        Returns
+        -------
+        dict
+            ``fit`` (:meth:`CameraFit.to_json`), ``input`` (the state fitted), ``motion``
+            (name), ``n_frames`` and ``seconds``.
+        """
+        from charanim.camera import fit_camera
+
+        joints, key, fov = parse_state(doc, self.width, self.height)
+        motion = self.motion(key)
+        with self._lock:
+            self._fit_order += 1
+            order = self._fit_order
+        t0 = time.perf_counter()
+        fit = fit_camera(joints, motion, (self.width, self.height), fov_deg=fov)
+        result = {
+            "fit": fit.to_json(),
+            "input": state_json(joints, key, fov),
+            "motion": motion.name,
+            "n_frames": int(motion.n_frames),
+            "seconds": round(time.perf_counter() - t0, 3),
+        }
+        with self._lock:
+            if order > self._stored_fit_order:
+                self._stored_fit_order = order
+                self._fit = result
+        return result
+
+    def save(self, doc: object) -> dict[str, Any]:
+        """Write the joints of an edit state to the session's joints file, atomically.
+
+        ``doc`` is the edit state plus ``"overwrite": true`` to replace a file that this
+        session did not read or write (or that changed since); without it such a file is
+        refused with :class:`FileConflict`. The picture is never written.
+
+        Returns
+        -------
+        dict
+            ``path`` and ``text`` (the document written).
+        """
+        from charanim.joints import write_joints
+
+        if not isinstance(doc, Mapping):
+            raise InputError("the save request must be a JSON object")
+        overwrite = doc.get("overwrite", False)
+        if not isinstance(overwrite, bool):
+            raise InputError(f"'overwrite' must be true or false, got {overwrite!r}")
+        joints, motion, fov = parse_state(
+            {k: v for k, v in doc.items() if k != "overwrite"}, self.width, self.height
+        )
+        target = self.paths.save_to
+        with self._lock:
+            if target.resolve() == self.picture.resolve():
+                raise InputError(f"{target}: refusing to overwrite the picture")
+            try:
+                current = target.read_text(encoding="utf-8") if target.exists() else None
+            except (OSError, UnicodeDecodeError):
+                current = ""
+            if current is not None and current != self._known_text and not overwrite:
+                raise FileConflict(
+                    f"{target} exists and is not the file this editor read or last saved "
+                    "(it holds other joints or was changed meanwhile): overwrite it?"
+                )
+            try:
+                write_joints(target, joints, overwrite=True)
+            except OSError as exc:
+                raise InputError(f"{target}: cannot be written ({exc.strerror or exc})") from None
+            self._known_text = target.read_text(encoding="utf-8")
+            self._saved_joints = joints
+            self._state = (joints, motion, fov)
+        return {"path": str(target), "text": self._known_text, "saved": True}
+
+    # -- preview --------------------------------------------------------------------------
+
+    def start_preview(self, doc: object) -> dict[str, Any]:
+        """Start preparing and animating the character for an edit state, in a worker
+        thread; returns the job's status. Refused while one is running."""
+        joints, key, fov = parse_state(doc, self.width, self.height)
+        motion = self.motion(key)
+        with self._lock:
+            if self._preview is not None and self._preview.running:
+                raise FileConflict("a preview is being made already: wait for it to finish")
+            self._previews += 1
+            job = PreviewJob(
+                self._previews,
+                self.picture,
+                joints,
+                motion,
+                self._tmp,
+                mask=self.mask,
+                fov_deg=fov,
+            )
+            self._preview = job
+        return job.start().status()
+
+    def preview_status(self) -> dict[str, Any] | None:
+        """The latest preview job's status, or None."""
+        with self._lock:
+            job = self._preview
+        return None if job is None else job.status()
+
+    def preview_video(self) -> Path | None:
+        """The latest finished preview's video file, or None."""
+        with self._lock:
+            job = self._preview
+        if job is None or job.running or not job.video.is_file():
+            return None
+        return job.video
+
+    def wait_preview(self, timeout: float | None = None) -> None:
+        """Wait for the running preview (tests)."""
+        with self._lock:
+            job = self._preview
+        if job is not None:
+            job.join(timeout)
+
+    def close(self) -> None:
+        """Remove the session's temporary folder (the previews)."""
+        self.wait_preview(timeout=30)
+        shutil.rmtree(self._tmp, ignore_errors=True)
+
+
+class FileConflict(CharanimError):
+    """The request conflicts with the session's files or jobs (HTTP 409): a joints file that
+    would be overwritten without asking, a preview already running."""
+
+
+def open_session(
+    picture_arg: str,
+    *,
+    joints: str | None = None,
+    motion: str | None = None,
+    mask: str | None = None,
+    fov_deg: float | None = None,
+    cwd: Path | None = None,
+) -> EditSession:
+    """An :class:`EditSession` from the command's arguments.
+
+    Parameters
+    ----------
+    picture_arg : str
+        A picture or a bundled character's name.
+    joints : str, optional
+        ``--joints`` (see :func:`resolve_joints_paths`).
+    motion : str, optional
+        ``--motion``: a BVH file (added to the bundled clips) or a bundled clip's name;
+        default :data:`charanim.data.DEFAULT_MOTION`.
+    mask : str, optional
+        The character's mask; by default ``mask.png`` beside an AnimatedDrawings
+        ``texture.png`` or a bundled character's.
+    fov_deg : float, optional
+        Start with this fixed field of view.
+    cwd : Path, optional
+        Where a bundled character's joints are saved (default: the current folder).
+
+    Raises
+    ------
+    InputError
+        A missing picture, clip or mask, or an unusable joints path.
+    """
+    from charanim.cli import _picture_arg
+
+    picture = _picture_arg(picture_arg)
+    if not picture.is_file():
+        raise InputError(f"{picture_arg}: no such picture (nor a bundled character's name)")
+    paths = resolve_joints_paths(picture_arg, picture, joints, cwd)
+    motions: dict[str, Path] = {name: data.motion_path(name) for name in data.motions()}
+    selected = data.DEFAULT_MOTION
+    if motion is not None:
+        if Path(motion).is_file():
+            selected = str(Path(motion).resolve())
+            motions[selected] = Path(motion)
+        elif motion.removesuffix(".bvh") in motions:
+            selected = motion.removesuffix(".bvh")
+        else:
+            raise InputError(f"--motion {motion}: no such BVH file nor bundled clip")
+    mask_path = None if mask is None else Path(mask)
+    if mask_path is None and picture.name == "texture.png":
+        guess = picture.parent / "mask.png"
+        mask_path = guess if guess.is_file() else None
+    if mask_path is not None and not mask_path.is_file():
+        raise InputError(f"--mask {mask_path}: no such file")
+    if fov_deg is not None and not 1 <= fov_deg <= 170:
+        raise InputError(f"--fov must be 1..170 degrees, got {fov_deg:g}")
+    session = EditSession(picture, paths, motions, selected, mask=mask_path, fov_deg=fov_deg)
+    session.motion(selected)  # a clip the user named is checked now, not at the first fit
+    return session
+
+
+__all__ = [
+    "EditSession",
+    "FileConflict",
+    "JointsPaths",
+    "open_session",
+    "parse_state",
+    "resolve_joints_paths",
+    "state_json",
+]
