@@ -163,15 +163,67 @@ def cast(body: Body, origin: ArrayLike, directions: ArrayLike) -> Hits:
     return Hits(t=best, part=part, normal=normal, point=point)
 
 
-def silhouette(body: Body, K: ArrayLike, R: ArrayLike, C: ArrayLike, width: int, height: int):
+def screen_box(
+    body: Body, K: ArrayLike, R: ArrayLike, C: ArrayLike, width: int, height: int
+) -> tuple[int, int, int, int]:
+    """A pixel box ``(x0, y0, x1, y1)`` (exclusive ends) that holds the body's image.
+
+    Every primitive's bounding sphere is projected with a margin of 1.5x its on-axis image
+    radius (the image of a sphere off the axis stretches by ``1 / cos^2`` of its angle,
+    1.2 at the corner of a 45° picture) and 2 pixels. Rays outside it cannot hit.
+    """
+    K = np.asarray(K, dtype=np.float64)
+    R = np.asarray(R, dtype=np.float64)
+    C = np.asarray(C, dtype=np.float64)
+    centres, radii = [], []
+    for prim in body.parts:
+        if isinstance(prim, Capsule):
+            centres += [prim.a, prim.b]
+            radii += [prim.radius, prim.radius]
+        else:
+            centres.append(prim.centre)
+            radii.append(float(prim.radii.max()))
+    Xc = (np.array(centres) - C) @ R.T
+    r = np.array(radii)
+    if (Xc[:, 2] - r <= 0.0).any():
+        return 0, 0, width, height  # something at or behind the camera plane: cast everything
+    uv = Xc[:, :2] / Xc[:, 2:3] * K[0, 0] + K[:2, 2]
+    rad = 1.5 * K[0, 0] * r / (Xc[:, 2] - r) + 2.0
+    x0 = int(np.clip(np.floor((uv[:, 0] - rad).min()), 0, width))
+    x1 = int(np.clip(np.ceil((uv[:, 0] + rad).max()) + 1, 0, width))
+    y0 = int(np.clip(np.floor((uv[:, 1] - rad).min()), 0, height))
+    y1 = int(np.clip(np.ceil((uv[:, 1] + rad).max()) + 1, 0, height))
+    return x0, y0, max(x0, x1), max(y0, y1)
+
+
+def cast_image(
+    body: Body, K: ArrayLike, R: ArrayLike, C: ArrayLike, width: int, height: int
+) -> Hits:
+    """:func:`cast` for every pixel centre of a ``width x height`` picture, row-major; only
+    the rays inside :func:`screen_box` are traced (the others miss)."""
+    x0, y0, x1, y1 = screen_box(body, K, R, C, width, height)
+    rays = pixel_rays(K, R, width, height).reshape(height, width, 3)[y0:y1, x0:x1]
+    inner = cast(body, C, rays.reshape(-1, 3))
+    n = width * height
+    t = np.full(n, np.inf)
+    part = np.full(n, -1, dtype=np.int64)
+    normal = np.zeros((n, 3))
+    point = np.full((n, 3), np.inf)
+    idx = (np.arange(y0, y1)[:, None] * width + np.arange(x0, x1)[None, :]).ravel()
+    t[idx], part[idx], normal[idx], point[idx] = inner.t, inner.part, inner.normal, inner.point
+    return Hits(t=t, part=part, normal=normal, point=point)
+
+
+def silhouette(
+    body: Body, K: ArrayLike, R: ArrayLike, C: ArrayLike, width: int, height: int
+) -> NDArray[np.bool_]:
     """The exact silhouette: pixels whose centre's ray hits the body.
 
     Returns
     -------
     (H, W) bool array
     """
-    hits = cast(body, C, pixel_rays(K, R, width, height))
-    return np.isfinite(hits.t).reshape(height, width)
+    return (cast_image(body, K, R, C, width, height).part >= 0).reshape(height, width)
 
 
-__all__ = ["Hits", "cast", "pixel_rays", "silhouette"]
+__all__ = ["Hits", "cast", "cast_image", "pixel_rays", "screen_box", "silhouette"]

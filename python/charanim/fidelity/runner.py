@@ -399,6 +399,9 @@ __all__ = [
     "grid",
     "load_clip",
     "motions_dir",
+    "noisy_joints",
+    "read_frames",
     "run_case",
     "run_grid",
+    "write_inputs",
 ]

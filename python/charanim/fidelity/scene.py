@@ -25,7 +25,7 @@ from charanim.camera.model import intrinsics, projection_matrix, rotation
 from charanim.camera.model import project as project_points
 from charanim.errors import InputError
 from charanim.fidelity.body import Body, body_from_pose
-from charanim.fidelity.raycast import cast, pixel_rays, silhouette
+from charanim.fidelity.raycast import cast_image, silhouette
 from charanim.motion import Motion
 from charanim.skeleton import INDEX
 
@@ -170,7 +170,7 @@ def render_picture(body: Body, camera: TruthCamera, size: tuple[int, int]):
         The exact silhouette (pixel centres whose ray hits the body).
     """
     w, h = size
-    hits = cast(body, camera.C, pixel_rays(camera.K, camera.R, w, h))
+    hits = cast_image(body, camera.K, camera.R, camera.C, w, h)
     hit = hits.part >= 0
     light = LIGHT_CAMERA @ camera.R  # to world
     lambert = np.clip(hits.normal[hit] @ light, 0.0, 1.0)

@@ -1,0 +1,151 @@
+"""The ground-truth generator against independent oracles: closed-form silhouette areas, an
+independently built look-at camera, and the body containing its own skeleton."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from charanim.camera.model import intrinsics, project, rotation
+from charanim.data import motion_path
+from charanim.errors import InputError
+from charanim.fidelity.body import Body, Capsule, Ellipsoid, body_from_pose
+from charanim.fidelity.raycast import cast, cast_image, pixel_rays, silhouette
+from charanim.fidelity.scene import View, make_scene, pose_body
+from charanim.motion import load_motion
+
+
+@pytest.fixture(scope="module")
+def jacks():
+    return load_motion(motion_path("jumping_jacks_cmu14"))
+
+
+def look_at(eye, target):
+    """World-to-camera R (camera +z forward, +y down the picture), built from vectors."""
+    fwd = np.asarray(target, float) - eye
+    fwd /= np.linalg.norm(fwd)
+    right = np.cross(fwd, [0.0, 1.0, 0.0])
+    right /= np.linalg.norm(right)
+    return np.stack([right, np.cross(fwd, right), fwd])
+
+
+def axis_camera(distance, width=200, height=200, fov=20.0):
+    """A camera at (0, 0, distance) looking down -Z at the origin: K, R, C."""
+    return (
+        intrinsics(width, height, 1.0, fov),
+        rotation(0.0, 0.0, 0.0),
+        np.array([0.0, 0.0, distance]),
+    )
+
+
+def test_a_sphere_on_the_axis_covers_its_closed_form_disc():
+    # A sphere of radius r at distance D projects to a disc of radius delta r / sqrt(D^2 - r^2)
+    # (the tangent cone's half-angle), centred on the principal point.
+    r, D = 1.0, 10.0
+    K, R, C = axis_camera(D, 241, 241)
+    body = Body((Capsule("ball", np.zeros(3), np.zeros(3), r),), height=1.0)
+    sil = silhouette(body, K, R, C, 241, 241)
+    rho = K[0, 0] * r / np.sqrt(D**2 - r**2)
+    assert rho > 50
+    assert sil.sum() == pytest.approx(np.pi * rho**2, rel=0.005)
+    ys, xs = np.nonzero(sil)
+    assert xs.mean() == pytest.approx(120.0, abs=0.05)
+    assert ys.mean() == pytest.approx(120.0, abs=0.05)
+
+
+def test_the_ray_through_the_centre_meets_the_sphere_at_its_near_pole():
+    K, R, C = axis_camera(10.0, 201, 201)
+    body = Body((Ellipsoid("ball", np.zeros(3), np.eye(3), np.full(3, 1.5)),), height=1.0)
+    hits = cast_image(body, K, R, C, 201, 201)
+    centre = 100 * 201 + 100
+    assert hits.t[centre] == pytest.approx(8.5, abs=1e-9)
+    np.testing.assert_allclose(hits.normal[centre], [0.0, 0.0, 1.0], atol=1e-9)
+
+
+@pytest.mark.parametrize("angle", [0.0, 0.7])
+def test_a_capsule_across_the_view_far_away_has_the_orthographic_area(angle):
+    # Nearly orthographic (D = 400 r): area = (2 r L + pi r^2) (delta / D)^2 to within 0.5 %,
+    # whatever the capsule's turn in the picture plane.
+    r, L, D = 1.0, 6.0, 400.0
+    # An odd size puts the principal point on a pixel centre, so the edges fall between rows.
+    K, R, C = axis_camera(D, 301, 301, fov=2.0)
+    d = 0.5 * L * np.array([np.cos(angle), np.sin(angle), 0.0])
+    body = Body((Capsule("limb", -d, d, r),), height=1.0)
+    s = K[0, 0] / D
+    area = (2 * r * L + np.pi * r**2) * s**2
+    assert area > 4000
+    assert silhouette(body, K, R, C, 301, 301).sum() == pytest.approx(area, rel=0.005)
+
+
+def test_an_ellipsoid_seen_along_an_axis_far_away_has_area_pi_a_b():
+    K, R, C = axis_camera(400.0, 301, 301, fov=2.0)
+    turn = rotation(0.0, 0.0, 0.4)  # a roll about the viewing axis: still seen along one axis
+    body = Body((Ellipsoid("egg", np.zeros(3), turn, np.array([3.0, 1.6, 2.0])),), height=1.0)
+    s = K[0, 0] / 400.0
+    assert silhouette(body, K, R, C, 301, 301).sum() == pytest.approx(
+        np.pi * 3.0 * 1.6 * s**2, rel=0.005
+    )
+
+
+def test_the_screen_box_loses_no_pixel(jacks):
+    scene = make_scene(jacks, [10, 40], View(yaw_deg=30.0, fov_deg=45.0, size=(160, 200)))
+    c = scene.camera
+    for k, f in enumerate(scene.frames):
+        full = cast(pose_body(jacks, int(f)), c.C, pixel_rays(c.K, c.R, 160, 200))
+        np.testing.assert_array_equal(np.isfinite(full.t).reshape(200, 160), scene.silhouettes[k])
+
+
+@pytest.mark.parametrize("yaw", [0.0, 45.0, 90.0, 180.0])
+def test_the_joints_are_the_clip_projected_by_an_independent_look_at_camera(jacks, yaw):
+    view = View(yaw_deg=yaw, pitch_deg=15.0, fov_deg=30.0, size=(200, 240))
+    scene = make_scene(jacks, [20, 30], view)
+    pose = jacks.positions[20]
+    cam = scene.camera
+    centre = 0.5 * (pose.min(0) + pose.max(0))
+    R = look_at(cam.C, centre)
+    np.testing.assert_allclose(R, cam.R, atol=1e-12)
+    delta = 200 / (2 * np.tan(np.radians(30.0) / 2))
+    K = np.array([[delta, 0, 99.5], [0, delta, 119.5], [0, 0, 1]])
+    P = K @ np.hstack([R, -(R @ cam.C)[:, None]])
+    np.testing.assert_allclose(scene.joints, project(P, pose), atol=1e-9)
+    # The figure fills 70 % of the height, seen from the asked side: at yaw 0 the
+    # character's left hip is on the picture's right, at 180 on its left.
+    lx, rx = scene.joints[10, 0], scene.joints[13, 0]
+    if yaw == 0.0:
+        assert lx > rx
+    if yaw == 180.0:
+        assert lx < rx
+    # Every joint lies inside the body, so it projects onto the silhouette.
+    px = np.round(scene.joints).astype(int)
+    assert scene.mask[px[:, 1], px[:, 0]].all()
+
+
+def test_the_picture_is_shaded_and_textured_inside_the_mask_only(jacks):
+    scene = make_scene(jacks, [20, 25], View(size=(160, 200)))
+    again = make_scene(jacks, [20, 25], View(size=(160, 200), yaw_deg=90.0))
+    out = ~scene.mask & ~again.mask
+    np.testing.assert_array_equal(scene.picture[out], again.picture[out])  # the background
+    inside = scene.picture[scene.mask].astype(float)
+    assert inside.std(axis=0).min() > 15  # shading, colours and texture, not a flat fill
+    np.testing.assert_array_equal(scene.silhouettes[0], scene.mask)
+    assert 0.05 < scene.mask.mean() < 0.4
+
+
+def test_every_part_is_a_separate_primitive(jacks):
+    body = body_from_pose(jacks.positions[0], jacks.height(), {})
+    names = set(body.names)
+    assert {"head", "chest", "abdomen", "l_forearm", "r_thigh", "l_hand"} <= names
+    assert "l_foot" not in names  # no toes given, no feet
+
+
+def test_bad_input_is_refused(jacks):
+    with pytest.raises(InputError, match=r"pose must be a finite \(16, 3\) array"):
+        body_from_pose(np.zeros((15, 3)), 1.0)
+    with pytest.raises(InputError, match="figure height must be positive"):
+        body_from_pose(jacks.positions[0], 0.0)
+    with pytest.raises(InputError, match=r"frames must lie in 0\.\.124"):
+        make_scene(jacks, [0, 125], View())
+    with pytest.raises(InputError, match="view fov must be"):
+        View(fov_deg=0.0)
+    with pytest.raises(InputError, match="comes within a quarter of the truth camera"):
+        make_scene(jacks, [0, 1], View(fill=1.5, fov_deg=150.0))
