@@ -131,7 +131,9 @@ class EditServer(ThreadingHTTPServer):
 
     def start(self) -> threading.Thread:
         """Serve in a daemon thread (tests); stop with :meth:`stop`."""
-        thread = threading.Thread(target=self.serve_forever, name="charanim-edit", daemon=True)
+        thread = threading.Thread(
+            target=self.serve_forever, args=(0.05,), name="charanim-edit", daemon=True
+        )
         thread.start()
         return thread
 
