@@ -10,7 +10,7 @@ import threading
 
 import numpy as np
 import pytest
-from conftest import Editor, http_request
+from edit_helpers import Editor, http_request
 
 from charanim.camera import fit_camera
 from charanim.edit import MAX_BODY, EditServer
