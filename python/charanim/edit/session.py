@@ -103,6 +103,8 @@ def resolve_joints_paths(
     bundled = picture_arg in data.characters() and not Path(picture_arg).exists()
     if joints is not None:
         given = Path(joints)
+        if given.resolve() == picture.resolve():
+            raise InputError(f"--joints {given}: is the picture itself, not a joints file")
         if given.is_dir():
             raise InputError(f"--joints {given}: is a folder, not a joints file")
         read_from = given if given.exists() else None
