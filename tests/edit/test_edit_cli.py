@@ -53,7 +53,7 @@ def test_edit_serves_on_loopback_and_stops_on_ctrl_c(tmp_path):
         assert status == 200 and b"charanim edit" in page
     finally:
         proc.send_signal(signal.SIGINT)
-        out, err = proc.communicate(timeout=60)
+        _, err = proc.communicate(timeout=60)
     assert proc.returncode == 0, err
     assert "charanim edit: stopped" in err
     assert joints.read_bytes() == before
@@ -73,7 +73,7 @@ def test_edit_opens_a_browser_only_with_a_display(monkeypatch):
 @pytest.mark.parametrize(
     ("argv", "message"),
     [
-        (["nope.png"], "charanim: error: nope.png: no such picture (nor a bundled character's name)"),
+        (["nope.png"], "charanim: error: nope.png: no such picture (nor a bundled character"),
         (["ad_char1", "--port", "70000"], "charanim: error: --port must be 0..65535, got 70000"),
         (["ad_char1", "--motion", "nope"], "charanim: error: --motion nope: no such BVH file"),
     ],

@@ -4,6 +4,7 @@ and its video served, as the page does."""
 from __future__ import annotations
 
 import io
+import itertools
 import time
 
 import av
@@ -62,7 +63,7 @@ def test_preview_prepares_animates_and_serves_a_video(editor: Editor):
     assert [w, h] == final["size"] and max(w, h) <= preview.MAX_SIDE
     assert abs(w / h - 508 / 602) < 0.02
     # The character moves: frames differ, and not only by encoder noise.
-    diffs = [np.abs(a.astype(int) - b.astype(int)).mean() for a, b in zip(frames, frames[1:])]
+    diffs = [np.abs(a.astype(int) - b.astype(int)).mean() for a, b in itertools.pairwise(frames)]
     assert max(diffs) > 1.0
     first, mid = frames[0].astype(int), frames[len(frames) // 2].astype(int)
     assert np.abs(first - mid).mean() > 2.0
@@ -76,7 +77,7 @@ def test_a_failing_preview_reports_why(editor: Editor):
     state = editor.state()
     # Three active joints: preparing starts with the camera fit, which needs four.
     state["inactive"] = [n for n in state["joints"] if n not in ("pelvis", "neck", "head")]
-    status, doc, _ = editor.request("POST", "/api/preview", body=state)
+    status, _, _ = editor.request("POST", "/api/preview", body=state)
     assert status == 202
     final = _poll(editor)[-1]
     assert final["step"] == "error"

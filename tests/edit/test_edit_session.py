@@ -105,12 +105,12 @@ def test_paths_keep_a_file_of_another_format(tmp_path):
 
 def test_paths_that_would_overwrite_the_picture_or_the_bundled_data_are_refused(tmp_path):
     picture, _, _ = copy_character(tmp_path)
-    with pytest.raises(InputError, match="drawing.png: is the picture itself, not a joints"):
+    with pytest.raises(InputError, match=r"drawing.png: is the picture itself, not a joints"):
         resolve_joints_paths(str(picture), picture, str(picture))
     # ... also by another name for the same file.
     link = tmp_path / "link.joints.json"
     link.symlink_to(picture)
-    with pytest.raises(InputError, match="link.joints.json: is the picture itself"):
+    with pytest.raises(InputError, match=r"link.joints.json: is the picture itself"):
         resolve_joints_paths(str(picture), picture, str(link))
     with pytest.raises(InputError, match="is a folder, not a joints file"):
         resolve_joints_paths(str(picture), picture, str(tmp_path))
@@ -164,18 +164,18 @@ def test_joints_of_another_picture_and_bad_arguments_are_refused(tmp_path):
     doc = json.loads(joints.read_text())
     doc["image"] = {"width": 500, "height": 600}
     joints.write_text(json.dumps(doc))
-    with pytest.raises(InputError, match="placed on a 500x600 picture but .* is 508x602"):
+    with pytest.raises(InputError, match=r"placed on a 500x600 picture but .* is 508x602"):
         open_session(str(picture))
     joints.write_text("{not json")
     with pytest.raises(JointsError, match="not valid JSON"):
         open_session(str(picture))
-    with pytest.raises(InputError, match="nope.png: no such picture"):
+    with pytest.raises(InputError, match=r"nope.png: no such picture"):
         open_session(str(tmp_path / "nope.png"))
-    with pytest.raises(InputError, match="--motion x.bvh: no such BVH file nor bundled clip"):
+    with pytest.raises(InputError, match=r"--motion x.bvh: no such BVH file nor bundled clip"):
         open_session("ad_char1", motion="x.bvh", cwd=tmp_path)
-    with pytest.raises(InputError, match="--fov must be 1..170 degrees, got 0"):
+    with pytest.raises(InputError, match=r"--fov must be 1..170 degrees, got 0"):
         open_session("ad_char1", fov_deg=0.0, cwd=tmp_path)
-    with pytest.raises(InputError, match="--mask .*m.png: no such file"):
+    with pytest.raises(InputError, match=r"--mask .*m.png: no such file"):
         open_session("ad_char1", mask=str(tmp_path / "m.png"), cwd=tmp_path)
 
 
