@@ -29,18 +29,25 @@ SIZE = (200, 250)
 JACKS = Case(
     str(motion_path("jumping_jacks_cmu14")), View(yaw_deg=0.0, size=SIZE), n_frames=6, seconds=1.5
 )
+#: With its root motion: the walker comes nearer the camera, which ASAP's scaled targets
+#: follow and ARAP's rest-size triangles cannot.
 ZOMBIE = Case(
-    str(motion_path("zombie_walk_fair")), View(yaw_deg=45.0, size=SIZE), n_frames=6, seconds=1.5
+    str(motion_path("zombie_walk_fair")),
+    View(yaw_deg=45.0, size=SIZE),
+    n_frames=6,
+    seconds=1.5,
+    in_place=False,
 )
 
 #: Mean IoU floors over the frames after the start frame. Measured when written:
-#: jumping jacks from the front ASAP 0.911, ARAP 0.918, baseline 0.478; the zombie walk at
-#: 45° ASAP 0.897, ARAP 0.843, baseline 0.536.
+#: jumping jacks from the front (pelvis pinned) ASAP 0.910, ARAP 0.915, baseline 0.484; the
+#: zombie walk at 45° (root motion) ASAP 0.897, ARAP 0.843, baseline 0.536.
 ASAP_FLOOR = 0.85
 ARAP_FLOOR = 0.78
 #: ASAP must beat the do-nothing baseline by this much (measured: 0.43 and 0.36) ...
 OVER_BASELINE = 0.25
-#: ... and ARAP on the zombie walk's reaching arms, which foreshorten (measured: +0.054).
+#: ... and ARAP on the zombie walk, whose figure grows as it walks towards the camera
+#: (measured: +0.054).
 ZOMBIE_ASAP_OVER_ARAP = 0.02
 
 
@@ -84,10 +91,10 @@ def test_a_wrong_truth_scores_far_below_the_floor(measured):
     rendered = coverage(read_frames(folder / "asap"))
     frames = case.frames(motion)
     turned = View(yaw_deg=case.view.yaw_deg + 30.0, size=SIZE)
-    wrong_camera = make_scene(motion, frames, turned).silhouettes
+    wrong_camera = make_scene(motion, frames, turned, in_place=case.in_place).silhouettes
     shuffled = frames.copy()
     shuffled[1:] = frames[1:][::-1] + (frames[1] - frames[0]) // 2
-    wrong_order = make_scene(motion, shuffled, case.view).silhouettes
+    wrong_order = make_scene(motion, shuffled, case.view, in_place=case.in_place).silhouettes
     right = result.mean_iou("asap")
     for wrong in (wrong_camera, wrong_order):
         score = float(np.mean(iou(rendered, wrong)[1:]))

@@ -88,7 +88,8 @@ def test_an_ellipsoid_seen_along_an_axis_far_away_has_area_pi_a_b():
 
 
 def test_the_screen_box_loses_no_pixel(jacks):
-    scene = make_scene(jacks, [10, 40], View(yaw_deg=30.0, fov_deg=45.0, size=(160, 200)))
+    view = View(yaw_deg=30.0, fov_deg=45.0, size=(160, 200))
+    scene = make_scene(jacks, [10, 40], view, in_place=False)
     c = scene.camera
     for k, f in enumerate(scene.frames):
         full = cast(pose_body(jacks, int(f)), c.C, pixel_rays(c.K, c.R, 160, 200))
@@ -129,6 +130,18 @@ def test_the_picture_is_shaded_and_textured_inside_the_mask_only(jacks):
     assert inside.std(axis=0).min() > 15  # shading, colours and texture, not a flat fill
     np.testing.assert_array_equal(scene.silhouettes[0], scene.mask)
     assert 0.05 < scene.mask.mean() < 0.4
+
+
+def test_in_place_pins_the_pelvis_horizontally(jacks):
+    view = View(size=(160, 200))
+    pinned = make_scene(jacks, [0, 60, 120], view)
+    free = make_scene(jacks, [0, 60, 120], view, in_place=False)
+    pelvis = pinned.poses[:, 0]
+    np.testing.assert_allclose(pelvis[:, [0, 2]], np.repeat(pelvis[:1, [0, 2]], 3, axis=0))
+    np.testing.assert_allclose(pelvis[:, 1], free.poses[:, 0, 1])
+    np.testing.assert_allclose(free.poses, jacks.positions[[0, 60, 120]])
+    d = free.poses[:, :1] - pinned.poses[:, :1]
+    np.testing.assert_allclose(free.poses - pinned.poses, np.broadcast_to(d, free.poses.shape))
 
 
 def test_every_part_is_a_separate_primitive(jacks):

@@ -83,6 +83,52 @@ def rigid_baseline(mask: ArrayLike, P: ArrayLike, poses: ArrayLike) -> NDArray[n
     return out
 
 
+#: Groups of body parts the misses are attributed to (:func:`missed_by_group`).
+PART_GROUPS: dict[str, tuple[str, ...]] = {
+    "head": ("head", "neck"),
+    "trunk": ("chest", "abdomen", "l_clavicle", "r_clavicle"),
+    "arms": ("l_upper_arm", "r_upper_arm", "l_forearm", "r_forearm"),
+    "hands": ("l_hand", "r_hand"),
+    "legs": ("l_thigh", "r_thigh", "l_shin", "r_shin"),
+    "feet": ("l_foot", "r_foot"),
+}
+
+
+def missed_by_group(
+    rendered: ArrayLike, labels: ArrayLike, part_names: tuple[str, ...]
+) -> dict[str, F64]:
+    """Where a rendering falls short of the truth: per part group, the share of the frame's
+    true silhouette that belongs to the group and is not covered; and ``"extra"``, the covered
+    pixels outside the truth, as a share of the true silhouette.
+
+    Parameters
+    ----------
+    rendered : (N, H, W) bool array
+    labels : (N, H, W) int array
+        The truth's part labels (-1 outside the body).
+    part_names : tuple of str
+        Names of the label values.
+
+    Returns
+    -------
+    dict of str to (N,) float array
+        Keys: the :data:`PART_GROUPS` and ``"extra"``. The group shares and the IoU ``J``
+        are tied: with ``m`` the sum of the group shares and ``e`` the extra share,
+        ``J = (1 - m) / (1 + e)``.
+    """
+    r = np.asarray(rendered, dtype=bool)
+    lab = np.asarray(labels)
+    truth = lab >= 0
+    area = np.maximum(truth.sum(axis=(-2, -1)), 1).astype(np.float64)
+    miss = truth & ~r
+    out = {}
+    for group, names in PART_GROUPS.items():
+        ids = [i for i, n in enumerate(part_names) if n in names]
+        out[group] = (miss & np.isin(lab, ids)).sum(axis=(-2, -1)) / area
+    out["extra"] = (r & ~truth).sum(axis=(-2, -1)) / area
+    return out
+
+
 @dataclass(frozen=True)
 class CameraError:
     """How far a fitted camera and start frame are from the truth.
@@ -165,10 +211,12 @@ def camera_error(
 
 __all__ = [
     "ALPHA_THRESHOLD",
+    "PART_GROUPS",
     "CameraError",
     "camera_error",
     "coverage",
     "iou",
+    "missed_by_group",
     "pose_error",
     "rigid_baseline",
 ]

@@ -214,6 +214,13 @@ def cast_image(
     return Hits(t=t, part=part, normal=normal, point=point)
 
 
+def part_labels(
+    body: Body, K: ArrayLike, R: ArrayLike, C: ArrayLike, width: int, height: int
+) -> NDArray[np.int8]:
+    """(H, W) int8 array: the part every pixel centre's ray hits first, -1 on a miss."""
+    return cast_image(body, K, R, C, width, height).part.astype(np.int8).reshape(height, width)
+
+
 def silhouette(
     body: Body, K: ArrayLike, R: ArrayLike, C: ArrayLike, width: int, height: int
 ) -> NDArray[np.bool_]:
@@ -226,4 +233,4 @@ def silhouette(
     return (cast_image(body, K, R, C, width, height).part >= 0).reshape(height, width)
 
 
-__all__ = ["Hits", "cast", "cast_image", "pixel_rays", "screen_box", "silhouette"]
+__all__ = ["Hits", "cast", "cast_image", "part_labels", "pixel_rays", "screen_box", "silhouette"]

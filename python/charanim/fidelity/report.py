@@ -55,6 +55,10 @@ def load_results(path: str | Path) -> list[CaseResult]:
                 case=case,
                 frames=np.asarray(d["frames"], dtype=np.int64),
                 iou={k: np.asarray(x, dtype=np.float64) for k, x in d["iou"].items()},
+                missed={
+                    m: {g: np.asarray(x, dtype=np.float64) for g, x in v.items()}
+                    for m, v in d.get("missed", {}).items()
+                },
                 camera=None if d["camera"] is None else CameraError(**d["camera"]),
                 joint_noise_px=float(d["joint_noise_px"]),
                 error=d["error"],
@@ -67,12 +71,17 @@ def load_results(path: str | Path) -> list[CaseResult]:
 def _is_main(r: CaseResult) -> bool:
     v = r.case.view
     d = DEFAULT_VIEW
-    return (v.pitch_deg, v.fov_deg, v.fill, v.size) == (
-        d.pitch_deg,
-        d.fov_deg,
-        d.fill,
-        d.size,
-    ) and r.case.noise == 0.0
+    return (
+        (v.pitch_deg, v.fov_deg, v.fill, v.size)
+        == (
+            d.pitch_deg,
+            d.fov_deg,
+            d.fill,
+            d.size,
+        )
+        and r.case.noise == 0.0
+        and r.case.in_place
+    )
 
 
 def _fmt(x: float, spec: str = ".3f") -> str:
@@ -101,8 +110,10 @@ def case_table(results: Sequence[CaseResult]) -> str:
         mn = float(np.min(r.iou["asap"][1:])) if "asap" in r.iou else float("nan")
         gap = f"{s - b:+.3f}" if np.isfinite(s - b) else "–"
         note = f" ({r.error.splitlines()[-1][:60]})" if r.error else ""
+        motion = "" if c.in_place else " (root motion)"
         rows.append(
-            f"| {Path(c.clip).stem}{note} | {v.yaw_deg:g} | {v.pitch_deg:g} | {v.fov_deg:g} | "
+            f"| {Path(c.clip).stem}{motion}{note} | {v.yaw_deg:g} | {v.pitch_deg:g} | "
+            f"{v.fov_deg:g} | "
             f"{r.joint_noise_px:.1f} | {start} | {pe} | {rms} | {tp} | {rot} | {fit} | "
             f"{_fmt(a)} | {_fmt(b)} | {_fmt(s)} | {gap} | {_fmt(mn)} |"
         )
@@ -124,6 +135,8 @@ def group_table(results: Sequence[CaseResult], key: str) -> str:
         if key == "clip":
             return Path(r.case.clip).stem
         d = DEFAULT_VIEW
+        if not r.case.in_place:
+            return "root motion (no --in-place)"
         if r.case.noise:
             return f"joint noise {r.case.noise:.1%}"
         if v.pitch_deg != d.pitch_deg:
@@ -150,12 +163,41 @@ def group_table(results: Sequence[CaseResult], key: str) -> str:
     return "\n".join(lines)
 
 
+def miss_table(results: Sequence[CaseResult], key: str = "yaw") -> str:
+    """Where the error lies: per group of cases (by ``"yaw"`` or ``"clip"``), the mean share
+    of the true silhouette that ASAP (ARAP) misses in every part group, and the extra share
+    it covers outside the truth (frames after the start frame)."""
+    from charanim.fidelity.metrics import PART_GROUPS
+
+    def name(r: CaseResult) -> str:
+        return f"{r.case.view.yaw_deg:g}°" if key == "yaw" else Path(r.case.clip).stem
+
+    groups: dict[str, list[CaseResult]] = {}
+    for r in results:
+        if "asap" in r.missed and "arap" in r.missed:
+            groups.setdefault(name(r), []).append(r)
+    cols = [*PART_GROUPS, "extra"]
+    lines = [
+        f"| {key} | " + " | ".join(f"{c} ASAP (ARAP)" for c in cols) + " |",
+        "|---|" + "---|" * len(cols),
+    ]
+    for g, rs in groups.items():
+
+        def share(m: str, c: str, rs: list[CaseResult] = rs) -> float:
+            return float(np.mean([np.mean(r.missed[m][c][1:]) for r in rs]))
+
+        cells = [f"{share('asap', c):.1%} ({share('arap', c):.1%})" for c in cols]
+        lines.append(f"| {g} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
 def summary_table(results: Sequence[CaseResult]) -> str:
     """The whole report as Markdown: by yaw and by clip (the main grid), by variation (the
     focus clips), and every case."""
     main = [r for r in results if _is_main(r)]
-    focus_clips = {r.case.clip for r in results if not _is_main(r)}
-    focus = [r for r in results if r.case.clip in focus_clips]
+    root = [r for r in results if not r.case.in_place]
+    focus_clips = {r.case.clip for r in results if not _is_main(r) and r.case.in_place}
+    focus = [r for r in results if r.case.clip in focus_clips and r.case.in_place]
     failed = [r for r in results if r.error]
     parts = [
         f"{len(results)} cases, {len(failed)} refused by a command. Mean IoU over the frames "
@@ -168,7 +210,24 @@ def summary_table(results: Sequence[CaseResult]) -> str:
         "**By clip** (every yaw, default view):",
         "",
         group_table(main, "clip"),
+        "",
+        "**Where the pixels are lost** (every clip, default view): the share of the true "
+        "silhouette missed in each part group, and the extra share covered outside it "
+        "(IoU = (1 − sum of the misses) / (1 + extra)):",
+        "",
+        miss_table(main, "yaw"),
+        "",
+        miss_table(main, "clip"),
     ]
+    if root:
+        parts += [
+            "",
+            "**Root motion kept** (no `--in-place`, the truth travels too; every clip and yaw):",
+            "",
+            group_table(root, "yaw"),
+            "",
+            group_table(root, "clip"),
+        ]
     if focus:
         parts += [
             "",
@@ -356,6 +415,7 @@ __all__ = [
     "group_table",
     "iou_plot_svg",
     "load_results",
+    "miss_table",
     "overlay",
     "strip",
     "summary_table",

@@ -8,8 +8,12 @@ Every case goes through the commands a user types, in-process through
     charanim animate char/ --motion CLIP.bvh -o asap/ --frames S:E:STEP --transparent \
         --deformer asap          (and again with --deformer arap)
 
-Root motion is on (no ``--in-place``), as in the truth (:mod:`charanim.fidelity.scene`);
-the PNG folder's frame ``k`` is clip frame ``S + k STEP``. Each frame's alpha (threshold
+with ``--in-place`` (the pelvis pinned horizontally where it is in the start frame), as in
+the truth (:mod:`charanim.fidelity.scene`): the walks would leave a 320-pixel picture within
+the 2 seconds otherwise, and the IoU would measure what is left in the picture. Cases with
+``in_place=False`` keep the root motion in both (then ``anchor`` leaves the clip where it is,
+since the frames start at the character's start frame). The PNG folder's frame ``k`` is clip
+frame ``S + k STEP``. Each frame's alpha (threshold
 0.5) is compared with the exact silhouette, and so is the do-nothing baseline
 (:func:`~charanim.fidelity.metrics.rigid_baseline`, moved with the pelvis projected by the
 **truth** camera, which favours it).
@@ -35,6 +39,7 @@ from charanim.fidelity.metrics import (
     camera_error,
     coverage,
     iou,
+    missed_by_group,
     rigid_baseline,
 )
 from charanim.fidelity.scene import Scene, View, make_scene
@@ -81,6 +86,9 @@ class Case:
         last start that leaves room for the span.
     seed : int
         Seeds the joint noise.
+    in_place : bool
+        Run ``animate --in-place`` and pin the truth's pelvis likewise (default); False keeps
+        the clip's root motion in both.
     """
 
     clip: str
@@ -90,14 +98,14 @@ class Case:
     seconds: float = 2.0
     start: float = 0.3
     seed: int = 0
+    in_place: bool = True
 
     @property
     def label(self) -> str:
-        """A short name: ``clip yaw/pitch/fov noise``."""
+        """A short name: ``clip yaw/pitch/fov noise`` (and ``root`` with root motion)."""
         v = self.view
-        return (
-            f"{Path(self.clip).stem} y{v.yaw_deg:g} p{v.pitch_deg:g} f{v.fov_deg:g} n{self.noise:g}"
-        )
+        name = f"{Path(self.clip).stem} y{v.yaw_deg:g} p{v.pitch_deg:g} f{v.fov_deg:g}"
+        return f"{name} n{self.noise:g}" + ("" if self.in_place else " root")
 
     def frames(self, motion: Motion) -> NDArray[np.int64]:
         """The clip frames this case checks (``START + k STEP``)."""
@@ -127,6 +135,9 @@ class CaseResult:
     iou : dict of str to (N,) float array
         Per method of :data:`METHODS`, the silhouette IoU of every frame (frame 0 is the
         picture's own pose).
+    missed : dict of str to dict of str to (N,) float array
+        Per method, :func:`~charanim.fidelity.metrics.missed_by_group`: the share of the true
+        silhouette missed in every part group, and the extra share.
     camera : CameraError or None
     joint_noise_px : float
         RMS length of the noise vectors added to the 2D joints.
@@ -139,6 +150,7 @@ class CaseResult:
     case: Case
     frames: NDArray[np.int64]
     iou: dict[str, F64]
+    missed: dict[str, dict[str, F64]]
     camera: CameraError | None
     joint_noise_px: float
     error: str | None = None
@@ -158,6 +170,10 @@ class CaseResult:
             "case": {**asdict(self.case), "label": self.case.label},
             "frames": self.frames.tolist(),
             "iou": {k: np.round(v, 5).tolist() for k, v in self.iou.items()},
+            "missed": {
+                m: {g: np.round(v, 5).tolist() for g, v in d.items()}
+                for m, d in self.missed.items()
+            },
             "camera": None if self.camera is None else asdict(self.camera),
             "joint_noise_px": self.joint_noise_px,
             "error": self.error,
@@ -253,9 +269,10 @@ def run_case(
     motion = load_clip(case.clip)
     frames = case.frames(motion)
     if scene is None:
-        scene = make_scene(motion, frames, case.view)
+        scene = make_scene(motion, frames, case.view, in_place=case.in_place)
     joints, noise_px = noisy_joints(scene, case.noise, case.seed)
     ious: dict[str, F64] = {}
+    misses: dict[str, dict[str, F64]] = {}
     cam: CameraError | None = None
     error: str | None = None
     with contextlib.ExitStack() as stack:
@@ -266,8 +283,9 @@ def run_case(
             folder.mkdir(parents=True, exist_ok=True)
         picture, mask, jfile = write_inputs(scene, folder, joints)
         clip = clip_path(case.clip)
-        base = rigid_baseline(scene.mask, scene.camera.P, motion.positions[scene.frames])
+        base = rigid_baseline(scene.mask, scene.camera.P, scene.poses)
         ious["baseline"] = iou(base, scene.silhouettes)
+        misses["baseline"] = missed_by_group(base, scene.labels, scene.part_names)
         code, out, err = cli(["fit", picture, "--joints", jfile, "--motion", clip, "--json"])
         if code != 0:
             error = f"fit: {err.strip()}"
@@ -293,6 +311,7 @@ def run_case(
                         *("animate", char, "--motion", clip, "-o", f"{out_dir}/"),
                         *("--frames", spec, "--transparent", "--deformer", d),
                         *("--backend", backend, "-q"),
+                        *(("--in-place",) if case.in_place else ()),
                     ]
                 )
                 if code != 0:
@@ -305,10 +324,12 @@ def run_case(
                     )
                     break
                 ious[d] = iou(rendered, scene.silhouettes)
+                misses[d] = missed_by_group(rendered, scene.labels, scene.part_names)
     return CaseResult(
         case=case,
         frames=scene.frames,
         iou=ious,
+        missed=misses,
         camera=cam,
         joint_noise_px=noise_px,
         error=error,
@@ -334,12 +355,14 @@ def grid(clips: Sequence[str] = GRID_CLIPS, *, focus: Sequence[str] | None = Non
     """The full grid.
 
     Every clip is seen from every yaw of :data:`GRID_YAWS` with the default view (pitch 10°,
-    20° horizontal field of view, exact joints); the ``focus`` clips (default the first two)
-    are also seen from every yaw with one factor changed at a time: pitch -10° and 30°, a
-    45° field of view, and joint noise of 1 % and 2.5 % of the figure's height.
+    20° horizontal field of view, exact joints, pelvis pinned), and again with its root
+    motion; the ``focus`` clips (default the first two) are also seen from every yaw with one
+    factor changed at a time: pitch -10° and 30°, a 45° field of view, and joint noise of 1 %
+    and 2.5 % of the figure's height.
     """
     focus = list(clips[:2] if focus is None else focus)
     cases = [Case(c, View(yaw_deg=y)) for c in clips for y in GRID_YAWS]
+    cases += [Case(c, View(yaw_deg=y), in_place=False) for c in clips for y in GRID_YAWS]
     for c in focus:
         for y in GRID_YAWS:
             cases += [Case(c, View(yaw_deg=y, pitch_deg=p)) for p in (-10.0, 30.0)]
@@ -381,7 +404,8 @@ def run_grid(
             result = run_case(case, workdir=workdir, backend=backend)
         except InputError as exc:  # the truth itself cannot be made (e.g. a pose at the camera)
             motion = load_clip(case.clip)
-            result = CaseResult(case, case.frames(motion), {}, None, 0.0, error=f"scene: {exc}")
+            frames = case.frames(motion)
+            result = CaseResult(case, frames, {}, {}, None, 0.0, error=f"scene: {exc}")
         results.append(result)
         if on_result is not None:
             on_result(result)

@@ -9,9 +9,12 @@ casts it (:mod:`charanim.fidelity.raycast`) through a :class:`TruthCamera` into
   :func:`charanim.camera.project`);
 * the exact silhouette of every later frame the benchmark checks.
 
-Root motion: the truth shows the clip as it is, travel included -- the convention of
-``charanim animate`` without ``--in-place``, whose ``anchor`` leaves the clip in place when
-the frames start at the character's start frame.
+Root motion: by default the truth pins the pelvis horizontally at its place in the start
+frame (the clip's horizontal travel is taken out of every joint, its height kept) -- the
+convention of ``charanim animate --in-place``, which the benchmark runs with; with
+``in_place=False`` it shows the clip as it is, travel included, as ``charanim animate``
+without ``--in-place`` does (whose ``anchor`` leaves the clip where it is when the frames
+start at the character's start frame).
 """
 
 from __future__ import annotations
@@ -25,7 +28,7 @@ from charanim.camera.model import intrinsics, projection_matrix, rotation
 from charanim.camera.model import project as project_points
 from charanim.errors import InputError
 from charanim.fidelity.body import Body, body_from_pose
-from charanim.fidelity.raycast import cast_image, silhouette
+from charanim.fidelity.raycast import cast_image, part_labels
 from charanim.motion import Motion
 from charanim.skeleton import INDEX
 
@@ -141,13 +144,19 @@ def truth_camera(pose: F64, height: float, view: View) -> TruthCamera:
     )
 
 
-def _extras(motion: Motion, frame: int) -> dict[str, F64]:
-    return {k: v[frame] for k, v in motion.extras.items()}
+def travel(motion: Motion, frames: NDArray[np.int64]) -> F64:
+    """(N, 3) float array: the pelvis's horizontal displacement from ``frames[0]`` (y = 0)."""
+    pelvis = np.asarray(motion.positions[frames, INDEX["pelvis"]], dtype=np.float64)
+    shift = pelvis - pelvis[0]
+    shift[:, 1] = 0.0
+    return shift
 
 
-def pose_body(motion: Motion, frame: int) -> Body:
-    """The inflated body of clip frame ``frame``."""
-    return body_from_pose(motion.positions[frame], motion.height(), _extras(motion, frame))
+def pose_body(motion: Motion, frame: int, shift: F64 | None = None) -> Body:
+    """The inflated body of clip frame ``frame``, moved by ``shift (3,)`` (default none)."""
+    d = np.zeros(3) if shift is None else np.asarray(shift, dtype=np.float64)
+    extras = {k: v[frame] + d for k, v in motion.extras.items()}
+    return body_from_pose(motion.positions[frame] + d, motion.height(), extras)
 
 
 def _background(width: int, height: int) -> F64:
@@ -166,8 +175,9 @@ def render_picture(body: Body, camera: TruthCamera, size: tuple[int, int]):
     -------
     picture : (H, W, 3) uint8 array
         Lambert shading of every part's colour times a solid checker, over the background.
-    mask : (H, W) bool array
-        The exact silhouette (pixel centres whose ray hits the body).
+    labels : (H, W) int8 array
+        The part each pixel centre's ray hits first, -1 where it misses (the exact
+        silhouette is ``labels >= 0``).
     """
     w, h = size
     hits = cast_image(body, camera.K, camera.R, camera.C, w, h)
@@ -182,7 +192,7 @@ def render_picture(body: Body, camera: TruthCamera, size: tuple[int, int]):
         body.colours()[hits.part[hit]] * ((AMBIENT + (1.0 - AMBIENT) * lambert) * texture)[:, None]
     )
     picture = np.clip(rgb * 255.0 + 0.5, 0, 255).astype(np.uint8).reshape(h, w, 3)
-    return picture, hit.reshape(h, w)
+    return picture, hits.part.astype(np.int8).reshape(h, w)
 
 
 @dataclass(frozen=True, eq=False)
@@ -204,8 +214,15 @@ class Scene:
         The picture's exact silhouette (= ``silhouettes[0]``).
     joints : (16, 2) float array
         The start pose's exact 2D joints, :data:`charanim.skeleton.JOINTS` order.
-    silhouettes : (N, H, W) bool array
-        The exact silhouette of every frame of ``frames``.
+    poses : (N, 16, 3) float array
+        The poses shown (the clip's, pinned when ``in_place``).
+    labels : (N, H, W) int8 array
+        The part (index into ``part_names``) every pixel centre's ray hits first, -1 where
+        it misses.
+    part_names : tuple of str
+        The parts of the body (:mod:`charanim.fidelity.body`), in label order.
+    in_place : bool
+        Whether the pelvis is pinned horizontally.
     """
 
     motion: Motion
@@ -216,10 +233,20 @@ class Scene:
     picture: NDArray[np.uint8]
     mask: NDArray[np.bool_]
     joints: F64
-    silhouettes: NDArray[np.bool_]
+    poses: F64
+    labels: NDArray[np.int8]
+    part_names: tuple[str, ...]
+    in_place: bool
+
+    @property
+    def silhouettes(self) -> NDArray[np.bool_]:
+        """(N, H, W) bool array: the exact silhouette of every frame of ``frames``."""
+        return self.labels >= 0
 
 
-def make_scene(motion: Motion, frames: NDArray[np.int64] | list[int], view: View) -> Scene:
+def make_scene(
+    motion: Motion, frames: NDArray[np.int64] | list[int], view: View, *, in_place: bool = True
+) -> Scene:
     """The ground truth of ``motion`` over clip ``frames`` (the first is the picture's).
 
     Parameters
@@ -228,6 +255,8 @@ def make_scene(motion: Motion, frames: NDArray[np.int64] | list[int], view: View
     frames : (N,) int array
         Clip frame numbers, the start frame first.
     view : View
+    in_place : bool
+        Pin the pelvis horizontally where it is in the start frame (``--in-place``).
 
     Raises
     ------
@@ -242,7 +271,9 @@ def make_scene(motion: Motion, frames: NDArray[np.int64] | list[int], view: View
     start = int(idx[0])
     pose = np.asarray(motion.positions[start], dtype=np.float64)
     camera = truth_camera(pose, motion.height(), view)
-    depth = (motion.positions[idx] - camera.C) @ camera.R[2]
+    shift = -travel(motion, idx) if in_place else np.zeros((len(idx), 3))
+    poses = np.asarray(motion.positions[idx], dtype=np.float64) + shift[:, None, :]
+    depth = (poses - camera.C) @ camera.R[2]
     if depth.min() < 0.25 * camera.distance:
         k = int(np.argmax(depth.min(axis=1) < 0.25 * camera.distance))
         raise InputError(
@@ -250,9 +281,11 @@ def make_scene(motion: Motion, frames: NDArray[np.int64] | list[int], view: View
             "distance: choose other frames or a narrower field of view"
         )
     w, h = view.size
-    picture, mask = render_picture(pose_body(motion, start), camera, view.size)
-    sils = [mask] + [
-        silhouette(pose_body(motion, int(f)), camera.K, camera.R, camera.C, w, h) for f in idx[1:]
+    body = pose_body(motion, start)
+    picture, labels0 = render_picture(body, camera, view.size)
+    labels = [labels0] + [
+        part_labels(pose_body(motion, int(f), d), camera.K, camera.R, camera.C, w, h)
+        for f, d in zip(idx[1:], shift[1:], strict=True)
     ]
     return Scene(
         motion=motion,
@@ -261,9 +294,12 @@ def make_scene(motion: Motion, frames: NDArray[np.int64] | list[int], view: View
         start_frame=start,
         frames=idx,
         picture=picture,
-        mask=mask,
+        mask=labels0 >= 0,
         joints=project_points(camera.P, pose),
-        silhouettes=np.stack(sils),
+        poses=poses,
+        labels=np.stack(labels),
+        part_names=body.names,
+        in_place=bool(in_place),
     )
 
 
@@ -275,5 +311,6 @@ __all__ = [
     "make_scene",
     "pose_body",
     "render_picture",
+    "travel",
     "truth_camera",
 ]
