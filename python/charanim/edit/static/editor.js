@@ -439,6 +439,7 @@
 
   const pointers = new Map();
   let drag = null; // {kind: "joint"|"pan"|"pinch", ...}
+  let lastTap = null; // {name, time} of the last press on a joint
 
   svg.addEventListener("pointerdown", (e) => {
     if (e.button !== undefined && e.button > 1) return;
@@ -454,6 +455,17 @@
     }
     if (g && e.button !== 1) {
       const name = g.dataset.joint;
+      // A double click or double tap on a joint marks it inactive (or active again). The
+      // drawing is redrawn under the pointer, so the browser's own dblclick cannot be used.
+      const now = performance.now();
+      if (lastTap && lastTap.name === name && now - lastTap.time < 450) {
+        lastTap = null;
+        drag = null;
+        setInactive(name, !state.inactive.includes(name));
+        e.preventDefault();
+        return;
+      }
+      lastTap = { name, time: now };
       const [px, py] = toPicture(e.clientX, e.clientY);
       const [jx, jy] = state.joints[name];
       drag = { kind: "joint", name, dx: jx - px, dy: jy - py, origin: [jx, jy], before: snapshot(), moved: false };
@@ -473,6 +485,7 @@
       const [px, py] = toPicture(e.clientX, e.clientY);
       moveJoint(drag.name, px + drag.dx, py + drag.dy);
       drag.moved = true;
+      lastTap = null;
       requestRender();
     } else if (drag.kind === "pan") {
       view.x -= (e.clientX - drag.x) / view.zoom;
@@ -511,10 +524,6 @@
   svg.addEventListener("pointerup", endPointer);
   svg.addEventListener("pointercancel", endPointer);
 
-  svg.addEventListener("dblclick", (e) => {
-    const g = e.target.closest ? e.target.closest("g.joint") : null;
-    if (g) setInactive(g.dataset.joint, !state.inactive.includes(g.dataset.joint));
-  });
 
   viewport.addEventListener("wheel", (e) => {
     e.preventDefault();
@@ -758,6 +767,7 @@
       return fit && copy(fit);
     },
     toScreen,
+    toPicture,
     flush: () => (pushTimer !== null ? pushState() : pushing),
   };
 
