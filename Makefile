@@ -8,10 +8,10 @@ PIP ?= $(PY) -m pip
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  %-12s %s\n", $$1, $$2}'
 
-system-deps: ## Mesa's software Vulkan (lavapipe) so the wgpu renderer runs without a GPU (Debian, root)
-	@if command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ] && ! dpkg -s mesa-vulkan-drivers libvulkan1 >/dev/null 2>&1; then \
-		echo "installing mesa-vulkan-drivers libvulkan1"; \
-		apt-get update -qq && apt-get install -y -qq --no-install-recommends mesa-vulkan-drivers libvulkan1 >/dev/null; \
+system-deps: ## Mesa's software Vulkan (lavapipe) so the wgpu renderer runs without a GPU, and Chromium for the editor's browser tests (Debian, root)
+	@if command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ] && ! dpkg -s mesa-vulkan-drivers libvulkan1 chromium >/dev/null 2>&1; then \
+		echo "installing mesa-vulkan-drivers libvulkan1 chromium"; \
+		apt-get update -qq && apt-get install -y -qq --no-install-recommends mesa-vulkan-drivers libvulkan1 chromium >/dev/null; \
 	fi
 
 install: ## build and install charanim (Rust extension included) with its test tools
