@@ -16,8 +16,12 @@ from typing import Any, Final
 from charanim.errors import CharanimError
 from charanim.joints import Joints2D
 
-#: Seconds of the clip the preview shows (from its first frame).
+#: Seconds of the clip the preview shows (from the fitted start pose on).
 SECONDS: Final[float] = 4.0
+
+#: Seconds over which the preview eases in from the picture's pose when it cannot start at
+#: the start pose (too near the clip's end).
+BLEND_IN: Final[float] = 0.5
 
 #: The preview's longer side in pixels (smaller pictures keep their size).
 MAX_SIDE: Final[int] = 360
@@ -47,7 +51,7 @@ class PreviewJob:
     joints : Joints2D
         The joints to prepare the character from.
     motion : Motion
-        The clip (its start pose is fitted, and its first :data:`SECONDS` are shown).
+        The clip (its start pose is fitted, and :data:`SECONDS` from there are shown).
     out_dir : Path
         Folder the video is written to (the session's private temporary folder).
     mask : Path, optional
@@ -135,15 +139,21 @@ class PreviewJob:
             self._set("animate")
             motion = self._motion
             n = max(1, min(motion.n_frames, round(SECONDS * motion.fps)))
+            # From the fitted start pose on, so that the first frame is the picture itself;
+            # near the clip's end the window slides back to keep its length, and the pose
+            # eases in from the picture's instead.
+            first = max(0, min(character.start_frame, motion.n_frames - n))
+            blend = 0.0 if first == character.start_frame else BLEND_IN
             scale = min(1.0, MAX_SIDE / max(character.width, character.height))
             anim = animate(
                 character,
                 motion,
-                frames=f"0:{n}",
+                frames=f"{first}:{first + n}",
                 fps=min(FPS, motion.fps),
                 size=scale,
                 in_place=True,
                 keep_heading=True,
+                blend_in=blend,
             )
             report = write_video(self.video, anim, fps=anim.fps)
             self._set(
@@ -161,4 +171,4 @@ class PreviewJob:
             self._set("error", _error=f"internal error: {type(exc).__name__}: {exc}")
 
 
-__all__ = ["FPS", "MAX_SIDE", "SECONDS", "STEPS", "PreviewJob"]
+__all__ = ["BLEND_IN", "FPS", "MAX_SIDE", "SECONDS", "STEPS", "PreviewJob"]

@@ -199,6 +199,8 @@ class EditSession:
         The character's mask (sizes the starting skeleton; used by the preview).
     fov_deg : float, optional
         Fixed field of view at the start (None: fitted).
+    name : str, optional
+        What the page calls the picture (default: its file name).
 
     Raises
     ------
@@ -215,10 +217,12 @@ class EditSession:
         *,
         mask: Path | None = None,
         fov_deg: float | None = None,
+        name: str | None = None,
     ) -> None:
         from charanim.image import read_image, read_mask
 
         self.picture = Path(picture)
+        self.name = self.picture.name if name is None else name
         self.paths = paths
         rgba = read_image(self.picture)
         self.height, self.width = rgba.shape[:2]
@@ -339,7 +343,7 @@ class EditSession:
             saved = self._saved_joints == joints
         return {
             "picture": {
-                "name": self.picture.name,
+                "name": self.name,
                 "width": self.width,
                 "height": self.height,
                 "url": "/api/picture",
@@ -570,7 +574,16 @@ def open_session(
         raise InputError(f"--mask {mask_path}: no such file")
     if fov_deg is not None and not 1 <= fov_deg <= 170:
         raise InputError(f"--fov must be 1..170 degrees, got {fov_deg:g}")
-    session = EditSession(picture, paths, motions, selected, mask=mask_path, fov_deg=fov_deg)
+    bundled = picture_arg in data.characters() and not Path(picture_arg).exists()
+    session = EditSession(
+        picture,
+        paths,
+        motions,
+        selected,
+        mask=mask_path,
+        fov_deg=fov_deg,
+        name=f"{picture_arg} ({picture.name})" if bundled else picture.name,
+    )
     session.motion(selected)  # a clip the user named is checked now, not at the first fit
     return session
 
