@@ -24,6 +24,7 @@ def main() -> None:
     parser.add_argument("--chromium", default="/usr/bin/chromium")
     args = parser.parse_args()
     width, height = (int(v) for v in args.size.split("x"))
+    out = args.out.resolve()
 
     from playwright.sync_api import sync_playwright
 
@@ -51,11 +52,11 @@ def main() -> None:
                 )
                 page.wait_for_timeout(500)
                 page.mouse.move(5, height - 5)  # no hover highlight
-                page.screenshot(path=str(args.out))
+                page.screenshot(path=str(out))
                 browser.close()
         finally:
             server.stop()
-    print(f"wrote {args.out}")
+    print(f"wrote {out}")
 
 
 if __name__ == "__main__":
