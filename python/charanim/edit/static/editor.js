@@ -227,19 +227,42 @@
       el("circle", { r: JOINT_RADIUS * s, class: "dot", "stroke-width": 2.5 * s }, g);
       const title = el("title", {}, g);
       title.textContent = `${label(name)} (${x}, ${y})${inactive.has(name) ? " inactive" : ""}`;
-      // Side joints' labels go outward, away from the body's centre line.
-      const outward = side(name) !== "centre" && x < middle;
-      const t = el("text", {
-        x: x + (outward ? -1 : 1) * (JOINT_RADIUS + 5) * s,
-        y: y + 4.5 * s,
-        "text-anchor": outward ? "end" : "start",
-        class: `label ${side(name)}${inactive.has(name) ? " inactive" : ""}`,
-        "font-size": LABEL_SIZE * s,
-        "stroke-width": 3.5 * s,
-      }, labels);
-      t.textContent = label(name) + (inactive.has(name) ? " (off)" : "");
     }
+    placeLabels(points, inactive, middle, s, labels);
     renderTable();
+  }
+
+  // Labels go beside their joint where they cover no joint and no other label: side joints'
+  // outward first (away from the body's centre line), then inward, above, below.
+  function placeLabels(points, inactive, middle, s, parent) {
+    const size = LABEL_SIZE, gap = JOINT_RADIUS + 5;
+    const dot = JOINT_RADIUS + 3;
+    const boxes = Object.values(points).map(([x, y]) => [x / s - dot, y / s - dot, x / s + dot, y / s + dot]);
+    const overlaps = (b) => boxes.some((o) => b[0] < o[2] && o[0] < b[2] && b[1] < o[3] && o[1] < b[3]);
+    const names = Object.keys(points).sort((a, b) => (side(a) === "centre") - (side(b) === "centre"));
+    for (const name of names) {
+      const [x, y] = points[name];
+      const text = label(name) + (inactive.has(name) ? " (off)" : "");
+      const w = 0.62 * size * text.length, h = size;
+      const sx = x / s, sy = y / s; // screen units
+      const right = { x: sx + gap, y: sy + 0.35 * h, anchor: "start", box: [sx + gap, sy - h / 2, sx + gap + w, sy + h / 2] };
+      const left = { x: sx - gap, y: sy + 0.35 * h, anchor: "end", box: [sx - gap - w, sy - h / 2, sx - gap, sy + h / 2] };
+      const above = { x: sx, y: sy - gap, anchor: "middle", box: [sx - w / 2, sy - gap - h, sx + w / 2, sy - gap + 2] };
+      const below = { x: sx, y: sy + gap + h - 2, anchor: "middle", box: [sx - w / 2, sy + gap - 2, sx + w / 2, sy + gap + h] };
+      const outward = side(name) !== "centre" && x < middle;
+      const order = outward ? [left, right, above, below] : [right, left, above, below];
+      const spot = order.find((c) => !overlaps(c.box)) || order[0];
+      boxes.push(spot.box);
+      const t = el("text", {
+        x: spot.x * s,
+        y: spot.y * s,
+        "text-anchor": spot.anchor,
+        class: `label ${side(name)}${inactive.has(name) ? " inactive" : ""}`,
+        "font-size": size * s,
+        "stroke-width": 3.5 * s,
+      }, parent);
+      t.textContent = text;
+    }
   }
 
   function renderTable() {
