@@ -395,3 +395,31 @@ def test_another_clip_can_be_offered(editor: Editor, tmp_path):
     assert status == 422 and "bad.bvh" in body["error"]
     status, body, _ = editor.request("POST", "/api/motions", body={"file": "x"})
     assert status == 400 and body["error"] == 'send {"path": "CLIP.bvh"}'
+
+
+def test_a_rotated_photo_is_sent_upright(tmp_path):
+    """A JPEG whose EXIF says "rotate 90°" is shown as charanim reads it (the joints' pixels)."""
+    import io
+
+    from PIL import Image
+
+    from charanim.edit import open_session
+
+    rgb = np.zeros((40, 100, 3), dtype=np.uint8)
+    rgb[:, :50] = (255, 0, 0)
+    exif = Image.Exif()
+    exif[0x0112] = 6  # the camera was turned: display rotated 90° clockwise
+    picture = tmp_path / "turned.jpg"
+    Image.fromarray(rgb).save(picture, exif=exif.tobytes(), quality=95)
+    session = open_session(str(picture))
+    server = EditServer(session)
+    server.start()
+    try:
+        status, body, headers = http_request(server.server_address[1], "GET", "/api/picture")
+    finally:
+        server.stop()
+    assert status == 200 and headers["content-type"] == "image/png"
+    with Image.open(io.BytesIO(body)) as shown:
+        assert shown.size == (40, 100) == (session.width, session.height)
+        top, bottom = np.asarray(shown.convert("RGB"))[[5, 95], 20]
+    assert top[0] > 200 and bottom[0] < 50  # the red half is on top after the turn

@@ -261,12 +261,17 @@ class EditSession:
     # -- start ----------------------------------------------------------------------------
 
     def _encode_picture(self, rgba: np.ndarray) -> tuple[bytes, str]:
-        kind = BROWSER_PICTURES.get(self.picture.suffix.lower())
-        if kind is not None:
-            return self.picture.read_bytes(), kind
         import io
 
         from PIL import Image
+
+        kind = BROWSER_PICTURES.get(self.picture.suffix.lower())
+        with Image.open(self.picture) as img:
+            # The joints are in the upright picture's pixels (read_image applies the EXIF
+            # orientation); a rotated file is sent upright rather than trusting the browser.
+            upright = img.getexif().get(0x0112, 1) in (None, 1)
+        if kind is not None and upright:
+            return self.picture.read_bytes(), kind
 
         buf = io.BytesIO()
         Image.fromarray(rgba).save(buf, format="PNG")
@@ -508,7 +513,7 @@ class EditSession:
 
     def close(self) -> None:
         """Remove the session's temporary folder (the previews)."""
-        self.wait_preview(timeout=30)
+        self.wait_preview(timeout=5)  # a preview still running is left to its daemon thread
         shutil.rmtree(self._tmp, ignore_errors=True)
 
 
