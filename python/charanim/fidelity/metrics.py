@@ -36,6 +36,22 @@ def iou(a: ArrayLike, b: ArrayLike) -> F64:
     return np.where(union > 0, inter / np.maximum(union, 1), 1.0)
 
 
+def frame_iou(rendered: ArrayLike, truth: ArrayLike) -> F64:
+    """:func:`iou` per frame, NaN where the true silhouette is empty (the figure has left
+    the picture: the frame says nothing about the animation).
+
+    Parameters
+    ----------
+    rendered, truth : (N, H, W) bool arrays
+
+    Returns
+    -------
+    (N,) float array
+    """
+    t = np.asarray(truth, dtype=bool)
+    return np.where(t.any(axis=(-2, -1)), iou(rendered, t), np.nan)
+
+
 def coverage(frames: ArrayLike) -> NDArray[np.bool_]:
     """Rendered RGBA frames to silhouettes: alpha at or above :data:`ALPHA_THRESHOLD`.
 
@@ -112,14 +128,16 @@ def missed_by_group(
     Returns
     -------
     dict of str to (N,) float array
-        Keys: the :data:`PART_GROUPS` and ``"extra"``. The group shares and the IoU ``J``
+        Keys: the :data:`PART_GROUPS` and ``"extra"``; NaN in frames whose truth is empty.
+        The group shares and the IoU ``J``
         are tied: with ``m`` the sum of the group shares and ``e`` the extra share,
         ``J = (1 - m) / (1 + e)``.
     """
     r = np.asarray(rendered, dtype=bool)
     lab = np.asarray(labels)
     truth = lab >= 0
-    area = np.maximum(truth.sum(axis=(-2, -1)), 1).astype(np.float64)
+    area = truth.sum(axis=(-2, -1)).astype(np.float64)
+    area[area == 0] = np.nan
     miss = truth & ~r
     out = {}
     for group, names in PART_GROUPS.items():
@@ -215,6 +233,7 @@ __all__ = [
     "CameraError",
     "camera_error",
     "coverage",
+    "frame_iou",
     "iou",
     "missed_by_group",
     "pose_error",

@@ -3,6 +3,7 @@ and frame strips (PNG), written into ``docs/``."""
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import re
 import tempfile
@@ -107,7 +108,8 @@ def case_table(results: Sequence[CaseResult]) -> str:
             rms, tp = _fmt(cam.rms_px, ".2f"), _fmt(cam.truth_px, ".2f")
             rot, fit = _fmt(cam.rotation_deg, ".1f"), _fmt(cam.fov_deg, ".1f")
         a, b, s = (r.mean_iou(m) for m in METHODS)
-        mn = float(np.min(r.iou["asap"][1:])) if "asap" in r.iou else float("nan")
+        tail = r.iou["asap"][1:] if "asap" in r.iou else np.array([np.nan])
+        mn = float(np.nanmin(tail)) if np.isfinite(tail).any() else float("nan")
         gap = f"{s - b:+.3f}" if np.isfinite(s - b) else "–"
         note = f" ({r.error.splitlines()[-1][:60]})" if r.error else ""
         motion = "" if c.in_place else " (root motion)"
@@ -184,7 +186,7 @@ def miss_table(results: Sequence[CaseResult], key: str = "yaw") -> str:
     for g, rs in groups.items():
 
         def share(m: str, c: str, rs: list[CaseResult] = rs) -> float:
-            return float(np.mean([np.mean(r.missed[m][c][1:]) for r in rs]))
+            return float(np.nanmean([np.nanmean(r.missed[m][c][1:]) for r in rs]))
 
         cells = [f"{share('asap', c):.1%} ({share('arap', c):.1%})" for c in cols]
         lines.append(f"| {g} | " + " | ".join(cells) + " |")
@@ -240,14 +242,23 @@ def summary_table(results: Sequence[CaseResult]) -> str:
     return "\n".join(parts)
 
 
-def iou_plot_svg(results: Sequence[CaseResult], *, yaws: Sequence[float] = GRID_YAWS) -> str:
-    """An SVG grid of small plots, one per clip (rows) and yaw (columns) of the main grid:
-    the IoU of every method over the frames."""
-    main = [r for r in results if _is_main(r) and r.iou]
+def iou_plot_svg(
+    results: Sequence[CaseResult], *, yaws: Sequence[float] = GRID_YAWS, in_place: bool = True
+) -> str:
+    """An SVG grid of small plots, one per clip (rows) and yaw (columns) of the default view
+    (pelvis pinned, or with root motion): the IoU of every method over the frames."""
+
+    def wanted(r: CaseResult) -> bool:
+        if in_place:
+            return _is_main(r)
+        alike = dataclasses.replace(r.case, in_place=True)
+        return not r.case.in_place and _is_main(dataclasses.replace(r, case=alike))
+
+    main = [r for r in results if wanted(r) and r.iou]
     clips = list(dict.fromkeys(Path(r.case.clip).stem for r in main))
-    pw, ph, ml, mt, gap = 190, 110, 150, 40, 18
+    pw, ph, ml, mt, gap = 190, 110, 175, 40, 18
     width = ml + len(yaws) * (pw + gap) + 10
-    height = mt + len(clips) * (ph + gap) + 40
+    height = mt + len(clips) * (ph + gap) + 56
     lo = 0.0
     el = [
         f'<svg xmlns="http://www.w3.org/2000/svg" width="{width}" height="{height}" '
@@ -263,7 +274,7 @@ def iou_plot_svg(results: Sequence[CaseResult], *, yaws: Sequence[float] = GRID_
         )
     for i, clip in enumerate(clips):
         top = mt + i * (ph + gap)
-        el.append(f'<text x="{ml - 30}" y="{top + ph / 2}" text-anchor="end">{clip}</text>')
+        el.append(f'<text x="{ml - 28}" y="{top + ph / 2}" text-anchor="end">{clip}</text>')
         for j, y in enumerate(yaws):
             left = ml + j * (pw + gap)
             el.append(
@@ -291,11 +302,15 @@ def iou_plot_svg(results: Sequence[CaseResult], *, yaws: Sequence[float] = GRID_
                     continue
                 xs = left + np.arange(len(v)) / (len(v) - 1) * pw
                 ys = top + ph * (1 - (np.clip(v, lo, 1.0) - lo) / (1 - lo))
-                pts = " ".join(f"{a:.1f},{b:.1f}" for a, b in zip(xs, ys, strict=True))
-                el.append(
-                    f'<polyline points="{pts}" fill="none" stroke="{COLOURS[m]}" '
-                    'stroke-width="1.6"/>'
-                )
+                # One polyline per run of finite values: a gap where the figure has left.
+                finite = np.isfinite(ys)
+                runs = np.split(np.arange(len(ys)), np.flatnonzero(np.diff(finite)) + 1)
+                for run in (r_ for r_ in runs if finite[r_[0]]):
+                    pts = " ".join(f"{xs[i]:.1f},{ys[i]:.1f}" for i in run)
+                    el.append(
+                        f'<polyline points="{pts}" fill="none" stroke="{COLOURS[m]}" '
+                        'stroke-width="1.6"/>'
+                    )
             if r.error:
                 el.append(
                     f'<text x="{left + 6}" y="{top + ph - 6}" fill="#b00000">refused: '
@@ -304,18 +319,19 @@ def iou_plot_svg(results: Sequence[CaseResult], *, yaws: Sequence[float] = GRID_
             else:
                 txt = "  ".join(f"{m} {r.mean_iou(m):.2f}" for m in ("arap", "asap"))
                 el.append(f'<text x="{left + 6}" y="{top + ph - 6}" fill="#333333">{txt}</text>')
-    ly = height - 16
+    ly = height - 36
     for k, m in enumerate(METHODS):
-        lx = ml + k * 150
+        lx = ml + k * 190
         el.append(
             f'<line x1="{lx}" x2="{lx + 24}" y1="{ly}" y2="{ly}" stroke="{COLOURS[m]}" '
             'stroke-width="2.5"/>'
         )
         label = {"baseline": "baseline (rigid, pelvis)", "arap": "ARAP", "asap": "ASAP"}[m]
         el.append(f'<text x="{lx + 30}" y="{ly + 4}">{label}</text>')
+    motion = "pelvis pinned (--in-place)" if in_place else "root motion"
     el.append(
-        f'<text x="{ml + 3 * 150}" y="{ly + 4}" fill="#666666">silhouette IoU over the '
-        "frames (x: start frame to 2 s later)</text>"
+        f'<text x="{ml}" y="{ly + 22}" fill="#666666">silhouette IoU over the frames (x: the '
+        f"start frame to 2 s later), {motion}; gaps: the figure has left the picture</text>"
     )
     el.append("</svg>")
     return "\n".join(el) + "\n"
@@ -342,7 +358,7 @@ def strip(case: Case, folder: Path, n_columns: int = 6) -> np.ndarray:
     from charanim.prepare import over_checkerboard
 
     motion = load_clip(case.clip)
-    scene = make_scene(motion, case.frames(motion), case.view)
+    scene = make_scene(motion, case.frames(motion), case.view, in_place=case.in_place)
     run_case(case, workdir=folder, scene=scene)
     pick = np.unique(np.linspace(0, len(scene.frames) - 1, n_columns).round().astype(int))
     rows = []
@@ -366,9 +382,9 @@ def strip(case: Case, folder: Path, n_columns: int = 6) -> np.ndarray:
 #: Cases drawn as strips in the docs (name, case).
 STRIP_CASES = (
     ("jacks_front", Case("jumping_jacks_cmu14", View(yaw_deg=0.0))),
+    ("dab_front", Case("dab_fair", View(yaw_deg=0.0))),
     ("walk_side", Case("walk_cmu131_01", View(yaw_deg=90.0))),
-    ("walk_back", Case("walk_cmu131_01", View(yaw_deg=180.0))),
-    ("dab_45", Case("dab_fair", View(yaw_deg=45.0))),
+    ("zombie_45_root", Case("zombie_walk_fair", View(yaw_deg=45.0), in_place=False)),
 )
 
 
@@ -388,9 +404,10 @@ def write_docs(results: Sequence[CaseResult], docs: str | Path) -> list[Path]:
     images = docs / "images"
     images.mkdir(parents=True, exist_ok=True)
     written = []
-    svg = images / "fidelity_iou.svg"
-    svg.write_text(iou_plot_svg(results))
-    written.append(svg)
+    for name, in_place in (("fidelity_iou.svg", True), ("fidelity_iou_root.svg", False)):
+        svg = images / name
+        svg.write_text(iou_plot_svg(results, in_place=in_place))
+        written.append(svg)
     with tempfile.TemporaryDirectory(prefix="fidelity-strips-") as tmp:
         for name, case in STRIP_CASES:
             sheet = strip(case, Path(tmp) / name)

@@ -38,7 +38,7 @@ from charanim.fidelity.metrics import (
     CameraError,
     camera_error,
     coverage,
-    iou,
+    frame_iou,
     missed_by_group,
     rigid_baseline,
 )
@@ -134,7 +134,7 @@ class CaseResult:
         The clip frames compared.
     iou : dict of str to (N,) float array
         Per method of :data:`METHODS`, the silhouette IoU of every frame (frame 0 is the
-        picture's own pose).
+        picture's own pose; NaN where the truth has left the picture).
     missed : dict of str to dict of str to (N,) float array
         Per method, :func:`~charanim.fidelity.metrics.missed_by_group`: the share of the true
         silhouette missed in every part group, and the extra share.
@@ -157,28 +157,33 @@ class CaseResult:
     seconds: float = 0.0
 
     def mean_iou(self, method: str, *, skip_first: bool = True) -> float:
-        """Mean IoU of ``method`` over the frames (without the picture's own by default)."""
+        """Mean IoU of ``method`` over the frames (without the picture's own by default),
+        leaving out frames whose truth has left the picture."""
         v = self.iou.get(method)
         if v is None or len(v) == 0:
             return float("nan")
         v = v[1:] if skip_first and len(v) > 1 else v
-        return float(np.mean(v))
+        return float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
 
     def to_json(self) -> dict:
         """A JSON-serialisable dict."""
         return {
             "case": {**asdict(self.case), "label": self.case.label},
             "frames": self.frames.tolist(),
-            "iou": {k: np.round(v, 5).tolist() for k, v in self.iou.items()},
+            "iou": {k: _json_floats(v) for k, v in self.iou.items()},
             "missed": {
-                m: {g: np.round(v, 5).tolist() for g, v in d.items()}
-                for m, d in self.missed.items()
+                m: {g: _json_floats(v) for g, v in d.items()} for m, d in self.missed.items()
             },
             "camera": None if self.camera is None else asdict(self.camera),
             "joint_noise_px": self.joint_noise_px,
             "error": self.error,
             "seconds": self.seconds,
         }
+
+
+def _json_floats(v: F64) -> list[float | None]:
+    """Rounded floats for JSON, None for NaN (read back as NaN by ``np.asarray``)."""
+    return [None if not np.isfinite(x) else round(float(x), 5) for x in v]
 
 
 _MOTIONS: dict[str, Motion] = {}
@@ -284,7 +289,7 @@ def run_case(
         picture, mask, jfile = write_inputs(scene, folder, joints)
         clip = clip_path(case.clip)
         base = rigid_baseline(scene.mask, scene.camera.P, scene.poses)
-        ious["baseline"] = iou(base, scene.silhouettes)
+        ious["baseline"] = frame_iou(base, scene.silhouettes)
         misses["baseline"] = missed_by_group(base, scene.labels, scene.part_names)
         code, out, err = cli(["fit", picture, "--joints", jfile, "--motion", clip, "--json"])
         if code != 0:
@@ -323,7 +328,7 @@ def run_case(
                         scene.silhouettes.shape
                     )
                     break
-                ious[d] = iou(rendered, scene.silhouettes)
+                ious[d] = frame_iou(rendered, scene.silhouettes)
                 misses[d] = missed_by_group(rendered, scene.labels, scene.part_names)
     return CaseResult(
         case=case,
