@@ -10,7 +10,6 @@ from __future__ import annotations
 import hashlib
 import json
 import os
-import shutil
 from pathlib import Path
 
 import numpy as np
@@ -373,5 +372,5 @@ def test_the_bundled_character_by_name(browser, tmp_path, monkeypatch):
         saved.read_text()
         == Joints2D.from_json(data.character_joints("ad_char1").read_text()).to_json()
     )
-    assert shutil.disk_usage(tmp_path)  # the folder holds only that file
+    # The folder holds only that file.
     assert [q.name for q in tmp_path.iterdir()] == ["ad_char1.joints.json"]
