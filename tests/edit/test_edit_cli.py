@@ -76,12 +76,17 @@ def test_edit_opens_a_browser_only_with_a_display(monkeypatch):
         (["nope.png"], "charanim: error: nope.png: no such picture (nor a bundled character"),
         (["ad_char1", "--port", "70000"], "charanim: error: --port must be 0..65535, got 70000"),
         (["ad_char1", "--motion", "nope"], "charanim: error: --motion nope: no such BVH file"),
+        (["text.png"], "text.png: not a picture in a known format"),
+        (["ad_char1", "--joints", "text.png"], "charanim: error: text.png: not UTF-8 text"),
     ],
 )
 def test_edit_refuses_bad_arguments(capsys, tmp_path, monkeypatch, argv, message):
     monkeypatch.chdir(tmp_path)
+    (tmp_path / "text.png").write_bytes(b"\x89 not a picture \xff")
     assert main(["edit", *argv, "--no-browser"]) == 2
-    assert capsys.readouterr().err.startswith(message)
+    err = capsys.readouterr().err
+    assert err.startswith("charanim: error: ") and err.count("\n") == 1
+    assert message in err
 
 
 def test_edit_reports_a_busy_port(capsys, tmp_path, monkeypatch):

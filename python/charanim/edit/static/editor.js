@@ -728,6 +728,7 @@
       $("notice").textContent = session.notice;
     }
     const img = $("picture");
+    img.addEventListener("error", () => toast("The browser cannot show this picture.", "error"));
     img.setAttribute("href", session.picture.url);
     img.setAttribute("x", -0.5);
     img.setAttribute("y", -0.5);
