@@ -252,6 +252,21 @@ def test_zoom_pan_and_touch(page, editor: Editor):
         )
     cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
     assert _state(page)["joints"]["r_ankle"] == pytest.approx([120.0, 570.0], abs=0.6)
+    # Two fingers moving apart zoom in (a pinch), about their midpoint.
+    cx, cy = _screen(page, 254.0, 80.0)  # above the head: no joint under the fingers
+    zoom = page.text_content("#zoom-level")
+
+    def fingers(kind: str, spread: float) -> None:
+        points = [{"x": cx - spread, "y": cy, "id": 1}, {"x": cx + spread, "y": cy, "id": 2}]
+        cdp.send("Input.dispatchTouchEvent", {"type": kind, "touchPoints": points})
+
+    fingers("touchStart", 20)
+    for k in range(1, 6):
+        fingers("touchMove", 20 + 16 * k)
+    cdp.send("Input.dispatchTouchEvent", {"type": "touchEnd", "touchPoints": []})
+    assert int(page.text_content("#zoom-level").rstrip("%")) > 2 * int(zoom.rstrip("%"))
+    assert _state(page)["joints"]["r_ankle"] == pytest.approx([120.0, 570.0], abs=0.6)
+    page.click("#zoom-reset")
     # A double click marks a joint inactive and back.
     page.mouse.dblclick(*_screen(page, *before["joints"]["l_knee"]))
     assert _state(page)["inactive"] == ["l_knee"]
