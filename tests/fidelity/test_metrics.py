@@ -52,9 +52,25 @@ def test_the_misses_and_the_extra_give_back_the_iou():
     names = ("head", "l_foot", "chest", "l_hand")
     rendered = rng.random((3, 30, 30)) < 0.6
     shares = missed_by_group(rendered, labels, names)
-    m = sum(v for k, v in shares.items() if k != "extra")
+    m = sum(v for k, v in shares.items() if not k.startswith("extra"))
     np.testing.assert_allclose((1 - m) / (1 + shares["extra"]), iou(rendered, labels >= 0))
+    by_part = sum(v for k, v in shares.items() if k.startswith("extra:"))
+    np.testing.assert_allclose(by_part, shares["extra"])
     np.testing.assert_array_equal(shares["arms"], 0.0)
     truth = labels >= 0
     feet = (labels == 1) & ~rendered
     np.testing.assert_allclose(shares["feet"], feet.sum(axis=(1, 2)) / truth.sum(axis=(1, 2)))
+
+
+def test_extra_pixels_go_to_the_nearest_part():
+    labels = np.full((1, 10, 30), -1, np.int8)
+    labels[0, 2:8, 2:8] = 0  # a head on the left
+    labels[0, 2:8, 20:26] = 1  # a foot on the right
+    rendered = labels >= 0
+    rendered[0, 4, 9:12] = True  # 3 px beside the head
+    rendered[0, 4, 16:19] = True  # 3 px beside the foot ...
+    rendered[0, 0, 23] = True  # ... and 1 above it
+    shares = missed_by_group(rendered, labels, ("head", "l_foot"))
+    assert shares["extra:head"][0] == pytest.approx(3 / 72)
+    assert shares["extra:feet"][0] == pytest.approx(4 / 72)
+    assert shares["extra:arms"][0] == 0.0

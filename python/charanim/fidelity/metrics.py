@@ -113,9 +113,10 @@ PART_GROUPS: dict[str, tuple[str, ...]] = {
 def missed_by_group(
     rendered: ArrayLike, labels: ArrayLike, part_names: tuple[str, ...]
 ) -> dict[str, F64]:
-    """Where a rendering falls short of the truth: per part group, the share of the frame's
-    true silhouette that belongs to the group and is not covered; and ``"extra"``, the covered
-    pixels outside the truth, as a share of the true silhouette.
+    """Where a rendering differs from the truth, per part group: the share of the frame's
+    true silhouette that belongs to the group and is not covered, and the covered pixels
+    outside the truth whose nearest true pixel belongs to the group (``"extra:<group>"``),
+    both as shares of the true silhouette; ``"extra"`` is the sum of the latter.
 
     Parameters
     ----------
@@ -128,22 +129,33 @@ def missed_by_group(
     Returns
     -------
     dict of str to (N,) float array
-        Keys: the :data:`PART_GROUPS` and ``"extra"``; NaN in frames whose truth is empty.
-        The group shares and the IoU ``J``
-        are tied: with ``m`` the sum of the group shares and ``e`` the extra share,
-        ``J = (1 - m) / (1 + e)``.
+        Keys: the :data:`PART_GROUPS`, ``"extra:"`` + each of them, and ``"extra"``; NaN in
+        frames whose truth is empty. The shares and the IoU ``J`` are tied: with ``m`` the
+        sum of the group misses and ``e`` the extra share, ``J = (1 - m) / (1 + e)``.
     """
+    from scipy.ndimage import distance_transform_edt
+
     r = np.asarray(rendered, dtype=bool)
     lab = np.asarray(labels)
     truth = lab >= 0
     area = truth.sum(axis=(-2, -1)).astype(np.float64)
     area[area == 0] = np.nan
     miss = truth & ~r
+    extra = r & ~truth
+    # The label of the nearest true pixel, for every pixel (one distance transform a frame).
+    nearest = np.full(lab.shape, -1, dtype=np.int64)
+    for k in range(len(lab)):
+        if truth[k].any() and extra[k].any():
+            iy, ix = distance_transform_edt(~truth[k], return_distances=False, return_indices=True)
+            nearest[k] = lab[k][iy, ix]
     out = {}
     for group, names in PART_GROUPS.items():
         ids = [i for i, n in enumerate(part_names) if n in names]
         out[group] = (miss & np.isin(lab, ids)).sum(axis=(-2, -1)) / area
-    out["extra"] = (r & ~truth).sum(axis=(-2, -1)) / area
+    for group, names in PART_GROUPS.items():
+        ids = [i for i, n in enumerate(part_names) if n in names]
+        out[f"extra:{group}"] = (extra & np.isin(nearest, ids)).sum(axis=(-2, -1)) / area
+    out["extra"] = extra.sum(axis=(-2, -1)) / area
     return out
 
 

@@ -89,12 +89,23 @@ def _fmt(x: float, spec: str = ".3f") -> str:
     return "–" if x is None or not np.isfinite(x) else format(x, spec)
 
 
+def turn_deg(case: Case) -> float:
+    """How far the figure turns about the vertical over the case's frames: the largest
+    change of its facing (:func:`~charanim.fidelity.scene.facing_yaw`) from the start frame,
+    in degrees. A picture shows one side; a turn shows another, which no template has."""
+    from charanim.fidelity.scene import facing_yaw
+
+    motion = load_clip(case.clip)
+    yaw = np.unwrap([facing_yaw(motion.positions[int(f)]) for f in case.frames(motion)])
+    return float(np.degrees(np.abs(yaw - yaw[0]).max()))
+
+
 def case_table(results: Sequence[CaseResult]) -> str:
     """One Markdown row per case: camera recovery and the mean IoU of every method."""
     head = (
-        "| clip | yaw | pitch | fov | noise px | start (true → fit) | pose err | fit RMS px | "
-        "truth px | rot ° | fov fit | IoU baseline | IoU ARAP | IoU ASAP | ASAP − ARAP | "
-        "min ASAP |\n|" + "---|" * 16
+        "| clip | yaw | pitch | fov | noise px | turn ° | start (true → fit) | pose err | "
+        "fit RMS px | truth px | rot ° | fov fit | IoU baseline | IoU ARAP | IoU ASAP | "
+        "ASAP − ARAP | min ASAP |\n|" + "---|" * 17
     )
     rows = []
     for r in results:
@@ -116,7 +127,8 @@ def case_table(results: Sequence[CaseResult]) -> str:
         rows.append(
             f"| {Path(c.clip).stem}{motion}{note} | {v.yaw_deg:g} | {v.pitch_deg:g} | "
             f"{v.fov_deg:g} | "
-            f"{r.joint_noise_px:.1f} | {start} | {pe} | {rms} | {tp} | {rot} | {fit} | "
+            f"{r.joint_noise_px:.1f} | {turn_deg(c):.0f} | {start} | {pe} | {rms} | {tp} | "
+            f"{rot} | {fit} | "
             f"{_fmt(a)} | {_fmt(b)} | {_fmt(s)} | {gap} | {_fmt(mn)} |"
         )
     return head + "\n" + "\n".join(rows)
@@ -150,9 +162,11 @@ def group_table(results: Sequence[CaseResult], key: str) -> str:
     groups: dict[str, list[CaseResult]] = {}
     for r in results:
         groups.setdefault(group(r), []).append(r)
+    turn = key == "clip"
     lines = [
-        f"| {key} | cases | IoU baseline | IoU ARAP | IoU ASAP | ASAP − ARAP | ASAP wins |",
-        "|---|---|---|---|---|---|---|",
+        f"| {key} | cases | IoU baseline | IoU ARAP | IoU ASAP | ASAP − ARAP | ASAP wins |"
+        + (" max turn ° |" if turn else ""),
+        "|---|---|---|---|---|---|---|" + ("---|" if turn else ""),
     ]
     for name, rs in groups.items():
         a, b, s = (_mean(rs, m) for m in METHODS)
@@ -160,15 +174,16 @@ def group_table(results: Sequence[CaseResult], key: str) -> str:
         wins = sum(r.mean_iou("asap") > r.mean_iou("arap") for r in ok)
         lines.append(
             f"| {name} | {len(rs)} | {_fmt(a)} | {_fmt(b)} | {_fmt(s)} | {s - b:+.3f} | "
-            f"{wins}/{len(ok)} |"
+            f"{wins}/{len(ok)} |" + (f" {max(turn_deg(r.case) for r in rs):.0f} |" if turn else "")
         )
     return "\n".join(lines)
 
 
-def miss_table(results: Sequence[CaseResult], key: str = "yaw") -> str:
+def miss_table(results: Sequence[CaseResult], key: str = "yaw", what: str = "missed") -> str:
     """Where the error lies: per group of cases (by ``"yaw"`` or ``"clip"``), the mean share
-    of the true silhouette that ASAP (ARAP) misses in every part group, and the extra share
-    it covers outside the truth (frames after the start frame)."""
+    of the true silhouette that ASAP (ARAP) misses in every part group (``what="missed"``),
+    or covers outside the truth nearest to each part group (``what="extra"``; last column:
+    the total), over the frames after the start frame."""
     from charanim.fidelity.metrics import PART_GROUPS
 
     def name(r: CaseResult) -> str:
@@ -178,15 +193,21 @@ def miss_table(results: Sequence[CaseResult], key: str = "yaw") -> str:
     for r in results:
         if "asap" in r.missed and "arap" in r.missed:
             groups.setdefault(name(r), []).append(r)
-    cols = [*PART_GROUPS, "extra"]
+    if what == "missed":
+        cols = list(PART_GROUPS)
+        heads = cols
+    else:
+        cols = [f"extra:{g}" for g in PART_GROUPS] + ["extra"]
+        heads = [f"extra near {g}" for g in PART_GROUPS] + ["extra, all"]
     lines = [
-        f"| {key} | " + " | ".join(f"{c} ASAP (ARAP)" for c in cols) + " |",
+        f"| {key} | " + " | ".join(f"{h} ASAP (ARAP)" for h in heads) + " |",
         "|---|" + "---|" * len(cols),
     ]
     for g, rs in groups.items():
 
         def share(m: str, c: str, rs: list[CaseResult] = rs) -> float:
-            return float(np.nanmean([np.nanmean(r.missed[m][c][1:]) for r in rs]))
+            v = [np.nanmean(r.missed[m][c][1:]) for r in rs if c in r.missed[m]]
+            return float(np.nanmean(v)) if v else float("nan")
 
         cells = [f"{share('asap', c):.1%} ({share('arap', c):.1%})" for c in cols]
         lines.append(f"| {g} | " + " | ".join(cells) + " |")
@@ -214,12 +235,18 @@ def summary_table(results: Sequence[CaseResult]) -> str:
         group_table(main, "clip"),
         "",
         "**Where the pixels are lost** (every clip, default view): the share of the true "
-        "silhouette missed in each part group, and the extra share covered outside it "
-        "(IoU = (1 − sum of the misses) / (1 + extra)):",
+        "silhouette missed in each part group ...",
         "",
         miss_table(main, "yaw"),
         "",
         miss_table(main, "clip"),
+        "",
+        "... and the share covered outside the truth, by the part group nearest to it "
+        "(IoU = (1 − sum of the misses) / (1 + extra)):",
+        "",
+        miss_table(main, "yaw", "extra"),
+        "",
+        miss_table(main, "clip", "extra"),
     ]
     if root:
         parts += [
@@ -436,6 +463,7 @@ __all__ = [
     "overlay",
     "strip",
     "summary_table",
+    "turn_deg",
     "write_docs",
     "write_results",
 ]
