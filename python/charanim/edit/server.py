@@ -25,6 +25,7 @@ host are refused (DNS rebinding).
 
 from __future__ import annotations
 
+import functools
 import ipaddress
 import json
 import sys
@@ -125,8 +126,8 @@ class EditServer(ThreadingHTTPServer):
     @property
     def url(self) -> str:
         """The page's address, e.g. ``http://127.0.0.1:8123/``."""
-        host, port = self.server_address[:2]
-        shown = f"[{host}]" if ":" in str(host) else str(host)
+        host, port = str(self.server_address[0]), int(self.server_address[1])
+        shown = f"[{host}]" if ":" in host else host
         return f"http://{shown}:{port}/"
 
     def start(self) -> threading.Thread:
@@ -279,7 +280,7 @@ class EditHandler(BaseHTTPRequestHandler):
             "/api/preview/video": self._video,
         }
         for path in self.server.static:
-            routes[path] = lambda p=path: self._static(p)
+            routes[path] = functools.partial(self._static, path)
         return routes
 
     def _post_routes(self) -> dict[str, Callable[[], None]]:
