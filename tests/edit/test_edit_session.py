@@ -212,3 +212,20 @@ def test_parse_state_checks_every_field():
     ]:
         with pytest.raises(InputError, match=message):
             parse_state(doc, 100, 100)
+
+
+def test_a_transparent_picture_sizes_the_skeleton_by_its_alpha(tmp_path):
+    from charanim.image import write_png
+
+    rgba = np.zeros((300, 400, 4), dtype=np.uint8)
+    rgba[40:260, 250:330] = (200, 100, 50, 255)  # the figure: opaque, right of centre
+    picture = tmp_path / "cutout.png"
+    write_png(picture, rgba)
+    session = open_session(str(picture))
+    try:
+        pts = session.initial.to_array()
+    finally:
+        session.close()
+    assert pts[:, 0].min() >= 250 and pts[:, 0].max() <= 329
+    assert pts[:, 1].min() >= 40 and pts[:, 1].max() <= 259
+    assert np.ptp(pts[:, 0]) > 0.6 * 79  # as wide as the box lets it be (the arms)
