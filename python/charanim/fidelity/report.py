@@ -122,7 +122,11 @@ def case_table(results: Sequence[CaseResult]) -> str:
         tail = r.iou["asap"][1:] if "asap" in r.iou else np.array([np.nan])
         mn = float(np.nanmin(tail)) if np.isfinite(tail).any() else float("nan")
         gap = f"{s - b:+.3f}" if np.isfinite(s - b) else "–"
-        note = f" ({r.error.splitlines()[-1][:60]})" if r.error else ""
+        note = ""
+        if r.error:
+            step = r.error.split(":")[0]
+            reason = r.error.splitlines()[-1].split("error: ")[-1].split("fits these joints: ")[-1]
+            note = f" (**{step} refused**: {_md(reason[:110])})"
         motion = "" if c.in_place else " (root motion)"
         rows.append(
             f"| {Path(c.clip).stem}{motion}{note} | {v.yaw_deg:g} | {v.pitch_deg:g} | "
@@ -362,6 +366,10 @@ def iou_plot_svg(
     )
     el.append("</svg>")
     return "\n".join(el) + "\n"
+
+
+def _md(text: str) -> str:
+    return text.replace("|", "\\|")
 
 
 def _xml(text: str) -> str:
