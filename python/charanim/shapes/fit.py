@@ -39,10 +39,13 @@ from charanim.shapes.templates import (
     Template,
     build_template,
     figure_height,
+    layer_bones,
+    part_radii,
     polygon_self_intersects,
     retriangulate,
     segment_distance,
     spread_limbs,
+    uncross_bones,
 )
 from charanim.skeleton import BONES, INDEX, JOINTS
 
@@ -325,6 +328,12 @@ def snap_shape(
         T' (its mesh's vertices are T'; joint vertices exactly at ``joints``).
     retriangulated : bool
         ``False`` when the fallback kept D's mesh.
+
+    Raises
+    ------
+    GeometryError
+        D folds triangles and neither way of snapping unfolds them (the joints cannot be
+        fitted by this template).
     """
     targets, valids = _targets(template, fitted, joints, silhouette, snake)
     outlines = []
@@ -341,6 +350,16 @@ def snap_shape(
         pass
     rest, _ = _snap_by_handles(template, fitted, joints, targets, valids)
     mesh = template.mesh
+    bad = flipped_triangles(rest, mesh.triangles)
+    if bad.size:
+        # D itself folds (no template fitted these joints cleanly) and snapping could not
+        # unfold it: refuse with the layers at fault rather than build a folded mesh.
+        names = sorted({mesh.layer_names[k] for k in mesh.triangle_layer[bad]})
+        raise GeometryError(
+            f"template {template.name!r}: fitted to the joints, {bad.size} triangles of "
+            f"layer {', '.join(map(repr, names))} fold over; check the joints of that part "
+            "(two bones of one layer crossing, or a joint far from its place)"
+        )
     moved = LayeredMesh(rest, mesh.triangles, mesh.triangle_layer, layer_names=mesh.layer_names)
     return replace(template, mesh=moved, skeleton=rest[template.joint_vertex]), False
 
@@ -857,10 +876,14 @@ def _build_and_fit(choice, candidates, joints, widths=None) -> tuple[Template, F
         except (GeometryError, NumericalError) as exc:
             last_error = exc
             continue
-        if label.endswith("_spread"):
-            # Closing the armpit of a spread arm can fold a few triangles there.
-            fitted = unfold(fitted, tmpl.mesh.triangles, tmpl.handle_indices, tmpl.mesh.vertices)
         n_bad = flipped_triangles(fitted, tmpl.mesh.triangles, tmpl.mesh.vertices).size
+        if n_bad:
+            # Closing the armpit of a spread arm can fold a few triangles there; smoothing
+            # them out is kept where it folds fewer.
+            smooth = unfold(fitted, tmpl.mesh.triangles, tmpl.handle_indices, tmpl.mesh.vertices)
+            n_smooth = flipped_triangles(smooth, tmpl.mesh.triangles, tmpl.mesh.vertices).size
+            if n_smooth < n_bad:
+                fitted, n_bad = smooth, n_smooth
         if n_bad == 0:
             return tmpl, fitted, label
         if best is None or n_bad < best[0]:
@@ -929,8 +952,13 @@ def fit_shape(
     if sil is not None:
         _check_on_silhouette(j2, sil, h)
     choice = select_template(fit.R, fit.C, X, template=template)
-    candidates = [("start_pose", fit.project(X)), ("joints", j2)]
     widths = None if sil is None else measure_widths(sil, j2)
+    # Two bones of one layer crossing beside a joint (a side view's near thigh over the
+    # pelvis) would fold any mesh fitted to them: that joint moves off the other bone.
+    radii = part_radii(j2, widths)
+    r_min = min(radii["forearm"], radii["upper_arm"], radii["shin"], radii["thigh"])
+    j2 = uncross_bones(j2, layer_bones(choice.template, choice.foremost), r_min)
+    candidates = [("start_pose", fit.project(X)), ("joints", j2)]
     tmpl, fitted, built_on = _build_and_fit(choice, candidates, j2, widths)
     mesh = tmpl.mesh
     seeds = _bones_mask(j2, (hgt, wid), max(1, round(0.01 * h)))

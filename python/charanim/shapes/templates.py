@@ -55,6 +55,7 @@ __all__ = [
     "retriangulate",
     "segment_distance",
     "spread_limbs",
+    "uncross_bones",
 ]
 
 F64 = NDArray[np.float64]
@@ -128,6 +129,8 @@ _BONE_PART = {
     "knee": "thigh",
     "ankle": "shin",
 }
+_PARENT = np.array([INDEX[p] for p, _ in BONES])
+_CHILD = np.array([INDEX[c] for _, c in BONES])
 # Vertex cap per layer: a template has a few thousand; more means refinement ran away.
 _MAX_VERTICES = 30_000
 # Pixels per figure height when a layer's parts are rasterised to trace its outline.
@@ -464,6 +467,73 @@ def _inside(poly: F64, pts: F64) -> NDArray[np.bool_]:
     return ((cond & (x < xs)).sum(axis=1) % 2) == 1
 
 
+def _layer_crossings(sk: F64, layers: list[tuple[str, list[int]]]) -> list[tuple[int, int]]:
+    """Pairs of bones (indices into BONES) of one layer that cross at interior points."""
+    out = []
+    for _, bones in layers:
+        b = np.asarray(bones, dtype=np.int64)
+        a, c = sk[_PARENT[b]], sk[_CHILD[b]]
+        hit = np.triu(_cross_pairs(a, c, a, c), 1)
+        out += [(int(b[i]), int(b[j])) for i, j in zip(*np.nonzero(hit), strict=True)]
+    return out
+
+
+def uncross_bones(
+    skeleton: F64, layers: list[tuple[str, list[int]]], r_min: float, rounds: int = 8
+) -> F64:
+    """Joints nudged so that no two bones of one layer cross beside a joint.
+
+    In a side view the near thigh passes over the pelvis, a back forearm over the back
+    shoulder, a hand over the crotch: two bones of one layer cross within a limb's width
+    of one of their joints. A layer cannot be triangulated with its bones crossing, and no
+    mesh maps two uncrossed bones that close together onto crossed ones without folding, so
+    the joint nearest the other bone's line is moved across it, ``r_min / 4`` beyond, when
+    that is at most ``r_min`` (less than the limb's own half-width: the joint stays on the
+    limb in the picture) and the layers cross less after it. Bones crossing far from their
+    joints (an arm over the trunk) are left crossed.
+
+    Parameters
+    ----------
+    skeleton : (16, 2) float array
+    layers : list of (str, list of int)
+        Layers and their bones (:func:`layer_bones`).
+    r_min : float
+        The thinnest limb radius in pixels.
+    rounds : int
+
+    Returns
+    -------
+    (16, 2) float array
+        ``skeleton`` itself when no bones cross.
+    """
+    sk = np.asarray(skeleton, dtype=np.float64)
+    crossings = _layer_crossings(sk, layers)
+    margin = 0.25 * r_min
+    for _ in range(rounds):
+        if not crossings:
+            break
+        best = None
+        for i, j in crossings:
+            for moved, line in ((i, j), (j, i)):
+                c = sk[_PARENT[line]]
+                u = sk[_CHILD[line]] - c
+                n = np.array([-u[1], u[0]]) / max(float(np.linalg.norm(u)), 1e-12)
+                for e, f in ((_PARENT[moved], _CHILD[moved]), (_CHILD[moved], _PARENT[moved])):
+                    se, sf = float((sk[e] - c) @ n), float((sk[f] - c) @ n)
+                    step = abs(se) + margin
+                    if step > r_min or (best is not None and step >= best[0]):
+                        continue
+                    trial = sk.copy()
+                    trial[e] = sk[e] + (np.sign(sf) * margin - se) * n
+                    after = _layer_crossings(trial, layers)
+                    if len(after) < len(crossings):
+                        best = (step, trial, after)
+        if best is None:
+            break
+        _, sk, crossings = best
+    return sk
+
+
 def _segments_cross(a: F64, b: F64) -> bool:
     """Whether any two of the segments ``a[i] - b[i]`` cross at interior points."""
     d = b - a
@@ -494,7 +564,9 @@ def build_template(
     skeleton : (16, 2) float array
         Joints in :data:`charanim.skeleton.JOINTS` order, picture pixels; usually the
         start pose projected by the fitted camera. Joints closer than a fifth of the
-        thinnest part are first pushed apart (:func:`regularise`).
+        thinnest part are first pushed apart (:func:`regularise`), and a joint where two
+        bones of one layer cross right beside it is nudged off the other bone
+        (:func:`uncross_bones`).
     foremost : {"l", "r"}
         The character's side nearer the camera (its arm is layer 0 of ``half``/``side``).
     spacing : float, optional
@@ -521,7 +593,7 @@ def build_template(
         raise InputError(f"skeleton must be a finite ({len(JOINTS)}, 2) array, got {sk.shape}")
     radii = part_radii(sk, widths)
     r_min = min(radii["forearm"], radii["upper_arm"], radii["shin"], radii["thigh"])
-    sk = regularise(sk, 0.4 * r_min)
+    sk = uncross_bones(regularise(sk, 0.4 * r_min), layers, r_min)
     radii = part_radii(sk, widths)
     spacing = 0.5 * r_min if spacing is None else float(spacing)
     bone_spacing = 1.2 * r_min if bone_spacing is None else float(bone_spacing)
@@ -770,8 +842,8 @@ def spread_limbs(skeleton: F64, widths: dict[str, float] | None = None, margin: 
     triangulation never joins them; the ARAP fit T -> D then moves the limbs onto the
     user's joints, where they may overlap the trunk within the one layer. Each arm is
     turned about its shoulder away from the body, its elbow straightened as it goes,
-    until its capsules clear the trunk band and the head by ``margin`` of the arm's
-    radius; each leg is turned about its hip until the two legs clear each other. A limb
+    until its capsules clear the trunk band, the head and the legs by ``margin`` of the
+    arm's radius; each leg is turned about its hip until the two legs clear each other. A limb
     already clear is left as it is.
 
     Parameters
@@ -792,6 +864,10 @@ def spread_limbs(skeleton: F64, widths: dict[str, float] | None = None, margin: 
     trunk_a = sk[[INDEX["pelvis"], INDEX["spine"]]]
     trunk_b = sk[[INDEX["spine"], INDEX["neck"]]]
     head = sk[INDEX["head"]]
+    # A hand in front of the crotch or a knee raised to the side: the arm clears the
+    # legs too (the one layer cannot hold a forearm crossing a thigh).
+    legs_a = sk[[INDEX[f"{k}_{n}"] for k in "lr" for n in ("hip", "knee")]]
+    legs_b = sk[[INDEX[f"{k}_{n}"] for k in "lr" for n in ("knee", "ankle")]]
     axis = sk[INDEX["neck"]] - sk[INDEX["pelvis"]]
     axis = axis / max(float(np.linalg.norm(axis)), 1e-9)
     steps = np.linspace(0.0, 1.0, 25)
@@ -830,10 +906,16 @@ def spread_limbs(skeleton: F64, widths: dict[str, float] | None = None, margin: 
         ).reshape(4, len(steps), 2)
         d_trunk = segment_distance(probe.reshape(-1, 2), trunk_a, trunk_b).min(axis=1)
         d_head = np.linalg.norm(probe.reshape(-1, 2) - head, axis=1)
-        clear = (d_trunk > radii["torso"] + (1 + margin) * r) & (
-            d_head > radii["head"] + (1 + margin) * r
+        d_legs = segment_distance(probe.reshape(-1, 2), legs_a, legs_b).min(axis=1)
+        clear = (
+            (d_trunk > radii["torso"] + (1 + margin) * r)
+            & (d_head > radii["head"] + (1 + margin) * r)
+            & (d_legs > radii["thigh"] + (1 + margin) * r)
         )
-        ok = clear.reshape(4, len(steps)).all(axis=0)
+        shoulder = np.broadcast_to(sk[sh], elbow.shape)
+        crosses = _cross_pairs(shoulder, elbow, legs_a, legs_b).any(axis=1)
+        crosses |= _cross_pairs(elbow, wrist, legs_a, legs_b).any(axis=1)
+        ok = clear.reshape(4, len(steps)).all(axis=0) & ~crosses
         i = int(np.argmax(ok)) if ok.any() else len(steps) - 1
         sk[el], sk[wr] = elbow[i], wrist[i]
     # Legs: turn each about its hip, away from the other, until the two clear each other.
