@@ -47,10 +47,12 @@
 mod precompute;
 mod solve;
 pub(crate) mod sparse;
+mod untangle;
 
 use crate::error::{CoreError, Result};
 use faer::c64;
 use sparse::{Coupling, SpdFactor};
+pub use untangle::{UntangleOptions, UntangleStats, Untangler};
 
 /// How handle vertices constrain the deformation.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
