@@ -9,6 +9,7 @@ from numpy.typing import NDArray
 __all__ = [
     "Deformer",
     "Renderer",
+    "Untangler",
     "__version__",
     "mesh_vertex_layers",
     "triangulate",
@@ -47,6 +48,23 @@ class Deformer:
     def handle_indices(self) -> NDArray[np.int64]: ...
     @property
     def handle_weight(self) -> float | None: ...
+
+@final
+class Untangler:
+    def __new__(
+        cls,
+        rest_vertices: NDArray[np.float64],
+        triangles: NDArray[np.int64],
+        fixed: NDArray[np.int64],
+        trigger: float = 1e-3,
+        margin: float = 0.05,
+        max_sweeps: int = 60,
+    ) -> Untangler: ...
+    def apply_many(
+        self, vertices: NDArray[np.float64]
+    ) -> tuple[NDArray[np.float64], NDArray[np.int64]]: ...
+    @property
+    def n_vertices(self) -> int: ...
 
 # --- charanim.mesh (rust/charanim-py/src/triangulate.rs) ---
 

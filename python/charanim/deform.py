@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from charanim import _core
 from charanim.errors import GeometryError, InputError
 
-__all__ = ["Deformer"]
+__all__ = ["Deformer", "Untangler"]
 
 # Kept equal to the Rust core's thresholds (rust/charanim-core/src/deform/precompute.rs).
 _SLIVER = 1e-12
@@ -241,6 +241,85 @@ class Deformer:
             f"Deformer({self.n_vertices} vertices, {self.n_triangles} triangles, "
             f"{self.handle_indices.shape[0]} handles, {kind})"
         )
+
+
+class Untangler:
+    """Fold repair of deformed frames by local vertex moves (Freitag & Plassmann 2000).
+
+    ARAP and ASAP minimise a least-squares energy; where hard handles crowd (a crease at
+    the armpit, shoulders seen edge-on, a knee bent double) the minimiser turns some
+    triangles over and the renderer draws their texture twice. A triangle is *folded*
+    when its signed area, with the orientation it has in the rest mesh, is at most
+    ``trigger`` times its rest area. :meth:`apply` moves the free corners of folded
+    triangles, one vertex at a time, to the nearest position where all of that vertex's
+    triangles keep ``margin`` of their rest area; where no such position exists the
+    crowded neighbourhood is first spread out (each vertex towards the centre of its
+    star's kernel). Fixed vertices (the handles) never move and vertices away from folds
+    are returned bit for bit. Runs in Rust with the GIL released.
+
+    Parameters
+    ----------
+    rest_vertices : (V, 2) float array
+        The rest mesh; it fixes each triangle's orientation.
+    triangles : (T, 3) int array
+    fixed : (H,) int array
+        Vertices that never move (a :class:`Deformer`'s ``handle_indices``).
+    trigger, margin : float, optional
+        Folded below ``trigger`` (default ``1e-3``) of the rest area; repaired to
+        ``margin`` (default ``0.05``).
+    max_sweeps : int, optional
+        Sweeps per frame at most (default 60).
+    """
+
+    def __init__(
+        self,
+        rest_vertices: ArrayLike,
+        triangles: ArrayLike,
+        fixed: ArrayLike,
+        *,
+        trigger: float = 1e-3,
+        margin: float = 0.05,
+        max_sweeps: int = 60,
+    ) -> None:
+        rest = _floats(rest_vertices, "rest_vertices", "(V, 2)", (2,), 1, "vertex")
+        n_v = rest.shape[0]
+        tris = _indices(triangles, "triangles", "(T, 3)", 2, n_v)
+        fixed_idx = _indices(fixed, "fixed", "(H,)", 1, n_v)
+        if int(max_sweeps) < 1:
+            raise InputError(f"max_sweeps must be at least 1, got {max_sweeps}")
+        self._core = _core.Untangler(
+            rest, tris, fixed_idx, float(trigger), float(margin), int(max_sweeps)
+        )
+
+    @property
+    def n_vertices(self) -> int:
+        """Number of vertices ``V``."""
+        return self._core.n_vertices
+
+    def apply(self, vertices: ArrayLike) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
+        """Repair the folds of one frame ``(V, 2)`` or of frames ``(F, V, 2)``.
+
+        Returns
+        -------
+        vertices : float array, the input's shape
+            The repaired frame(s); the input is not modified.
+        stats : (4,) or (F, 4) int array
+            Per frame: folded triangles before, folded triangles left (0 unless a folded
+            triangle has three fixed corners or the sweeps ran out), vertex moves, sweeps.
+        """
+        arr = np.asarray(vertices)
+        single = arr.ndim == 2
+        n = self.n_vertices
+        if arr.ndim not in (2, 3) or arr.shape[-2:] != (n, 2):
+            raise InputError(
+                f"vertices must have shape (V, 2) or (F, V, 2) with V = {n}, got {arr.shape}"
+            )
+        v = _floats(arr[None] if single else arr, "vertices", "(F, V, 2)", (2,), 2, "vertex")
+        out, stats = self._core.apply_many(np.ascontiguousarray(v))
+        return (out[0], stats[0]) if single else (out, stats)
+
+    def __repr__(self) -> str:
+        return f"Untangler({self.n_vertices} vertices)"
 
 
 def _check_degenerate(rest: NDArray[np.float64], tris: NDArray[np.int64]) -> None:

@@ -3,12 +3,14 @@
 //! the GIL released on owned copies of the inputs. The public API and its validation
 //! live in `python/charanim/deform.py`.
 
-use charanim_core::deform::{checked_indices, Deformer, HandleConstraint};
+use charanim_core::deform::{
+    checked_indices, Deformer, HandleConstraint, UntangleOptions, Untangler,
+};
 use charanim_core::CoreError;
 use numpy::ndarray::{ArrayD, Dimension, IxDyn};
 use numpy::{
-    IntoPyArray, PyArray1, PyArrayDyn, PyReadonlyArray, PyReadonlyArray1, PyReadonlyArray2,
-    PyReadonlyArray3, PyReadonlyArray4, PyUntypedArrayMethods,
+    IntoPyArray, PyArray1, PyArray2, PyArrayDyn, PyReadonlyArray, PyReadonlyArray1,
+    PyReadonlyArray2, PyReadonlyArray3, PyReadonlyArray4, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
 
@@ -175,5 +177,88 @@ impl PyDeformer {
             HandleConstraint::Hard => None,
             HandleConstraint::Soft { weight } => Some(weight),
         }
+    }
+}
+
+/// Fold repair of deformed frames (see `charanim.deform.Untangler`).
+#[pyclass(frozen, name = "Untangler", module = "charanim._core")]
+pub struct PyUntangler {
+    inner: Untangler,
+}
+
+#[pymethods]
+impl PyUntangler {
+    #[new]
+    #[pyo3(signature = (rest_vertices, triangles, fixed, trigger=1e-3, margin=0.05, max_sweeps=60))]
+    fn new(
+        py: Python<'_>,
+        rest_vertices: PyReadonlyArray2<'_, f64>,
+        triangles: PyReadonlyArray2<'_, i64>,
+        fixed: PyReadonlyArray1<'_, i64>,
+        trigger: f64,
+        margin: f64,
+        max_sweeps: usize,
+    ) -> PyResult<Self> {
+        let rest = flat(&rest_vertices, "rest_vertices", "(V, 2)", &[2]);
+        let tris = flat(&triangles, "triangles", "(T, 3)", &[3]);
+        let fixed = flat(&fixed, "fixed", "(H,)", &[]);
+        let opts = UntangleOptions {
+            trigger,
+            margin,
+            max_sweeps,
+        };
+        let inner = guard(py, || {
+            let rest = points(&rest?);
+            let tris: Vec<[usize; 3]> = checked_indices(&tris?, "triangles", 3)?
+                .chunks_exact(3)
+                .map(|c| [c[0], c[1], c[2]])
+                .collect();
+            let fixed = checked_indices(&fixed?, "fixed", 1)?;
+            py.detach(|| Untangler::new(&rest, &tris, &fixed, opts))
+        })?;
+        Ok(Self { inner })
+    }
+
+    /// Repair `(F, V, 2)` frames; returns the repaired frames and `(F, 4)` int64 stats
+    /// per frame: folded before, folded after, vertex moves, sweeps.
+    #[allow(clippy::type_complexity)]
+    fn apply_many<'py>(
+        &self,
+        py: Python<'py>,
+        vertices: PyReadonlyArray3<'py, f64>,
+    ) -> PyResult<(Bound<'py, PyArrayDyn<f64>>, Bound<'py, PyArray2<i64>>)> {
+        let v = flat(&vertices, "vertices", "(F, V, 2)", &[2]);
+        let frames = vertices.shape()[0];
+        let n = self.inner.n_vertices();
+        if vertices.shape()[1] != n {
+            return Err(crate::errors::to_py(
+                py,
+                CoreError::InvalidInput(format!(
+                    "vertices must have shape (F, {n}, 2), got {:?}",
+                    vertices.shape()
+                )),
+            ));
+        }
+        let (out, stats) = guard(py, || {
+            let mut v = points(&v?);
+            let stats = py.detach(|| self.inner.apply_many(&mut v))?;
+            Ok((v, stats))
+        })?;
+        let rows: Vec<Vec<i64>> = stats
+            .iter()
+            .map(|s| {
+                [s.folded, s.remaining, s.moves, s.sweeps]
+                    .map(|x| x as i64)
+                    .to_vec()
+            })
+            .collect();
+        let table = PyArray2::from_vec2(py, &rows)
+            .map_err(|e| crate::errors::to_py(py, CoreError::Numerical(e.to_string())))?;
+        Ok((to_numpy(py, out, &[frames, n])?, table))
+    }
+
+    #[getter]
+    fn n_vertices(&self) -> usize {
+        self.inner.n_vertices()
     }
 }

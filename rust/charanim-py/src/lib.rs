@@ -14,6 +14,7 @@ mod triangulate;
 fn _core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("__version__", charanim_core::VERSION)?;
     m.add_class::<deform::PyDeformer>()?;
+    m.add_class::<deform::PyUntangler>()?;
     m.add_function(wrap_pyfunction!(triangulate::triangulate, m)?)?;
     m.add_function(wrap_pyfunction!(triangulate::triangulate_layers, m)?)?;
     m.add_function(wrap_pyfunction!(triangulate::mesh_vertex_layers, m)?)?;
