@@ -8,7 +8,9 @@ animate``.
 measures instead how well the deformed meshes hold together, ASAP against ARAP, for the
 bundled characters (prepared once with ``prepare_character`` and cached in
 ``/tmp/charanim_quality``; delete it after the shapes change) and three clips, played in
-place: the fraction of folded triangles (signed area against ``T_o``'s <= 0), which
+place: the fraction of folded triangles (signed area against ``T_o``'s <= 0) as the
+deformer leaves them (``raw%``, counted with the untangler's threshold of 1e-3 of the rest
+area) and after :class:`charanim.deform.Untangler` (``fold%``, what is drawn), which
 targets the guard kept (inflated / flat / rest triangle), the area ratio against ``T_o``
 (min, median, 99th percentile, max) and the mean edge-length distortion
 ``mean |l / l_o - 1|``. ``--strips DIR`` also writes six frames of each side by side;
@@ -182,7 +184,9 @@ def mesh_quality(anim) -> dict[str, float]:
     e = np.array([[0, 1], [1, 2], [2, 0]])
     l0 = np.linalg.norm(rest[:, e[:, 1]] - rest[:, e[:, 0]], axis=-1)
     length = np.linalg.norm(D[:, :, e[:, 1]] - D[:, :, e[:, 0]], axis=-1)
+    before = np.array([b for b, _ in anim.fold_stats.values()], dtype=np.float64)
     out = {
+        "raw": float(before.sum() / ratio.size) if len(before) else float((ratio <= 0).mean()),
         "folded": float((ratio <= 0).mean()),
         "min": float(ratio.min()),
         "median": float(np.median(ratio)),
@@ -249,7 +253,7 @@ def quality_table(args: list[str]) -> None:
     chars = [a for a in args if a in data.characters()] or QUALITY_CHARACTERS
     clips = [a for a in args if a in data.motions()] or QUALITY_CLIPS
     print(
-        f"{'character':<23} {'clip':<20} {'':4} {'fold%':>6} {'flat%':>6} {'rest%':>6} "
+        f"{'character':<23} {'clip':<20} {'':4} {'raw%':>6} {'fold%':>6} {'flat%':>6} {'rest%':>6} "
         f"{'a min':>7} {'a med':>6} {'a p99':>6} {'a max':>7} {'edge':>6}"
     )
     for name in chars:
@@ -263,7 +267,8 @@ def quality_table(args: list[str]) -> None:
                     f"{100 * q['flat']:6.1f} {100 * q['rest']:6.1f}" if "flat" in q else " " * 13
                 )
                 print(
-                    f"{name:<23} {clip:<20} {deformer:4} {100 * q['folded']:6.2f} {guard} "
+                    f"{name:<23} {clip:<20} {deformer:4} {100 * q['raw']:6.2f} "
+                    f"{100 * q['folded']:6.3f} {guard} "
                     f"{q['min']:7.2f} {q['median']:6.2f} {q['p99']:6.2f} {q['max']:7.2f} "
                     f"{q['edge']:6.3f}",
                     flush=True,

@@ -158,6 +158,7 @@ def animate(
     anchor: bool = True,
     transparent: bool = False,
     backend: str = "auto",
+    untangle: bool = True,
 ) -> Animation:
     """Animate ``character`` with ``motion`` (paper §7).
 
@@ -202,6 +203,10 @@ def animate(
     transparent : bool
         Frames without the background, alpha = coverage.
     backend : {"auto", "gpu", "cpu"}
+    untangle : bool
+        Mend the triangles that the deformer turns over where handles crowd (a crease, a
+        foreshortened limb) by local vertex moves (:class:`~charanim.deform.Untangler`);
+        default on, off shows the raw least-squares solution.
 
     Returns
     -------
@@ -267,4 +272,5 @@ def animate(
         transparent=transparent,
         backend=backend,
         source_frames=source,
+        untangle=untangle,
     )

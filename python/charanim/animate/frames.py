@@ -21,7 +21,7 @@ from numpy.typing import NDArray
 from charanim.animate.order import DepthOrder
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, guard_targets
 from charanim.character import Character
-from charanim.deform import Deformer
+from charanim.deform import Deformer, Untangler
 from charanim.errors import InputError
 from charanim.skeleton import JOINTS
 
@@ -88,6 +88,9 @@ class Animation:
         Renderer backend.
     source_frames : (F,) float array, optional
         The clip frame (possibly fractional) each output frame shows.
+    untangle : bool
+        Repair triangles the deformer turned over (:class:`~charanim.deform.Untangler`,
+        default on); the folds found and left are counted in :attr:`fold_stats`.
     """
 
     def __init__(
@@ -101,6 +104,7 @@ class Animation:
         transparent: bool = False,
         backend: str = "auto",
         source_frames: F64 | None = None,
+        untangle: bool = True,
     ) -> None:
         if deformer not in DEFORMERS:
             raise InputError(f"deformer must be one of {DEFORMERS}, got {deformer!r}")
@@ -129,8 +133,14 @@ class Animation:
         self._inflated = bool(np.any(np.asarray(c.inflation) != 0))
         start_lift = self._builder.lift(np.asarray(c.start_pose, np.float64)[None])
         self._start_depth = self._builder.depth(start_lift)[:, c.triangles].mean(axis=-1)
+        self.untangle = bool(untangle)
         self._solver: Deformer | None = None
+        self._untangler: Untangler | None = None
         self._renderer: Any = None
+        #: Per deformed frame, filled as frames are deformed: ``{output frame: (folded
+        #: before repair, folded after)}`` (triangle counts; "after" is 0 unless a fold
+        #: could not be mended locally).
+        self.fold_stats: dict[int, tuple[int, int]] = {}
 
     @property
     def n_frames(self) -> int:
@@ -182,6 +192,15 @@ class Animation:
             vertices = self._deformer().solve_many(handles, self.targets(X, lifted))
         else:
             vertices = self._deformer().solve_many(handles)
+        if self.untangle and len(vertices):
+            if self._untangler is None:
+                c = self.character
+                self._untangler = Untangler(c.start_vertices, c.triangles, c.handle_indices)
+            vertices, stats = self._untangler.apply(vertices)
+            first = int(np.arange(self.n_frames)[start:stop][0])
+            self.fold_stats.update(
+                {first + i: (int(a), int(b)) for i, (a, b) in enumerate(stats[:, :2].tolist())}
+            )
         return vertices, lifted
 
     def targets(self, poses: F64, lifted: F64 | None = None) -> F64:

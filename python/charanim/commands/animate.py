@@ -199,6 +199,7 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         anchor=not args.no_anchor,
         transparent=args.transparent,
         backend=args.backend,
+        untangle=not getattr(args, "no_untangle", False),
     )
     start = time.perf_counter()
     if args.export_rig:
@@ -266,6 +267,11 @@ def _common(p: argparse.ArgumentParser) -> None:
         choices=["asap", "arap"],
         default="asap",
         help="asap: perspective-corrected triangles (paper §7, default); arap: plain ARAP",
+    )
+    p.add_argument(
+        "--no-untangle",
+        action="store_true",
+        help="keep the triangles the deformer turns over (default: mend them locally)",
     )
     p.add_argument(
         "--blend-in", type=float, default=0.0, metavar="SECONDS", help="ease in from the picture"
