@@ -104,3 +104,17 @@ def test_limit_names_the_size(tmp_path):
         ImageError, match=r"big\.png: 300x200 = 60000 pixels is over the limit of 1000"
     ):
         image_size(p, max_pixels=1000)
+
+
+def test_a_non_picture_is_named_once(tmp_path):
+    """The error of a file that is no picture says so once, not wrapped in "corrupt"."""
+    from charanim.errors import ImageError
+    from charanim.image import read_image
+
+    p = tmp_path / "notes.png"
+    p.write_text("not a picture at all")
+    with pytest.raises(ImageError) as info:
+        read_image(p)
+    message = str(info.value)
+    assert message.count(str(p)) == 1, message
+    assert "corrupt or truncated" not in message

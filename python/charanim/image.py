@@ -86,6 +86,8 @@ def read_image(path: str | os.PathLike[str], *, max_pixels: int = MAX_PIXELS) ->
             img.load()
             upright = ImageOps.exif_transpose(img)
             rgba = np.asarray(upright.convert("RGBA"), dtype=np.uint8)
+    except ImageError:  # _open's own, already naming the problem (an InputError, a ValueError)
+        raise
     except (OSError, ValueError, SyntaxError) as exc:
         raise ImageError(f"{Path(path)}: the picture data is corrupt or truncated: {exc}") from exc
     return np.ascontiguousarray(rgba)
