@@ -3,8 +3,9 @@
 Fits a picture's joints against every frame of a 500-frame clip (the first 500 frames of
 ``walk_cmu131_01.bvh``) and compares the batched LM of :func:`charanim.camera.fit_camera` with
 a loop of ``scipy.optimize.least_squares(method="lm")`` over the frames (same residual, same
-analytic Jacobian, the same single start per frame), measured in the same run. Also timed: the
-fit without the focal prior (the paper's free ``f``).
+analytic Jacobian, the fit's yaw-0 start for every frame), measured in the same run. The fit
+also starts every frame from its pose's affine camera, so "1 yaw start" is two starts a frame.
+Also timed: the fit without the focal prior (the paper's free ``f``).
 
 Run as ``python benches/bench_camera.py [--runs N] [--scipy-runs N] [--frames N]``;
 :func:`main` returns the rows of the table for a driver. Wall-clock and CPU times are both
@@ -116,7 +117,7 @@ def main(argv: Sequence[str] = ()) -> list[dict[str, object]]:
 
     cases: list[tuple[str, Callable[[], object]]] = [
         ("scipy least_squares loop, 1 start", lambda: scipy_loop(obs, clip)),
-        ("fit_camera, 1 start", lambda: ours(yaw_starts=1, check_swap=False)),
+        ("fit_camera, 1 yaw start + affine", lambda: ours(yaw_starts=1, check_swap=False)),
         ("fit_camera, 8 yaw starts", lambda: ours(check_swap=False)),
         ("fit_camera, 8 yaw starts, no focal prior", lambda: ours(check_swap=False, focal_prior=0)),
         ("fit_camera, 8 yaw starts + swap check", lambda: ours()),

@@ -10,7 +10,11 @@ pose ``X_o``. Beyond the paper:
   centre, looking at it, and each one's distance, sideways offset and roll are then set in
   closed form so that the pose's weak-perspective projection matches the 2D joints in size
   and position (:func:`start_parameters`), which saves most of the iterations the paper's
-  fixed distance costs;
+  fixed distance costs. One more start per frame takes its rotation from the pose's best
+  affine camera (:func:`affine_rotation`): the yaw starts all look level, and a view from
+  well above or below (30° on a figure seen from the side) is so far from all of them that
+  the true frame fell behind the others after the coarse pass, while the affine start of the
+  right pose lies next to the true camera in any view;
 * all frames and starts are solved as batches (:mod:`charanim.camera.lm`) in stages that drop
   hopeless candidates early (see :func:`_solve`): a coarse pass over the most promising starts
   of every frame, a ranking of the better frames, a search of every start of the best few
@@ -73,8 +77,10 @@ RANK_TOL = {"xtol": 1e-6, "ftol": 1e-4, "gtol": 1e-6}
 REFINE_FRAMES = 4
 #: ... for this many iterations (at the loose tolerance) ...
 EXPLORE_ITERATIONS = 12
-#: ... and candidates (frame, start) that are run to full convergence.
-POLISH = 3
+#: ... and candidates (frame, start) that are run to full convergence: they run together,
+#: so a few more cost little, and neighbouring frames of a nearly still pose, which the loose
+#: tolerance ranks by how far each got along a slow valley (of the focal factor), all get there.
+POLISH = 5
 #: A step that brings a joint closer to the camera plane than this fraction of the
 #: skeleton's bounding-box diagonal is rejected.
 MIN_DEPTH = 1e-3
@@ -253,6 +259,55 @@ def _place(p0: F64, Xrel: F64, obs: F64, delta0: float, pp: tuple[float, float],
     return cost
 
 
+def affine_rotation(obs: F64, X: F64) -> F64:
+    """The rotation of every pose's best affine camera, as Euler angles (the classic
+    scaled-orthographic initialisation).
+
+    The affine camera ``M (2, 3)`` that maps the pose about its mean to the 2D joints about
+    theirs best (linear least squares) is rounded to the nearest scaled pair of orthonormal
+    rows ``s [r1; r2]`` (its polar factor ``(M Mᵀ)^(-1/2) M``, in closed form for 2 x 2),
+    completed by ``r3 = r1 x r2``. For the right pose this is the true rotation up to
+    perspective, from any side and height (the yaw starts all look level); a flat pose leaves
+    its tilt out of its plane to the least-norm solution.
+
+    Parameters
+    ----------
+    obs : (J, 2) float array
+    X : (F, J, 3) float array
+
+    Returns
+    -------
+    angles : (F, 3) float array
+        ``(α, β, γ)`` of each frame (:func:`charanim.camera.model.rotation`).
+    """
+    Xc = X - X.mean(axis=1, keepdims=True)
+    XcT = Xc.transpose(0, 2, 1)
+    A = XcT @ Xc  # (F, 3, 3)
+    B = XcT @ (obs - obs.mean(axis=0))  # (F, 3, 2)
+    # A little ridge keeps a flat (or degenerate) pose solvable.
+    ridge = 1e-9 * np.trace(A, axis1=1, axis2=2) + 1e-300
+    M = np.linalg.solve(A + ridge[:, None, None] * np.eye(3), B).transpose(0, 2, 1)  # (F, 2, 3)
+    # The nearest orthonormal rows: S⁻¹ M with S = √(M Mᵀ) = (G + √det G I) / √(tr G + 2 √det G).
+    G = M @ M.transpose(0, 2, 1)  # (F, 2, 2)
+    rdet = np.sqrt(np.maximum(G[:, 0, 0] * G[:, 1, 1] - G[:, 0, 1] ** 2, 0.0))
+    H = G + rdet[:, None, None] * np.eye(2)
+    adj = np.stack([H[:, 1, 1], -H[:, 0, 1], -H[:, 1, 0], H[:, 0, 0]], -1).reshape(-1, 2, 2)
+    det_h = H[:, 0, 0] * H[:, 1, 1] - H[:, 0, 1] * H[:, 1, 0]
+    norm = np.sqrt(np.trace(G, axis1=1, axis2=2) + 2.0 * rdet)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        rows = (norm / det_h)[:, None, None] * (adj @ M)  # (F, 2, 3), x right and y down
+    # A pose that projects to a point or a line (never the right one) keeps a level start.
+    bad = ~np.all(np.isfinite(rows), axis=(1, 2)) | (det_h <= 1e-12 * norm**4)
+    rows[bad] = [[1.0, 0.0, 0.0], [0.0, -1.0, 0.0]]
+    r3 = np.cross(rows[:, 0], rows[:, 1])  # the viewing direction, det R = +1
+    # Inverse of rotation(): R[2, 1] = -sin α, R[2] = -cos α (sin β, ., cos β),
+    # (R[0, 1], R[1, 1]) = cos α (sin γ, -cos γ).
+    alpha = np.arcsin(np.clip(-r3[:, 1], -1.0, 1.0))
+    beta = np.arctan2(-r3[:, 0], -r3[:, 2])
+    gamma = np.arctan2(rows[:, 0, 1], -rows[:, 1, 1])
+    return np.stack([alpha, beta, gamma], axis=-1)
+
+
 def start_parameters(
     obs: F64,
     X: F64,
@@ -260,13 +315,15 @@ def start_parameters(
     pp: tuple[float, float],
     yaw_starts: int,
     focal_factor: float = 1.0,
+    affine: bool = False,
 ) -> tuple[F64, F64, NDArray[np.intp], F64]:
-    """Starting cameras for every (frame, yaw) pair.
+    """Starting cameras for every (frame, start) pair.
 
     The paper (eq. 3) starts with ``R = Id`` and ``C = (0, 0, 5d)``. Here every frame gets
     ``yaw_starts`` cameras on a circle of yaws around the pose's bounding-box centre, looking
-    at it (yaw 0 is the paper's direction), with ``f = 1``; :func:`_place` then sets each
-    one's roll, distance and offset in closed form.
+    at it (yaw 0 is the paper's direction), with ``f = focal_factor``, and with ``affine`` one
+    more whose rotation is that of the pose's best affine camera (:func:`affine_rotation`);
+    :func:`_place` then sets each one's roll, distance and offset in closed form.
 
     Parameters
     ----------
@@ -277,11 +334,15 @@ def start_parameters(
     pp : (float, float)
         Principal point.
     yaw_starts : int
+    focal_factor : float
+    affine : bool
+        Add the affine start after the yaw starts of every frame.
 
     Returns
     -------
     p0 : (F * S, 7) float array
-        Start parameters, frame-major (problem ``b`` is frame ``b // S``, yaw ``b % S``).
+        Start parameters, frame-major (problem ``b`` is frame ``b // S``, start ``b % S``),
+        with ``S = yaw_starts + affine``; the affine start is the last of each frame.
     wp_cost : (F * S,) float array
         Weak-perspective cost of each start (for ranking).
     frame_of : (F * S,) int array
@@ -289,16 +350,19 @@ def start_parameters(
         Bounding-box diagonal of each problem's pose.
     """
     F = X.shape[0]
-    S = yaw_starts
+    S = yaw_starts + int(affine)
     lo, hi = X.min(axis=1), X.max(axis=1)
     diag = np.linalg.norm(hi - lo, axis=1)  # (F,)
     diag = np.where(diag > 0, diag, 1.0)
     centre = 0.5 * (lo + hi)  # bbox centre of the used joints, per frame
-    yaw = 2.0 * np.pi * np.arange(S) / S
     frame_of = np.repeat(np.arange(F), S)
+    angles = np.zeros((F, S, 3))
+    angles[:, :yaw_starts, 1] = 2.0 * np.pi * np.arange(yaw_starts) / yaw_starts
+    if affine:
+        angles[:, -1] = affine_rotation(obs, X)
     p0 = np.zeros((F * S, N_PARAMS))
     p0[:, 0] = focal_factor
-    p0[:, 2] = np.tile(yaw, F)
+    p0[:, 1:4] = angles.reshape(F * S, 3)
     p0[:, 4:7] = centre[frame_of]
     wp_cost = _place(
         p0, X[frame_of] - centre[frame_of, None], obs, focal_factor * delta0, pp, diag[frame_of]
@@ -321,10 +385,10 @@ def _solve(
     focal_prior: float = 0.0,
     coarse_starts: int = COARSE_STARTS,
 ) -> _Best:
-    """Batched LM over (frame, yaw start) pairs; ``obs (J, 2)``, ``X (F, J, 3)``.
+    """Batched LM over (frame, start) pairs; ``obs (J, 2)``, ``X (F, J, 3)``.
 
-    1. every (frame, yaw) start is completed in closed form (:func:`start_parameters`) and
-       ranked by its weak-perspective cost;
+    1. every (frame, start) pair -- ``yaw_starts`` yaws and the affine start -- is completed
+       in closed form (:func:`start_parameters`) and ranked by its weak-perspective cost;
     2. the best ``coarse_starts`` starts of every frame get ``COARSE_ITERATIONS`` iterations;
     3. the best of those per frame runs on to a loose tolerance (``RANK_TOL``), which ranks
        the frames (``frame_rms_px``);
@@ -335,7 +399,7 @@ def _solve(
     With ``exhaustive`` every (frame, start) pair runs to full convergence instead.
     """
     F = X.shape[0]
-    S = yaw_starts
+    S = yaw_starts + 1  # and the affine start
     delta0 = base_focal(width, fov0)
     pp = principal_point(width, height)
 
@@ -343,7 +407,9 @@ def _solve(
     # (see fit_camera); without it at the paper's f = 1.
     with_prior = focal_prior > 0 and not fixed_fov
     f0 = max(width, height) / width if with_prior else 1.0
-    p0, wp_cost, frame_of, diag_b = start_parameters(obs, X, delta0, pp, S, f0)
+    p0, wp_cost, frame_of, diag_b = start_parameters(
+        obs, X, delta0, pp, yaw_starts, f0, affine=True
+    )
     x_scale = np.ones((F * S, N_PARAMS))
     x_scale[:, 4:7] = diag_b[:, None]
     min_depth = MIN_DEPTH * diag_b
@@ -530,7 +596,8 @@ def fit_camera(
         Pixel distance where a robust loss turns robust (default 5 % of the diagonal of the
         2D joints' bounding box).
     yaw_starts : int
-        Starting cameras per frame, evenly spaced in yaw around the pose.
+        Starting cameras per frame, evenly spaced in yaw around the pose; every frame also
+        gets one start from its pose's best affine camera.
     check_swap : bool
         Also fit with the picture's left and right labels exchanged and report
         ``swap_suspected``.
