@@ -92,10 +92,26 @@ SUPPORTED_OUTPUTS = {
 
 _FRAME_NAME = re.compile(r"frame_\d{6}\.png\Z")
 
-# H.264 in yuv420p at a constant quality that is visually lossless for drawn characters;
-# "medium" is x264's default preset. VP9 in constant-quality mode (crf with no bitrate
-# cap), "good" deadline at cpu-used 4 (libvpx's speed/quality sweet spot), row threading.
-_H264_OPTIONS = {"crf": "18", "preset": "veryfast"}
+# H.264 in yuv420p at a constant quality that is visually lossless for drawn characters.
+# x264's preset trades encoding time for file size at that quality: "superfast" needs
+# about 0.6x the CPU time of "veryfast" for about 2x the bytes (a 508x602 drawing: 3.7 vs
+# 6.1 ms a frame, 1.5 vs 0.7 Mbit/s at 30 fps), and encoding is most of an animation's
+# time, so it is the default; pass preset="veryfast" or slower for smaller files. VP9 in
+# constant-quality mode (crf with no bitrate cap), "good" deadline at cpu-used 4
+# (libvpx's speed/quality sweet spot), row threading.
+DEFAULT_H264_PRESET = "superfast"
+H264_PRESETS = (
+    "ultrafast",
+    "superfast",
+    "veryfast",
+    "faster",
+    "fast",
+    "medium",
+    "slow",
+    "slower",
+    "veryslow",
+)
+_H264_OPTIONS = {"crf": "18", "preset": DEFAULT_H264_PRESET}
 _VP9_OPTIONS = {"crf": "30", "b": "0", "deadline": "good", "cpu-used": "4", "row-mt": "1"}
 
 
@@ -903,6 +919,7 @@ def open_writer(
     sprite_sheet: tuple[int, int | None] | None = None,
     background: tuple[int, int, int] = (0, 0, 0),
     overwrite: bool = True,
+    preset: str | None = None,
 ) -> FrameWriter:
     """Open a writer for an animation; the output's suffix picks the format.
 
@@ -924,6 +941,9 @@ def open_writer(
     overwrite : bool
         Replace an existing output (only when the new one is complete). With False an
         existing output raises.
+    preset : str, optional
+        ``.mp4`` only: the x264 preset, one of :data:`H264_PRESETS` (default
+        :data:`DEFAULT_H264_PRESET`); slower presets make smaller files of the same quality.
 
     Returns
     -------
@@ -947,8 +967,18 @@ def open_writer(
     }
     if sprite_sheet is not None and kind != ".png":
         raise InputError(f"{p}: sprite_sheet needs a .png output, not {kind}")
+    if preset is not None:
+        if kind != ".mp4":
+            raise InputError(f"{p}: preset picks the H.264 encoder's speed; it needs .mp4")
+        if preset not in H264_PRESETS:
+            raise InputError(
+                f"{p}: unknown H.264 preset {preset!r}; choose one of {', '.join(H264_PRESETS)}"
+            )
     if kind in (".mp4", ".webm"):
-        return _video_writer(p, kind, kw)
+        writer = _video_writer(p, kind, kw)
+        if preset is not None:
+            writer._options["preset"] = preset
+        return writer
     if kind == ".gif":
         return _GifWriter(p, **kw)
     if kind == ".png":
@@ -988,7 +1018,8 @@ def write_video(
         Make up to this many frames ahead in a worker thread while the encoder works
         (default 4); 0 makes them in the calling thread.
     **options
-        ``size``, ``sprite_sheet``, ``background``, ``overwrite`` of :func:`open_writer`.
+        ``size``, ``sprite_sheet``, ``background``, ``overwrite``, ``preset`` of
+        :func:`open_writer`.
 
     Returns
     -------
@@ -1072,6 +1103,8 @@ def _prefetched(frames: Iterable[np.ndarray], depth: int) -> Iterator[np.ndarray
 
 
 __all__ = [
+    "DEFAULT_H264_PRESET",
+    "H264_PRESETS",
     "MAX_FPS",
     "MAX_FRAME_SIDE",
     "MAX_GIF_FPS",

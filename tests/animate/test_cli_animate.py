@@ -207,3 +207,20 @@ def test_animate_a_bundled_picture(tmp_path, capsys):
     )
     assert code == 0, io.err
     assert len(list(out.glob("*.png"))) == 2
+
+
+def test_preset_and_no_untangle_reach_the_writer_and_the_deformer(character_dir, tmp_path, capsys):
+    folder, _ = character_dir
+    out = tmp_path / "o.mp4"
+    args = ["animate", folder, "--motion", "walk_cmu131_01", "--frames", "0:8", "-q"]
+    code, io = run([*args, "--preset", "ultrafast", "--no-untangle", "-o", out], capsys)
+    assert code == 0, io.err
+    import av
+
+    with av.open(str(out)) as c:
+        assert sum(1 for _ in c.decode(video=0)) > 0
+    with pytest.raises(SystemExit) as exit_info:
+        run([*args, "--preset", "quick", "-o", out], capsys)
+    assert exit_info.value.code == 2 and "invalid choice: 'quick'" in capsys.readouterr().err
+    code, io = run([*args, "--preset", "fast", "-o", tmp_path / "o.webm"], capsys)
+    assert code == 2 and "needs .mp4" in io.err

@@ -266,3 +266,36 @@ def test_encoders_print_nothing(tmp_path, capfd):
     write_video(tmp_path / "a.mp4", clip(64, 48), fps=24)
     write_video(tmp_path / "a.webm", clip(64, 48, transparent=True), fps=24, transparent=True)
     assert capfd.readouterr() == ("", "")
+
+
+def test_mp4_presets_trade_bytes_for_speed_at_the_same_quality(tmp_path):
+    """The x264 preset is passed through: every preset decodes to the same picture (within
+    the tolerance of the default), and the slowest makes a smaller file than the fastest on
+    a textured clip (``ultrafast`` has no CABAC, no B-frames)."""
+    rng = np.random.default_rng(3)
+    texture = rng.integers(0, 256, (96, 128, 3), dtype=np.uint8)
+    frames = []
+    for i in range(24):
+        f = np.full((96, 128, 4), 255, np.uint8)
+        f[..., :3] = np.roll(texture, 2 * i, axis=1)
+        f[20:60, 30 + i : 70 + i, :3] = SQUARE
+        frames.append(f)
+    sizes = {}
+    for preset in ("ultrafast", "veryslow"):
+        out = tmp_path / f"{preset}.mp4"
+        write_video(out, iter(frames), fps=24, preset=preset)
+        decoded = decode(out)
+        assert len(decoded) == 24
+        assert near(decoded[5][25:55, 40:70], SQUARE, 8)
+        sizes[preset] = out.stat().st_size
+    assert sizes["veryslow"] < 0.9 * sizes["ultrafast"], sizes
+
+
+def test_a_preset_is_checked(tmp_path):
+    from charanim.errors import InputError
+
+    with pytest.raises(InputError, match=r"unknown H\.264 preset 'quick'"):
+        open_writer(tmp_path / "a.mp4", fps=24, preset="quick")
+    with pytest.raises(InputError, match=r"needs \.mp4"):
+        open_writer(tmp_path / "a.webm", fps=24, preset="fast")
+    assert list(tmp_path.iterdir()) == []

@@ -18,6 +18,7 @@ import numpy as np
 
 from charanim import data
 from charanim.errors import InputError
+from charanim.video import DEFAULT_H264_PRESET, H264_PRESETS
 
 __all__ = ["add_parsers", "cmd_animate", "cmd_demo", "parse_grid"]
 
@@ -122,6 +123,8 @@ def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> 
     options: dict[str, Any] = {}
     if sheet is not None:
         options["sprite_sheet"] = sheet
+    if getattr(args, "preset", None) is not None:
+        options["preset"] = args.preset
     return write_video(
         out,
         _progress(anim, anim.n_frames, args.quiet),
@@ -267,6 +270,12 @@ def _common(p: argparse.ArgumentParser) -> None:
         choices=["asap", "arap"],
         default="asap",
         help="asap: perspective-corrected triangles (paper §7, default); arap: plain ARAP",
+    )
+    p.add_argument(
+        "--preset",
+        choices=H264_PRESETS,
+        help=f"x264 preset of an .mp4 (default {DEFAULT_H264_PRESET}; slower ones make "
+        "smaller files of the same quality)",
     )
     p.add_argument(
         "--no-untangle",
