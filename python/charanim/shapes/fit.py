@@ -356,8 +356,8 @@ def snap_shape(
         # unfold it: refuse with the layers at fault rather than build a folded mesh.
         names = sorted({mesh.layer_names[k] for k in mesh.triangle_layer[bad]})
         raise GeometryError(
-            f"template {template.name!r}: fitted to the joints, {bad.size} triangles of "
-            f"layer {', '.join(map(repr, names))} fold over; check the joints of that part "
+            f"template {template.name!r}: fitted to the joints, {bad.size} triangles fold "
+            f"over (layers {', '.join(map(repr, names))}); check the joints of those parts "
             "(two bones of one layer crossing, or a joint far from its place)"
         )
     moved = LayeredMesh(rest, mesh.triangles, mesh.triangle_layer, layer_names=mesh.layer_names)

@@ -31,7 +31,7 @@ rounded end overlaps the body and hides the seam (see ``docs/templates.md``).
 from __future__ import annotations
 
 import itertools
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Final
 
 import cv2
@@ -133,6 +133,10 @@ _PARENT = np.array([INDEX[p] for p, _ in BONES])
 _CHILD = np.array([INDEX[c] for _, c in BONES])
 # Vertex cap per layer: a template has a few thousand; more means refinement ran away.
 _MAX_VERTICES = 30_000
+# Triangulation attempts (nudged outlines, finer refinement) before a template is refused.
+_TRIANGULATION_TRIES = 5
+# The outline nudge of a retried triangulation, in pixels.
+_NUDGE = 1e-3
 # Pixels per figure height when a layer's parts are rasterised to trace its outline.
 _RASTER = 700.0
 
@@ -690,12 +694,25 @@ def _assemble(
     """Triangulate and stitch the layers and index the joints, bone vertices, outlines."""
     bv_bone_a, bv_t_a = bv
     body = next(i for i, (n, _) in enumerate(layers) if n == "body")
-    for _ in range(4):
-        tri = triangulate_layers(
-            mesh_layers, min_angle_deg=25.0, max_area=max_area, max_vertices=_MAX_VERTICES
-        )
+    tries = list(mesh_layers)
+    failure = "has degenerate triangles"
+    for attempt in range(_TRIANGULATION_TRIES):
+        if attempt:
+            # Refinement can run away (or leave a zero-area triangle) on one exact input
+            # although the outline is well shaped (the dab's raised back arm seen from the
+            # side); outlines moved by a thousandth of a pixel triangulate normally.
+            shift = _NUDGE * attempt * np.array([1.0, 0.618])
+            tries = [replace(lay, outline=np.asarray(lay.outline) + shift) for lay in mesh_layers]
+        try:
+            tri = triangulate_layers(
+                tries, min_angle_deg=25.0, max_area=max_area, max_vertices=_MAX_VERTICES
+            )
+        except GeometryError as exc:
+            failure = f"failed ({exc})"
+            continue
         if not tri.refinement_complete:
-            raise GeometryError(f"template {name!r}: the triangulation did not complete")
+            failure = "did not complete"
+            continue
         # A sliver the deformer would refuse (points nearly on a bone): refine differently.
         p = tri.mesh.vertices[tri.mesh.triangles]
         e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
@@ -703,9 +720,10 @@ def _assemble(
         longest2 = ((p - np.roll(p, -1, axis=1)) ** 2).sum(axis=2).max(axis=1)
         if (cross > 1e-9 * longest2).all():
             break
+        failure = "has degenerate triangles"
         max_area *= 0.83
     else:
-        raise GeometryError(f"template {name!r}: the triangulation has degenerate triangles")
+        raise GeometryError(f"template {name!r}: the triangulation {failure}")
     mesh = tri.mesh
     joint_vertex = np.full(len(JOINTS), -1, dtype=np.int64)
     bone_vertex = np.full(len(bv_bone_a), -1, dtype=np.int64)
