@@ -210,39 +210,73 @@ class _Best:
     frame_sq: F64  # (F,)
 
 
-def _place(p0: F64, Xrel: F64, obs: F64, delta0: float, pp: tuple[float, float], diag: F64) -> F64:
-    """Complete each start camera in closed form: keep its yaw, and choose the roll about its
-    viewing axis (within ±45°), its distance and its sideways offset so that the pose, seen
-    under weak perspective, matches the 2D joints best (a 2D similarity fit).
+def _moments(obs: F64, X: F64) -> tuple[F64, F64, F64]:
+    """The pose moments the closed-form starts need, so that no (start, joint) array is built.
+
+    Returns
+    -------
+    mean : (F, 3) float array
+        Each pose's mean joint.
+    scatter : (F, 3, 3) float array
+        ``Σ_j x_j x_jᵀ`` of the joints about the mean.
+    cross : (F, 3, 2) float array
+        ``Σ_j x_j o_jᵀ`` with the 2D joints ``o_j`` about their mean.
+    """
+    mean = X.mean(axis=1)
+    XcT = (X - mean[:, None]).transpose(0, 2, 1)
+    return mean, XcT @ XcT.transpose(0, 2, 1), XcT @ (obs - obs.mean(axis=0))
+
+
+def _place(
+    p0: F64,
+    rel_mean: F64,
+    scatter: F64,
+    cross: F64,
+    obs: F64,
+    delta0: float,
+    pp: tuple[float, float],
+    diag: F64,
+) -> F64:
+    """Complete each start camera in closed form: keep its yaw and tilt, and choose the roll
+    about its viewing axis (within ±45°), its distance and its sideways offset so that the
+    pose, seen under weak perspective, matches the 2D joints best (a 2D similarity fit).
+
+    The fit needs only the moments of each start's camera-frame ``x, y`` about their mean,
+    which follow from the pose's (:func:`_moments`) and the start's rotation.
 
     Parameters
     ----------
-    p0 : (B, 7) float array
-        Start parameters with ``f`` and the angles set and ``C`` at the pose's centre; updated
-        in place (``γ`` and ``C``).
-    Xrel : (B, J, 3) float array
-        The pose of each start about its centre.
+    p0 : (F * S, 7) float array
+        Start parameters, frame-major, with ``f`` and the angles set and ``C`` at the pose's
+        centre; updated in place (``γ`` and ``C``).
+    rel_mean : (F, 3) float array
+        Each pose's mean joint about its centre.
+    scatter : (F, 3, 3) float array
+    cross : (F, 3, 2) float array
+        The pose's moments (:func:`_moments`).
     obs : (J, 2) float array
-    diag : (B,) float array
+    diag : (F,) float array
         Bounding-box diagonal of each pose; the camera stays at least this far away.
 
     Returns
     -------
-    cost : (B,) float array
+    cost : (F * S,) float array
         Squared pixel residual of the weak-perspective fit, used to rank the starts.
     """
+    F = len(rel_mean)
     R = rotation(p0[:, 1], p0[:, 2], p0[:, 3])
-    q = (Xrel @ R.transpose(0, 2, 1))[..., :2]  # (B, J, 2) camera-frame x, y about the centre
-    qm = q.mean(axis=1)
-    qc = q - qm[:, None]
+    R2 = R[:, :2].reshape(F, -1, 2, 3)  # camera-frame x and y rows
+    qm = (R2 @ rel_mean[:, None, :, None])[..., 0].reshape(-1, 2)  # (B, 2) mean of the x, y
+    # Σ_j |q_j - q̄|², Σ_j (q_j - q̄)·o_j and Σ_j (q_j - q̄) x o_j (o about its mean).
+    qq = np.sum((R2 @ scatter[:, None]) * R2, axis=(2, 3)).ravel()
+    qo = R2 @ cross[:, None]  # (F, S, 2, 2): [k, l] = Σ_j (q_j)_k (o_j)_l
+    qq = np.maximum(qq, 1e-300)  # > 0 even for a degenerate view
     om = obs.mean(axis=0)
     oc = obs - om
-    qq = np.maximum(np.einsum("bjk,bjk->b", qc, qc), 1e-300)  # > 0 even for a degenerate view
     oo = float(np.sum(oc * oc))
     # Best complex scale k = s e^{iφ} mapping qc to oc (y down, so φ turns x towards y).
-    kr = np.einsum("bjk,jk->b", qc, oc) / qq
-    ki = np.einsum("bj,j->b", qc[..., 0], oc[:, 1]) - np.einsum("bj,j->b", qc[..., 1], oc[:, 0])
-    ki = ki / qq
+    kr = (qo[..., 0, 0] + qo[..., 1, 1]).ravel() / qq
+    ki = (qo[..., 0, 1] - qo[..., 1, 0]).ravel() / qq
     phi = np.clip(np.arctan2(ki, kr), -np.pi / 4, np.pi / 4)
     s = np.cos(phi) * kr + np.sin(phi) * ki  # best scale at the clipped angle
     s_abs = np.sqrt(oo / qq)
@@ -252,7 +286,7 @@ def _place(p0: F64, Xrel: F64, obs: F64, delta0: float, pp: tuple[float, float],
     cph, sph = np.cos(phi), np.sin(phi)
     t = om - s[:, None] * np.stack([cph * qm[:, 0] - sph * qm[:, 1],
                                     sph * qm[:, 0] + cph * qm[:, 1]], -1)  # fmt: skip
-    z = np.maximum(delta0 / s, diag)
+    z = np.maximum(delta0 / s, np.repeat(diag, len(p0) // F))
     cam = np.stack([(t[:, 0] - pp[0]) * z / delta0, (t[:, 1] - pp[1]) * z / delta0, z], -1)
     R = rotation(p0[:, 1], p0[:, 2], p0[:, 3])
     p0[:, 4:7] -= np.einsum("bji,bj->bi", R, cam)
@@ -280,10 +314,13 @@ def affine_rotation(obs: F64, X: F64) -> F64:
     angles : (F, 3) float array
         ``(α, β, γ)`` of each frame (:func:`charanim.camera.model.rotation`).
     """
-    Xc = X - X.mean(axis=1, keepdims=True)
-    XcT = Xc.transpose(0, 2, 1)
-    A = XcT @ Xc  # (F, 3, 3)
-    B = XcT @ (obs - obs.mean(axis=0))  # (F, 3, 2)
+    _, scatter, cross = _moments(obs, X)
+    return _affine_angles(scatter, cross)
+
+
+def _affine_angles(A: F64, B: F64) -> F64:
+    """:func:`affine_rotation` from the pose moments ``A (F, 3, 3)``, ``B (F, 3, 2)``
+    (:func:`_moments`)."""
     # A little ridge keeps a flat (or degenerate) pose solvable.
     ridge = 1e-9 * np.trace(A, axis1=1, axis2=2) + 1e-300
     M = np.linalg.solve(A + ridge[:, None, None] * np.eye(3), B).transpose(0, 2, 1)  # (F, 2, 3)
@@ -356,17 +393,16 @@ def start_parameters(
     diag = np.where(diag > 0, diag, 1.0)
     centre = 0.5 * (lo + hi)  # bbox centre of the used joints, per frame
     frame_of = np.repeat(np.arange(F), S)
+    mean, scatter, cross = _moments(obs, X)
     angles = np.zeros((F, S, 3))
     angles[:, :yaw_starts, 1] = 2.0 * np.pi * np.arange(yaw_starts) / yaw_starts
     if affine:
-        angles[:, -1] = affine_rotation(obs, X)
+        angles[:, -1] = _affine_angles(scatter, cross)
     p0 = np.zeros((F * S, N_PARAMS))
     p0[:, 0] = focal_factor
     p0[:, 1:4] = angles.reshape(F * S, 3)
     p0[:, 4:7] = centre[frame_of]
-    wp_cost = _place(
-        p0, X[frame_of] - centre[frame_of, None], obs, focal_factor * delta0, pp, diag[frame_of]
-    )
+    wp_cost = _place(p0, mean - centre, scatter, cross, obs, focal_factor * delta0, pp, diag)
     return p0, wp_cost, frame_of, diag[frame_of]
 
 
