@@ -694,24 +694,23 @@ def _assemble(
     """Triangulate and stitch the layers and index the joints, bone vertices, outlines."""
     bv_bone_a, bv_t_a = bv
     body = next(i for i, (n, _) in enumerate(layers) if n == "body")
-    tries = list(mesh_layers)
+    tries, nudges = list(mesh_layers), 0
     failure = "has degenerate triangles"
-    for attempt in range(_TRIANGULATION_TRIES):
-        if attempt:
-            # Refinement can run away (or leave a zero-area triangle) on one exact input
-            # although the outline is well shaped (the dab's raised back arm seen from the
-            # side); outlines moved by a thousandth of a pixel triangulate normally.
-            shift = _NUDGE * attempt * np.array([1.0, 0.618])
-            tries = [replace(lay, outline=np.asarray(lay.outline) + shift) for lay in mesh_layers]
+    for _ in range(_TRIANGULATION_TRIES):
         try:
             tri = triangulate_layers(
                 tries, min_angle_deg=25.0, max_area=max_area, max_vertices=_MAX_VERTICES
             )
         except GeometryError as exc:
-            failure = f"failed ({exc})"
-            continue
-        if not tri.refinement_complete:
-            failure = "did not complete"
+            tri, failure = None, f"failed ({exc})"
+        if tri is None or not tri.refinement_complete:
+            # Refinement can run away (or leave a zero-area triangle) on one exact input
+            # although the outline is well shaped (the dab's raised back arm seen from the
+            # side); outlines moved by a thousandth of a pixel triangulate normally.
+            failure = failure if tri is None else "did not complete"
+            nudges += 1
+            shift = _NUDGE * nudges * np.array([1.0, 0.618])
+            tries = [replace(lay, outline=np.asarray(lay.outline) + shift) for lay in mesh_layers]
             continue
         # A sliver the deformer would refuse (points nearly on a bone): refine differently.
         p = tri.mesh.vertices[tri.mesh.triangles]
