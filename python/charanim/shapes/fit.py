@@ -128,7 +128,10 @@ class FittedShape:
     silhouette_source : str
         ``"mask"``, ``"alpha"`` or ``"grabcut"``.
     joints : (16, 2) float array
-        The joints used: the user's, missing ones filled from the re-projected start pose.
+        The joints used: the user's, missing ones filled from the re-projected start pose,
+        and a joint beside which two bones of one layer cross moved off the other bone, by
+        at most the thinnest limb's radius
+        (:func:`charanim.shapes.templates.uncross_bones`).
     built_on : str
         The skeleton T was built on: ``"start_pose"`` (P X_o), or ``"joints"`` when that
         template crossed its bones or folded triangles in the fit.
@@ -937,7 +940,8 @@ def fit_shape(
         Joints far from the silhouette (less than half the skeleton on it), a picture or
         pose of the wrong shape.
     GeometryError
-        No template can be built and fitted for these joints.
+        No template can be built and fitted for these joints, or the fit folds triangles
+        that snapping cannot unfold.
     """
     pic = np.asarray(picture)
     if pic.dtype != np.uint8 or pic.ndim != 3 or pic.shape[2] not in (3, 4):
