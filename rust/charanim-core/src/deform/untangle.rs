@@ -22,13 +22,13 @@
 //!    to the point that maximises the smallest signed distance to their triangles'
 //!    opposite edges (the Chebyshev centre of the star's kernel, a 3-variable linear
 //!    programme solved by enumerating its vertices), if that gives them more room; the
-//!    ring widens by one (up to two) each time a sweep leaves vertices stuck.
+//!    ring is the stuck vertices and their neighbours.
 //!
 //! Every move stays in the moved vertex's neighbours' bounding box (a little widened),
-//! inside the frame's bounding box, and within 1.5 of its longest rest edge (scaled
-//! with the frame) of where the deformer put it, a budget that doubles once half the
-//! sweeps are spent; rings are at most two edges wide: folds are mended locally, or
-//! left and counted, never traded for spikes.
+//! inside the frame's bounding box, and within half its longest rest edge (scaled with
+//! the frame, per axis) of where the deformer put it; rings are one edge wide: folds are
+//! mended locally, or left and counted, never traded for spikes or flaps sticking out
+//! of the outline.
 //!
 //! Fixed vertices (the handles) never move; triangles that are folded with all three
 //! corners fixed cannot be repaired and are counted in [`UntangleStats::remaining`].
@@ -45,8 +45,7 @@ pub struct UntangleOptions {
     /// The oriented area a least move gives back to each triangle of the moved vertex, as
     /// a fraction of its rest area (default `0.05`). Must exceed `trigger`.
     pub margin: f64,
-    /// Upper bound on the sweeps per frame (default 60); after half of them the move
-    /// budget doubles.
+    /// Upper bound on the sweeps per frame (default 60).
     pub max_sweeps: usize,
 }
 
@@ -109,12 +108,17 @@ fn area2(p: [[f64; 2]; 3]) -> f64 {
     cross(sub(p[1], p[0]), sub(p[2], p[0]))
 }
 
-/// The widest ring (in edges around the stuck vertices) that is spread out.
-const MAX_RING: usize = 2;
+/// The widest ring (in edges around the stuck vertices) that is spread out (see
+/// [`BUDGET`]).
+const MAX_RING: usize = 1;
 
-/// How far a vertex may move from where the deformer put it, in units of its longest
-/// rest edge (scaled with the frame): folds are mended locally or not at all.
-const BUDGET: f64 = 1.5;
+/// How far a vertex may move from where the deformer put it (per axis), in units of its
+/// longest rest edge scaled with the frame: folds are mended locally or not at all. With
+/// 1.5 (and rings of two) the repair left 0-16 folded triangle-frames per clip instead of
+/// 1-700, but on side views it pushed shoulder flaps out of the outline where an arm's
+/// seam triangles fold behind the trunk (the fidelity benchmark's jump from the side:
+/// silhouette IoU 0.842 raw, 0.785 repaired; 0.5 and rings of one: 0.840).
+const BUDGET: f64 = 0.5;
 
 fn det3(m: [[f64; 3]; 3]) -> f64 {
     m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
@@ -506,8 +510,7 @@ impl Untangler {
             area += (self.orient[t] * area2([verts[tri[0]], verts[tri[1]], verts[tri[2]]])).abs();
             rest_area += self.rest_area2[t];
         }
-        let mut budget = BUDGET * (area / rest_area.max(1e-300)).sqrt().max(1e-3);
-        let stage = (self.opts.max_sweeps / 2).max(1);
+        let budget = BUDGET * (area / rest_area.max(1e-300)).sqrt().max(1e-3);
         let origin = verts.to_vec();
         let mut frame = [[f64::INFINITY; 2], [f64::NEG_INFINITY; 2]];
         for p in verts.iter() {
@@ -522,9 +525,6 @@ impl Untangler {
         let mut mark = vec![0usize; n]; // sweep stamp: 1 + sweep when queued
         let mut ring = 0usize;
         while !folded.is_empty() && stats.sweeps < self.opts.max_sweeps {
-            if stats.sweeps == stage {
-                budget *= 2.0; // half the sweeps spent: allow longer moves, once
-            }
             stats.sweeps += 1;
             let stamp = stats.sweeps;
             // The free corners of folded triangles, most folds first (the vertex that
