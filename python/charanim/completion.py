@@ -154,7 +154,7 @@ def _multiscale(rgb: NDArray[np.uint8], hole: NDArray[np.bool_]) -> NDArray[np.u
     scale = min(1.0, float(np.sqrt(MULTISCALE_HOLE_PIXELS / n_hole)))
     fsr = _METHODS.get("fsr_fast", _xphoto(cv2.xphoto.INPAINT_FSR_FAST))
     if scale >= 1.0:
-        return fsr(rgb, hole)
+        return _near_border_from(fsr(rgb, hole), _telea(rgb, hole), hole, 2.0)
     lw, lh = max(1, round(w * scale)), max(1, round(h * scale))
     small = np.asarray(cv2.resize(rgb, (lw, lh), interpolation=cv2.INTER_AREA), np.uint8)
     # A small pixel is a hole pixel if any picture pixel under it is: no colour of the
@@ -170,9 +170,29 @@ def _multiscale(rgb: NDArray[np.uint8], hole: NDArray[np.bool_]) -> NDArray[np.u
     # coarser than the picture beside it.
     rim = _telea(rgb, hole).astype(np.float32)
     ramp = max(2.0, 2.0 / scale)
-    wt = np.clip(1.0 - _inner_distance(hole) / ramp, 0.0, 1.0)[..., None]
+    wt = np.clip(1.0 - _inner_distance(hole) / ramp, 0.0, 1.0)
+    # FSR leaves a band of wrong colour (green on ad_char1, where a hand touches the right
+    # edge) where a hole meets the picture's border: Telea's fill takes over there too.
+    wt = np.maximum(wt, _border_weight(hole.shape, 2.0 / scale, ramp))[..., None]
     fill = wt * rim + (1.0 - wt) * (up + _detail(rgb, hole, scale))
     return np.clip(np.rint(fill), 0, 255).astype(np.uint8)
+
+
+def _border_weight(shape: tuple[int, int], margin: float, ramp: float) -> NDArray[np.float32]:
+    """1 within ``margin`` pixels of the picture's border, falling to 0 over ``ramp``."""
+    h, w = shape
+    y, x = np.ogrid[:h, :w]
+    d = np.minimum(np.minimum(x, w - 1 - x), np.minimum(y, h - 1 - y)).astype(np.float32)
+    return np.clip(1.0 - (d - margin) / ramp, 0.0, 1.0)
+
+
+def _near_border_from(
+    fill: NDArray[np.uint8], other: NDArray[np.uint8], hole: NDArray[np.bool_], margin: float
+) -> NDArray[np.uint8]:
+    """``fill`` with ``other`` blended in near the picture's border (see _multiscale)."""
+    wt = _border_weight(hole.shape, margin, 2.0)[..., None]
+    out = wt * other.astype(np.float32) + (1.0 - wt) * fill.astype(np.float32)
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
 
 
 # Offsets tried, in order, by _detail: fixed so that completion is deterministic.

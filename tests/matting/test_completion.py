@@ -150,3 +150,21 @@ def test_completion_of_a_real_photo() -> None:
     # Snow around and in the fill: bright and nearly grey.
     assert rgb[hole].mean() > 150
     assert np.abs(rgb[hole].mean(axis=0) - rgb[_ring(hole, 10)].mean(axis=0)).max() < 30
+
+
+def test_a_hole_at_the_picture_border_is_filled_with_its_surroundings():
+    """FSR left a band of green where a hole met the border (ad_char1's hand at the right
+    edge: 339 green pixels in the bundled demo's background); the fill there must look like
+    the paper around it."""
+    from charanim import data
+    from charanim.adimport import prepare_ad_character
+    from charanim.motion import load_motion
+
+    c = prepare_ad_character(
+        data.character_dir("ad_char1"), load_motion(data.motion_path(data.DEFAULT_MOTION))
+    )
+    bg = np.asarray(c.background)[..., :3].astype(int)
+    green = (bg[..., 1] - bg[..., 0] > 40) & (bg[..., 1] - bg[..., 2] > 40)
+    assert green.sum() == 0
+    edge = bg[:, -6:]  # the right edge, where the hand touched it
+    assert np.abs(edge - np.median(bg.reshape(-1, 3), axis=0)).max() < 80
