@@ -45,6 +45,14 @@ fn triangles(v: &[f64]) -> Vec<[[f64; 2]; 3]> {
         .collect()
 }
 
+/// `(T, 3)` signed triangle indices (flat) as `usize` triples, naming a negative one.
+fn triangle_indices(values: &[i64]) -> Result<Vec<[usize; 3]>, CoreError> {
+    Ok(checked_indices(values, "triangles", 3)?
+        .chunks_exact(3)
+        .map(|c| [c[0], c[1], c[2]])
+        .collect())
+}
+
 fn to_numpy<'py>(
     py: Python<'py>,
     out: Vec<[f64; 2]>,
@@ -83,10 +91,7 @@ impl PyDeformer {
         };
         let inner = guard(py, || {
             let rest = points(&rest?);
-            let tris: Vec<[usize; 3]> = checked_indices(&tris?, "triangles", 3)?
-                .chunks_exact(3)
-                .map(|c| [c[0], c[1], c[2]])
-                .collect();
+            let tris = triangle_indices(&tris?)?;
             let handles = checked_indices(&handles?, "handle_indices", 1)?;
             py.detach(|| Deformer::new(&rest, &tris, &handles, constraint))
         })?;
@@ -209,10 +214,7 @@ impl PyUntangler {
         };
         let inner = guard(py, || {
             let rest = points(&rest?);
-            let tris: Vec<[usize; 3]> = checked_indices(&tris?, "triangles", 3)?
-                .chunks_exact(3)
-                .map(|c| [c[0], c[1], c[2]])
-                .collect();
+            let tris = triangle_indices(&tris?)?;
             let fixed = checked_indices(&fixed?, "fixed", 1)?;
             py.detach(|| Untangler::new(&rest, &tris, &fixed, opts))
         })?;

@@ -596,10 +596,8 @@ impl Untangler {
                 {
                     continue; // an earlier move already unfolded it
                 }
-                let boxed = box_halves(
-                    self.bounds(verts, v, &frame, &origin, budget).0,
-                    self.bounds(verts, v, &frame, &origin, budget).1,
-                );
+                let (c, r) = self.bounds(verts, v, &frame, &origin, budget);
+                let boxed = box_halves(c, r);
                 self.halves(verts, v, self.opts.margin, &mut halves);
                 halves.extend(boxed);
                 let p = Self::least_move(&halves, verts[v]).or_else(|| {
