@@ -15,12 +15,7 @@ from charanim.camera.model import project
 from charanim.data import motions
 from charanim.errors import InputError
 from charanim.skeleton import INDEX
-
-
-def signed_areas(vertices, triangles):
-    p = vertices[:, triangles]
-    e1, e2 = p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :]
-    return e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
+from meshcheck import signed_areas
 
 
 @pytest.fixture(scope="module")

@@ -12,17 +12,9 @@ from charanim import data
 from charanim.animate import animate
 from charanim.motion import load_motion
 from charanim.prepare import prepare_character
+from meshcheck import oriented_ratio, signed_areas
 
 CLIPS = ["jumping_jacks_cmu14", "zombie_walk_fair", "dance_rokoko_jesse"]
-
-
-def oriented_ratio(v, rest, tris):
-    def area(p):
-        p = p[..., tris, :]
-        e1, e2 = p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :]
-        return e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
-
-    return area(v) / area(rest)
 
 
 @pytest.fixture(scope="module", params=["ad_char1", "photo_skier_coco785"])
@@ -50,9 +42,7 @@ def test_real_characters_do_not_fold(character, clip):
     # Triangles of under 1/20 px^2 in T_o cannot show on screen; since the camera fit's new
     # start frame for ad_char1 (38), its front template has three clusters of them where the
     # refinement ran away at the feet and a hand (1108 of 2786 triangles), which fold freely.
-    p = rest[tris]
-    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    visible = 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]) >= 0.05
+    visible = np.abs(signed_areas(rest, tris)) >= 0.05
     before = (oriented_ratio(raw, rest, tris) <= 0)[:, visible]
     after = (oriented_ratio(meshes.vertices, rest, tris) <= 0)[:, visible]
     # The problem is real: the deformer alone folds triangles on these clips ...
@@ -71,13 +61,9 @@ def test_real_characters_do_not_fold(character, clip):
     reach = np.zeros(len(rest))
     np.maximum.at(reach, edges[:, 0], length)
     np.maximum.at(reach, edges[:, 1], length)
-
-    def area(p):
-        p = p[..., tris, :]
-        e1, e2 = p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :]
-        return np.abs(e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]).sum(axis=-1)
-
-    scale = np.sqrt(area(raw) / area(rest))[:, None]  # (F, 1)
+    # The frame's scale: the square root of its total (unsigned) area over the rest mesh's.
+    raw_area, rest_area = (np.abs(signed_areas(p, tris)).sum(axis=-1) for p in (raw, rest))
+    scale = np.sqrt(raw_area / rest_area)[:, None]  # (F, 1)
     moved = np.linalg.norm(meshes.vertices - raw, axis=-1)  # (F, V)
     # The budget box is per axis (L-inf): sqrt(2) for the diagonal.
     bound = np.sqrt(2) * 0.5 * reach * scale

@@ -9,6 +9,7 @@ import pytest
 
 from charanim.deform import Untangler
 from charanim.errors import GeometryError, InputError
+from meshcheck import oriented_ratio
 
 
 def grid(k: int, jitter: float = 0.0, seed: int = 0):
@@ -25,15 +26,6 @@ def grid(k: int, jitter: float = 0.0, seed: int = 0):
         (i.ravel() == 0) | (j.ravel() == 0) | (i.ravel() == k) | (j.ravel() == k)
     )
     return v, tris, boundary
-
-
-def oriented_ratio(v, rest, tris):
-    def area(p):
-        p = p[..., tris, :]
-        e1, e2 = p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :]
-        return e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
-
-    return area(v) / area(rest)
 
 
 def test_fold_free_frames_come_back_unchanged():
