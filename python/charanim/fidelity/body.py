@@ -27,6 +27,7 @@ lies inside the body (so a joint always projects onto the silhouette).
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -39,6 +40,7 @@ F64 = NDArray[np.float64]
 #: Capsule parts: name -> (from joint, to joint, radius / figure height). ``*_hand`` and
 #: ``*_foot`` end at the clip's extra joints when it has them (see :func:`body_from_pose`).
 CAPSULES: dict[str, tuple[str, str, float]] = {
+    **{f"{s}_clavicle": ("neck", f"{s}_shoulder", 0.035) for s in ("l", "r")},
     "neck": ("neck", "head", 0.028),
     **{
         f"{s}_{part}": (f"{s}_{a}", f"{s}_{b}", r)
@@ -53,13 +55,38 @@ CAPSULES: dict[str, tuple[str, str, float]] = {
         )
     },
 }
-CLAVICLE_RADIUS = 0.035
 #: Hand length along the forearm when the clip has no ``*_hand`` joint (fraction of h).
 HAND_LENGTH = 0.06
 #: Head semi-axes (fraction of h): across, along the neck-head axis, front-back.
 HEAD_AXES = (0.058, 0.07, 0.062)
 #: Trunk depth (front-back semi-axis, fraction of h).
 TRUNK_DEPTH = 0.07
+
+
+class TrunkPart(NamedTuple):
+    """How one trunk ellipsoid sits on its segment ``bottom`` -> ``top`` (:data:`TRUNK`).
+
+    Its centre is ``bottom + centre * (top - bottom)``; its semi-axes are, across,
+    ``max(width * |l_side - r_side|, 0.06 h)``; along the segment,
+    ``length * |top - bottom| + pad * h``; and front to back, ``depth * TRUNK_DEPTH * h``.
+    """
+
+    bottom: str
+    top: str
+    side: str
+    centre: float
+    width: float
+    length: float
+    pad: float
+    depth: float
+
+
+#: The trunk's ellipsoids, bottom to top of each, in the trunk's own frame (up along the
+#: segment, across from the right ``side`` joint to the left one).
+TRUNK: dict[str, TrunkPart] = {
+    "chest": TrunkPart("spine", "neck", "shoulder", 0.45, 0.4, 0.72, 0.02, 1.0),
+    "abdomen": TrunkPart("pelvis", "spine", "hip", 0.35, 0.625, 0.75, 0.03, 0.9),
+}
 
 #: Colour of every part (RGB 0-1): skin for head, neck and hands, a shirt, trousers, shoes.
 PART_COLOURS: dict[str, tuple[float, float, float]] = {
@@ -159,6 +186,19 @@ def _frame(up: F64, side: F64) -> F64:
     return np.stack([s, u, f], axis=1)
 
 
+def _trunk_ellipsoid(name: str, part: TrunkPart, X: F64, h: float) -> Ellipsoid:
+    """The ellipsoid ``part`` of :data:`TRUNK` on pose ``X (16, 3)``, figure height ``h``."""
+    bottom = X[INDEX[part.bottom]]
+    up = X[INDEX[part.top]] - bottom
+    side = X[INDEX[f"l_{part.side}"]] - X[INDEX[f"r_{part.side}"]]
+    radii = [
+        max(part.width * float(np.linalg.norm(side)), 0.06 * h),
+        part.length * float(np.linalg.norm(up)) + part.pad * h,
+        part.depth * TRUNK_DEPTH * h,
+    ]
+    return Ellipsoid(name, bottom + part.centre * up, _frame(up, side), np.array(radii))
+
+
 def body_from_pose(
     pose: ArrayLike, height: float, extras: dict[str, ArrayLike] | None = None
 ) -> Body:
@@ -203,44 +243,7 @@ def body_from_pose(
     side = X[INDEX["l_shoulder"]] - X[INDEX["r_shoulder"]]
     parts.append(Ellipsoid("head", head.copy(), _frame(up, side), h * np.array(HEAD_AXES)))
     # The trunk: chest and abdomen ellipsoids in the trunk's own frame.
-    neck, spine, pelvis = X[INDEX["neck"]], X[INDEX["spine"]], X[INDEX["pelvis"]]
-    shoulders = X[INDEX["l_shoulder"]] - X[INDEX["r_shoulder"]]
-    hips = X[INDEX["l_hip"]] - X[INDEX["r_hip"]]
-    chest_up = neck - spine
-    chest_len = float(np.linalg.norm(chest_up))
-    parts.append(
-        Ellipsoid(
-            "chest",
-            spine + 0.45 * chest_up,
-            _frame(chest_up, shoulders),
-            np.array(
-                [
-                    max(0.4 * float(np.linalg.norm(shoulders)), 0.06 * h),
-                    0.72 * chest_len + 0.02 * h,
-                    TRUNK_DEPTH * h,
-                ]
-            ),
-        )
-    )
-    ab_up = spine - pelvis
-    ab_len = float(np.linalg.norm(ab_up))
-    parts.append(
-        Ellipsoid(
-            "abdomen",
-            pelvis + 0.35 * ab_up,
-            _frame(ab_up, hips),
-            np.array(
-                [
-                    max(0.625 * float(np.linalg.norm(hips)), 0.06 * h),
-                    0.75 * ab_len + 0.03 * h,
-                    0.9 * TRUNK_DEPTH * h,
-                ]
-            ),
-        )
-    )
-    for s in ("l", "r"):
-        shoulder = X[INDEX[f"{s}_shoulder"]].copy()
-        parts.append(Capsule(f"{s}_clavicle", neck.copy(), shoulder, CLAVICLE_RADIUS * h))
+    parts.extend(_trunk_ellipsoid(name, part, X, h) for name, part in TRUNK.items())
     for name, (a, b, r) in CAPSULES.items():
         pa = joint(a)
         if b in INDEX or b in ex:
@@ -258,9 +261,11 @@ def body_from_pose(
 __all__ = [
     "CAPSULES",
     "PART_COLOURS",
+    "TRUNK",
     "Body",
     "Capsule",
     "Ellipsoid",
     "Primitive",
+    "TrunkPart",
     "body_from_pose",
 ]
