@@ -24,7 +24,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from charanim.camera.model import intrinsics, projection_matrix, rotation
+from charanim.camera.model import base_focal, camera_matrices, rotation
 from charanim.camera.model import project as project_points
 from charanim.errors import InputError
 from charanim.fidelity.body import Body, body_from_pose
@@ -124,18 +124,19 @@ def truth_camera(pose: F64, height: float, view: View) -> TruthCamera:
     """The camera of ``view`` for a start pose: aimed at the pose's centre, unrolled, at the
     distance where a figure ``height`` tall fills ``view.fill`` of the picture's height."""
     w, h = view.size
-    K = intrinsics(w, h, 1.0, view.fov_deg)
     alpha = float(np.radians(view.pitch_deg))
     beta = facing_yaw(pose) + float(np.radians(view.yaw_deg))
-    R = rotation(alpha, beta, 0.0)
     centre = 0.5 * (pose.min(axis=0) + pose.max(axis=0))
-    distance = float(K[0, 0] * height / (view.fill * h))
-    C = centre - distance * R[2]  # R[2]: the viewing direction in the world
+    distance = float(base_focal(w, view.fov_deg) * height / (view.fill * h))
+    # Back from the centre along the viewing direction (R's third row, in the world).
+    C = centre - distance * rotation(alpha, beta, 0.0)[2]
+    # The fit's own parameters (f, α, β, γ, C) and builder, so truth and fit share one model.
+    K, R, C, P = camera_matrices([1.0, alpha, beta, 0.0, *C], w, h, view.fov_deg)
     return TruthCamera(
         K=K,
         R=R,
         C=C,
-        P=projection_matrix(K, R, C),
+        P=P,
         alpha=alpha,
         beta=beta,
         gamma=0.0,
