@@ -34,7 +34,7 @@ from charanim.shapes.silhouette import (
     rasterize_triangles,
     silhouette_source,
 )
-from charanim.shapes.snap import snap_loop
+from charanim.shapes.snap import EdgeField, snap_loop
 from charanim.shapes.templates import (
     Template,
     build_template,
@@ -262,7 +262,7 @@ def _other_layers(
 
 
 def _targets(
-    template: Template, fitted: F64, joints: F64, silhouette: NDArray[np.float32], snake: bool
+    template: Template, fitted: F64, joints: F64, field: EdgeField, snake: bool
 ) -> tuple[list[F64], list[NDArray[np.bool_]]]:
     """Per layer, the snapped outline positions of D and which vertices found an edge.
 
@@ -270,7 +270,7 @@ def _targets(
     never crosses a bone), outwards 1.25 of it plus 3 % of the figure height.
     """
     mesh = template.mesh
-    shape = silhouette.shape
+    shape = field.silhouette.shape
     n_layers = mesh.n_layers
     others = _other_layers(fitted, mesh.triangles, mesh.triangle_layer, n_layers, shape)
     h = figure_height(joints)
@@ -291,7 +291,7 @@ def _targets(
         inside = (xy[:, 0] >= 0) & (xy[:, 0] < shape[1]) & (xy[:, 1] >= 0) & (xy[:, 1] < shape[0])
         blocked = np.zeros(len(p), dtype=bool)
         blocked[inside] = others[k][xy[inside, 1], xy[inside, 0]]
-        t, v = snap_loop(p, silhouette, inward, outward, blocked=blocked, snake=snake)
+        t, v = snap_loop(p, field, inward, outward, blocked=blocked, snake=snake)
         targets.append(t)
         valids.append(v)
     return targets, valids
@@ -301,7 +301,7 @@ def snap_shape(
     template: Template,
     fitted: F64,
     joints: F64,
-    silhouette: NDArray[np.float32],
+    silhouette: NDArray[np.float32] | EdgeField,
     *,
     snake: bool = True,
 ) -> tuple[Template, bool]:
@@ -323,7 +323,11 @@ def snap_shape(
         D, on T's vertices.
     joints : (16, 2) float array
         The joints D was fitted to.
-    silhouette : (H, W) float32 array
+    silhouette : (H, W) float32 array or EdgeField
+        An :class:`~charanim.shapes.snap.EdgeField` of the silhouette is reused by every
+        pass that snaps to it.
+    snake : bool
+        Refine the snapping with an active contour.
 
     Returns
     -------
@@ -338,7 +342,8 @@ def snap_shape(
         D folds triangles and neither way of snapping unfolds them (the joints cannot be
         fitted by this template).
     """
-    targets, valids = _targets(template, fitted, joints, silhouette, snake)
+    field = silhouette if isinstance(silhouette, EdgeField) else EdgeField(silhouette)
+    targets, valids = _targets(template, fitted, joints, field, snake)
     outlines = []
     for k, (t, v, loop) in enumerate(zip(targets, valids, template.outline, strict=True)):
         ring = _clean_polygon(_untangle(_smooth_loop(t, v), fitted[loop], v))
@@ -459,15 +464,15 @@ def _untangle(snapped: F64, original: F64, valid: NDArray[np.bool_], rounds: int
 
 
 def outline_on_silhouette(
-    vertices: F64, outline: tuple[I64, ...], silhouette: NDArray[np.float32], tol: float = 1.0
+    vertices: F64,
+    outline: tuple[I64, ...],
+    silhouette: NDArray[np.float32] | EdgeField,
+    tol: float = 1.0,
 ) -> tuple[NDArray[np.bool_], ...]:
     """Per layer, which outline vertices lie on the silhouette's edge (within ``tol`` px)."""
-    from scipy import ndimage
-
-    fg = silhouette > 0.5
-    edge = fg & ~ndimage.binary_erosion(fg, border_value=0)
-    dist = ndimage.distance_transform_edt(~edge)
-    hgt, wid = fg.shape
+    field = silhouette if isinstance(silhouette, EdgeField) else EdgeField(silhouette)
+    dist = field.edge_distance
+    hgt, wid = dist.shape
     out = []
     for loop in outline:
         ij = np.round(vertices[loop]).astype(np.int64)
@@ -982,13 +987,14 @@ def fit_shape(
         cleaned = clean_silhouette(sil, seeds)
         if cleaned.any():
             sil = np.where(cleaned, np.maximum(sil, 0.51), np.minimum(sil, 0.49)).astype(np.float32)
-    aligned, first_ok = snap_shape(tmpl, fitted, j2, sil, snake=snake)
+    field = EdgeField(sil)
+    aligned, first_ok = snap_shape(tmpl, fitted, j2, field, snake=snake)
     for _ in range(passes - 1):
         # Snap again from T': the search limits are measured from the new outline, so a
         # part far narrower or wider than the template gets there in steps. When T' kept
         # D's mesh (the arms of a spread front template over the trunk), each pass snaps
         # by ARAP from the previous T', a smaller step than the first one from T.
-        again, ok = snap_shape(aligned, aligned.mesh.vertices, j2, sil, snake=snake)
+        again, ok = snap_shape(aligned, aligned.mesh.vertices, j2, field, snake=snake)
         if not ok and first_ok:
             break
         aligned = again
@@ -1033,7 +1039,7 @@ def fit_shape(
         vertex_bone_weights=weights,
         inflation=infl,
         outline=aligned.outline,
-        snapped=outline_on_silhouette(rest, aligned.outline, sil),
+        snapped=outline_on_silhouette(rest, aligned.outline, field),
         stitch=aligned.stitch,
         template_vertices=mesh.vertices.copy(),
         fitted_vertices=fitted,
