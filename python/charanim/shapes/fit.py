@@ -421,13 +421,51 @@ def _clean_polygon(ring: F64, eps: float = 0.75, min_angle_deg: float = 15.0) ->
 
 def _crossing_edges(ring: F64) -> NDArray[np.int64]:
     """Indices ``i`` of edges ``ring[i] - ring[i + 1]`` that cross a non-adjacent edge."""
-    from charanim.shapes.templates import _cross_pairs
-
     n = len(ring)
-    i = np.arange(n)
-    adjacent = (np.abs(i[:, None] - i[None]) <= 1) | (np.abs(i[:, None] - i[None]) == n - 1)
     b = np.roll(ring, -1, axis=0)
-    return np.flatnonzero((_cross_pairs(ring, b, ring, b) & ~adjacent).any(axis=1))
+    i, j = _overlapping_boxes(ring, b)
+    gap = np.abs(i - j)
+    keep = (gap > 1) & (gap != n - 1)
+    i, j = i[keep], j[keep]
+    hit = _proper_crossings(ring[i], b[i], ring[j], b[j])
+    return np.unique(np.concatenate([i[hit], j[hit]]))
+
+
+def _proper_crossings(a: F64, b: F64, c: F64, d: F64) -> NDArray[np.bool_]:
+    """(K,) bool: segment ``a[k]-b[k]`` properly crosses ``c[k]-d[k]``; the same test, to
+    the bit, as :func:`charanim.shapes.templates._cross_pairs` on those pairs."""
+
+    def orient(p: F64, q: F64, r: F64) -> F64:
+        return (q[:, 0] - p[:, 0]) * (r[:, 1] - p[:, 1]) - (q[:, 1] - p[:, 1]) * (r[:, 0] - p[:, 0])
+
+    o1, o2 = orient(a, b, c), orient(a, b, d)
+    o3, o4 = orient(c, d, a), orient(c, d, b)
+    return (o1 * o2 < 0) & (o3 * o4 < 0)
+
+
+def _overlapping_boxes(a: F64, b: F64) -> tuple[I64, I64]:
+    """Pairs ``i < j`` of segments ``a - b`` whose bounding boxes overlap (closed boxes):
+    every pair that can cross. A sweep along the axis where fewer boxes overlap: the
+    segments sorted by their low end, each paired with those that start within it."""
+    lo, hi = np.minimum(a, b), np.maximum(a, b)
+    best = None
+    for axis in (0, 1):
+        order = np.argsort(lo[:, axis], kind="stable")
+        starts = lo[order, axis]
+        stop = np.searchsorted(starts, hi[order, axis], side="right")
+        counts = np.maximum(stop - np.arange(1, len(a) + 1), 0)
+        if best is None or counts.sum() < best[2].sum():
+            best = (axis, order, counts)
+    assert best is not None
+    _, order, counts = best
+    total = int(counts.sum())
+    first = np.repeat(np.arange(len(a)), counts)
+    # Partner positions first + 1, first + 2, ... for each run.
+    offsets = np.arange(total) - np.repeat(np.cumsum(counts) - counts, counts)
+    i, j = order[first], order[first + 1 + offsets]
+    other = (lo[i] <= hi[j]).all(axis=1) & (lo[j] <= hi[i]).all(axis=1)
+    i, j = i[other], j[other]
+    return np.minimum(i, j), np.maximum(i, j)
 
 
 def _untangle(snapped: F64, original: F64, valid: NDArray[np.bool_], rounds: int = 8) -> F64:
@@ -679,7 +717,7 @@ def inflation_weights(
     outline: tuple[I64, ...],
     layer_mask: NDArray[np.bool_],
     handles: I64,
-    chunk: int = 4096,
+    chunk: int = 512,
 ) -> F64:
     """The inflation alpha of §7 per vertex, in pixels.
 
@@ -695,6 +733,8 @@ def inflation_weights(
     layer_mask : (V, L) bool array
     handles : (H,) int array
         Joint and bone vertices.
+    chunk : int
+        Vertices measured at a time (memory: ``chunk`` times the outline's length).
 
     Returns
     -------
@@ -706,9 +746,7 @@ def inflation_weights(
         verts = np.flatnonzero(layer_mask[:, k])
         a = vertices[loop]
         b = vertices[np.roll(loop, -1)]
-        d = np.empty(len(verts))
-        for s in range(0, len(verts), chunk):
-            d[s : s + chunk] = segment_distance(vertices[verts[s : s + chunk]], a, b).min(axis=1)
+        d = _outline_distance(vertices[verts], a, b, chunk)
         dist = np.zeros(n)
         dist[verts] = d
         hk = handles[layer_mask[handles, k]]
@@ -721,6 +759,24 @@ def inflation_weights(
         dd = np.minimum(d, w)
         alpha[verts] = np.maximum(alpha[verts], np.sqrt(dd * (2 * w - dd)))
     return alpha
+
+
+def _outline_distance(points: F64, a: F64, b: F64, chunk: int = 512) -> F64:
+    """(N,) float array: each point's distance to the nearest of the segments ``a - b``
+    (S, 2); ``segment_distance(points, a, b).min(axis=1)`` to the bit, in a fraction of
+    its time and memory (the squared distances of a chunk of points, one root each)."""
+    ab = b - a
+    ll = np.maximum((ab**2).sum(axis=1), 1e-300)
+    ax, ay, abx, aby = a[:, 0], a[:, 1], ab[:, 0], ab[:, 1]
+    out = np.empty(len(points))
+    for s in range(0, len(points), chunk):
+        px, py = points[s : s + chunk, 0:1], points[s : s + chunk, 1:2]
+        t = ((px - ax) * abx + (py - ay) * aby) / ll
+        np.clip(t, 0.0, 1.0, out=t)
+        ex = px - (ax + t * abx)
+        ey = py - (ay + t * aby)
+        out[s : s + chunk] = np.sqrt((ex * ex + ey * ey).min(axis=1, initial=np.inf))
+    return out
 
 
 def _complete_joints(joints: Joints2D, fit: CameraFit) -> F64:
