@@ -137,6 +137,18 @@ class Renderer:
             ]
         ],
     ) -> NDArray[np.uint8]: ...
+    def render_yuv420p(
+        self,
+        layers: list[
+            tuple[
+                int,
+                NDArray[np.float32],
+                NDArray[np.float32],
+                NDArray[np.uint32],
+                NDArray[np.float32] | None,
+            ]
+        ],
+    ) -> NDArray[np.uint8]: ...
     @property
     def backend(self) -> str: ...
     @property

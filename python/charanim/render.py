@@ -276,6 +276,43 @@ class Renderer:
 
         >>> frame = r.render([(1, pos, uv, tris1, None), (0, pos, uv, tris0)])  # doctest: +SKIP
         """
+        return self._inner.render(self._layer_args(layers))
+
+    def render_yuv420p(self, layers: Sequence[Sequence[Any]]) -> NDArray[np.uint8]:
+        """Draw one frame as planar YUV 4:2:0, the pixel format H.264 and VP9 encode.
+
+        The conversion runs in the renderer (BT.709, limited range: ``Y`` in [16, 235],
+        ``Cb``/``Cr`` in [16, 240]; chroma from the mean of each 2x2 block), which spares
+        the video encoder its own colour conversion and two copies of every RGBA frame.
+        Pixels that are not opaque are taken as composited over black, so this is meant for
+        renderers with an opaque background.
+
+        Parameters
+        ----------
+        layers : list of tuples
+            As for :meth:`render`.
+
+        Returns
+        -------
+        (3 * height // 2, width) uint8 array
+            ``height`` rows of luma, then the ``Cb`` plane and the ``Cr`` plane, each
+            ``(height // 2, width // 2)``, stored row after row (FFmpeg's ``yuv420p``).
+
+        Raises
+        ------
+        InputError
+            The renderer's width or height is odd (4:2:0 needs even sizes).
+        """
+        if self.width % 2 or self.height % 2:
+            raise InputError(
+                f"yuv420p frames need an even width and height, the renderer is "
+                f"{self.width}x{self.height}"
+            )
+        return self._inner.render_yuv420p(self._layer_args(layers))
+
+    def _layer_args(self, layers: Sequence[Sequence[Any]]) -> list[tuple[Any, ...]]:
+        """Validate ``layers`` and return ``(texture, positions, uvs, triangles, depth)``
+        tuples with arrays of the dtypes the core takes."""
         if isinstance(layers, np.ndarray | str) or not isinstance(layers, Sequence):
             raise InputError("layers must be a list of (positions, uvs, triangles, depth) tuples")
         explicit = [
@@ -314,7 +351,7 @@ class Renderer:
             tris = _triangles(body[2], f"layers[{i}].triangles", len(positions))
             depth = _depth(body[3] if len(body) == 4 else None, f"layers[{i}].depth", len(tris))
             args.append((texture, positions, uvs, tris, depth))
-        return self._inner.render(args)
+        return args
 
     def __repr__(self) -> str:
         return f"Renderer({self.width}x{self.height}, backend={self.backend!r})"

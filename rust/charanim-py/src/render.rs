@@ -6,10 +6,10 @@ use std::sync::Mutex;
 
 use charanim_core::CoreError;
 use charanim_render::{Backend, Background, Frame, Image, Layer, Renderer};
-use numpy::ndarray::Array3;
+use numpy::ndarray::{Array2, Array3};
 use numpy::{
-    IntoPyArray, PyArray3, PyReadonlyArray, PyReadonlyArray1, PyReadonlyArray2, PyReadonlyArray3,
-    PyUntypedArrayMethods,
+    IntoPyArray, PyArray2, PyArray3, PyReadonlyArray, PyReadonlyArray1, PyReadonlyArray2,
+    PyReadonlyArray3, PyUntypedArrayMethods,
 };
 use pyo3::prelude::*;
 
@@ -90,6 +90,46 @@ pub struct PyRenderer {
     fallback_reason: Option<String>,
 }
 
+impl PyRenderer {
+    /// Copy the layers out of Python, then run `f` on the renderer with the GIL released.
+    fn draw<T: Send>(
+        &self,
+        py: Python<'_>,
+        layers: &[LayerArgs<'_>],
+        f: impl FnOnce(&mut Renderer, &Frame<'_>) -> Result<T, CoreError> + Send,
+    ) -> PyResult<T> {
+        let owned: Vec<OwnedLayer> = guard(py, || {
+            layers
+                .iter()
+                .enumerate()
+                .map(|(i, l)| owned_layer(i, l))
+                .collect()
+        })?;
+        guard(py, || {
+            py.detach(|| {
+                let frame = Frame {
+                    layers: owned
+                        .iter()
+                        .map(|l| Layer {
+                            texture: l.texture,
+                            positions: &l.positions,
+                            uvs: &l.uvs,
+                            triangles: &l.triangles,
+                            depth: l.depth.as_deref(),
+                        })
+                        .collect(),
+                };
+                let mut renderer = self.inner.lock().map_err(|_| {
+                    CoreError::Numerical(
+                        "the renderer panicked in an earlier frame; make a new one".into(),
+                    )
+                })?;
+                f(&mut renderer, &frame)
+            })
+        })
+    }
+}
+
 #[pymethods]
 impl PyRenderer {
     #[new]
@@ -148,38 +188,30 @@ impl PyRenderer {
         py: Python<'py>,
         layers: Vec<LayerArgs<'py>>,
     ) -> PyResult<Bound<'py, PyArray3<u8>>> {
-        let owned: Vec<OwnedLayer> = guard(py, || {
-            layers
-                .iter()
-                .enumerate()
-                .map(|(i, l)| owned_layer(i, l))
-                .collect()
-        })?;
+        let pixels = self.draw(py, &layers, |r, frame| r.render(frame))?;
         let (w, h) = (self.width as usize, self.height as usize);
-        let pixels = guard(py, || {
-            py.detach(|| {
-                let frame = Frame {
-                    layers: owned
-                        .iter()
-                        .map(|l| Layer {
-                            texture: l.texture,
-                            positions: &l.positions,
-                            uvs: &l.uvs,
-                            triangles: &l.triangles,
-                            depth: l.depth.as_deref(),
-                        })
-                        .collect(),
-                };
-                let mut renderer = self.inner.lock().map_err(|_| {
-                    CoreError::Numerical(
-                        "the renderer panicked in an earlier frame; make a new one".into(),
-                    )
-                })?;
-                renderer.render(&frame)
-            })
-        })?;
         let arr = guard(py, || {
             Array3::from_shape_vec((h, w, 4), pixels)
+                .map_err(|e| CoreError::Numerical(e.to_string()))
+        })?;
+        Ok(arr.into_pyarray(py))
+    }
+
+    /// Draw one frame like `render`, returned as yuv420p (BT.709 limited range): a
+    /// `(3 H / 2, W)` uint8 array, luma rows then the Cb and Cr planes. Needs an even size.
+    fn render_yuv420p<'py>(
+        &self,
+        py: Python<'py>,
+        layers: Vec<LayerArgs<'py>>,
+    ) -> PyResult<Bound<'py, PyArray2<u8>>> {
+        let planes = self.draw(py, &layers, |r, frame| {
+            let mut out = Vec::new();
+            r.render_yuv420p(frame, &mut out)?;
+            Ok(out)
+        })?;
+        let (w, h) = (self.width as usize, self.height as usize);
+        let arr = guard(py, || {
+            Array2::from_shape_vec((h * 3 / 2, w), planes)
                 .map_err(|e| CoreError::Numerical(e.to_string()))
         })?;
         Ok(arr.into_pyarray(py))

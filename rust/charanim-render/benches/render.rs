@@ -1,10 +1,12 @@
 //! Per-frame render time of a ~2k-triangle mesh textured with a 512² texture at 720p and
 //! 1080p, wgpu (whatever adapter: lavapipe where there is no GPU) against the CPU
-//! rasteriser. `cargo bench -p charanim-render`.
+//! rasteriser, and the RGBA -> yuv420p conversion the video path uses against a plain copy
+//! of the frame (the floor any conversion pays). `cargo bench -p charanim-render`.
 
 use std::time::Duration;
 
 use charanim_render::scene::{pattern_texture, GridMesh};
+use charanim_render::yuv::rgba_to_yuv420p;
 use charanim_render::{Backend, Background, Frame, Layer, Renderer};
 use criterion::{criterion_group, criterion_main, BenchmarkId, Criterion};
 
@@ -56,10 +58,35 @@ fn bench(c: &mut Criterion) {
             };
             let id = BenchmarkId::new(format!("{backend:?}"), format!("{w}x{h}"));
             group.bench_function(id, |b| b.iter(|| renderer.render(&frame).unwrap()));
+            let id = BenchmarkId::new(format!("{backend:?} yuv420p"), format!("{w}x{h}"));
+            let mut planes = Vec::new();
+            group.bench_function(id, |b| {
+                b.iter(|| renderer.render_yuv420p(&frame, &mut planes).unwrap())
+            });
         }
     }
     group.finish();
 }
 
-criterion_group!(benches, bench);
+fn bench_yuv(c: &mut Criterion) {
+    let mut group = c.benchmark_group("yuv420p");
+    group
+        .sample_size(20)
+        .warm_up_time(Duration::from_millis(300))
+        .measurement_time(Duration::from_secs(2));
+    for (w, h) in [(508u32, 602u32), (1920, 1080)] {
+        let rgba = pattern_texture(w, h, false).rgba;
+        let mut out = Vec::new();
+        let id = BenchmarkId::new("convert", format!("{w}x{h}"));
+        group.bench_function(id, |b| {
+            b.iter(|| rgba_to_yuv420p(&rgba, w, h, w as usize * 4, &mut out).unwrap())
+        });
+        let mut copy = vec![0u8; rgba.len()];
+        let id = BenchmarkId::new("copy the RGBA frame", format!("{w}x{h}"));
+        group.bench_function(id, |b| b.iter(|| copy.copy_from_slice(&rgba)));
+    }
+    group.finish();
+}
+
+criterion_group!(benches, bench, bench_yuv);
 criterion_main!(benches);

@@ -8,6 +8,7 @@
 //! affine in the column), so no pixel outside the triangle is visited and the top-left rule is
 //! exact. Texture coordinates are affine planes evaluated incrementally along the span.
 
+use crate::yuv::{check_yuv420p_size, rgba_to_yuv420p};
 use crate::{
     check_frame, check_setup, draw_order, premultiplied_color, unpremultiply_in_place, Background,
     Frame, Image, Result, SUBPIXEL,
@@ -79,6 +80,14 @@ impl CpuRenderer {
         let mut out = self.render_premultiplied(frame)?.to_vec();
         unpremultiply_in_place(&mut out);
         Ok(out)
+    }
+
+    /// Draw one frame and convert it to yuv420p (see [`crate::yuv`]) into `out`.
+    pub fn render_yuv420p(&mut self, frame: &Frame<'_>, out: &mut Vec<u8>) -> Result<()> {
+        check_yuv420p_size(self.width, self.height)?;
+        let (w, h) = (self.width, self.height);
+        let rgba = self.render_premultiplied(frame)?;
+        rgba_to_yuv420p(rgba, w, h, w as usize * 4, out)
     }
 
     /// Draw one frame and return the premultiplied frame buffer itself.

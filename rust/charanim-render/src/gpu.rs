@@ -10,6 +10,7 @@
 
 use std::sync::mpsc;
 
+use crate::yuv::{check_yuv420p_size, rgba_to_yuv420p};
 use crate::{
     check_frame, check_setup, draw_order, premultiplied_color, unpremultiply_in_place, Background,
     CoreError, Frame, Image, Result,
@@ -347,6 +348,20 @@ impl GpuRenderer {
 
     /// Draw one frame and return it with premultiplied alpha, as the render target holds it.
     pub fn render_premultiplied(&mut self, frame: &Frame<'_>) -> Result<Vec<u8>> {
+        self.draw(frame)?;
+        let row = self.width as usize * 4;
+        let mut out = Vec::with_capacity(row * self.height as usize);
+        self.read_back(|mapped, stride| {
+            for r in mapped.chunks(stride) {
+                out.extend_from_slice(&r[..row]);
+            }
+            Ok(())
+        })?;
+        Ok(out)
+    }
+
+    /// Draw one frame into the render target and queue its copy into the read-back buffer.
+    fn draw(&mut self, frame: &Frame<'_>) -> Result<()> {
         check_frame(frame, self.bind_groups.len())?;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
 
@@ -460,8 +475,21 @@ impl GpuRenderer {
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(gpu_error(e));
         }
+        Ok(())
+    }
 
-        // Map, strip the row padding, unmap.
+    /// Draw one frame and convert it to yuv420p (see [`crate::yuv`]) into `out`, straight
+    /// from the read-back buffer.
+    pub fn render_yuv420p(&mut self, frame: &Frame<'_>, out: &mut Vec<u8>) -> Result<()> {
+        check_yuv420p_size(self.width, self.height)?;
+        self.draw(frame)?;
+        let (w, h) = (self.width, self.height);
+        self.read_back(|mapped, stride| rgba_to_yuv420p(mapped, w, h, stride, out))
+    }
+
+    /// Map the read-back buffer (rows padded to `self.padded_row` bytes) after the last
+    /// submission, hand it to `f` with its row stride, unmap.
+    fn read_back<R>(&mut self, f: impl FnOnce(&[u8], usize) -> Result<R>) -> Result<R> {
         let slice = self.readback.slice(..);
         let (tx, rx) = mpsc::channel();
         slice.map_async(wgpu::MapMode::Read, move |r| {
@@ -473,16 +501,12 @@ impl GpuRenderer {
         rx.recv()
             .map_err(|_| gpu_error("the read-back was dropped"))?
             .map_err(gpu_error)?;
-        let row = self.width as usize * 4;
-        let mut out = Vec::with_capacity(row * self.height as usize);
-        {
+        let result = {
             let mapped = slice.get_mapped_range().map_err(gpu_error)?;
-            for r in mapped.chunks(self.padded_row as usize) {
-                out.extend_from_slice(&r[..row]);
-            }
-        }
+            f(&mapped, self.padded_row as usize)
+        };
         self.readback.unmap();
-        Ok(out)
+        result
     }
 }
 

@@ -35,6 +35,7 @@
 pub mod cpu;
 pub mod gpu;
 pub mod scene;
+pub mod yuv;
 
 pub use charanim_core::{CoreError, Result};
 
@@ -192,6 +193,16 @@ impl Renderer {
         match &mut self.inner {
             Inner::Gpu(g) => g.render(frame),
             Inner::Cpu(c) => c.render(frame),
+        }
+    }
+
+    /// Draw one frame as yuv420p (BT.709 limited range, see [`yuv`]) into `out`: what the
+    /// video encoders take, without the RGBA frame ever leaving the renderer. Needs an even
+    /// width and height; pixels that are not opaque are taken as composited over black.
+    pub fn render_yuv420p(&mut self, frame: &Frame<'_>, out: &mut Vec<u8>) -> Result<()> {
+        match &mut self.inner {
+            Inner::Gpu(g) => g.render_yuv420p(frame, out),
+            Inner::Cpu(c) => c.render_yuv420p(frame, out),
         }
     }
 
