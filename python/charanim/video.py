@@ -381,6 +381,71 @@ class FrameWriter:
             raise
         self.n_frames += 1
 
+    def takes_yuv420p(self, size: tuple[int, int] | None) -> bool:
+        """Whether :meth:`write_yuv420p` accepts frames of ``size`` (width, height): only an
+        opaque MP4 or WebM written through PyAV, at an even size."""
+        return False
+
+    def write_yuv420p(self, planes: np.ndarray) -> None:
+        """Append one frame given as planar YUV 4:2:0 (BT.709, limited range).
+
+        Parameters
+        ----------
+        planes : (3 * H // 2, W) uint8 array
+            ``H`` rows of luma, then the ``Cb`` and ``Cr`` planes, each ``(H // 2, W // 2)``
+            stored row after row, as :meth:`charanim.render.Renderer.render_yuv420p` makes
+            them. ``W`` and ``H`` must be even; every frame must have the size of the first.
+
+        Raises
+        ------
+        InputError
+            This writer takes RGBA frames only (see :meth:`takes_yuv420p`), or the planes
+            are malformed.
+        """
+        if self._closed:
+            raise InputError(f"{self.path}: the writer is closed")
+        try:
+            w, h = self._check_planes(planes)
+            if not self.takes_yuv420p((w, h)):
+                raise InputError(
+                    f"{self.path}: this writer takes RGBA frames, not yuv420p planes (only an "
+                    "opaque .mp4 or .webm of even size does)"
+                )
+            if self._shape is None:
+                self._shape = (h, w, 3)
+                self._start(w, h)
+            self._write_planes(np.ascontiguousarray(planes))
+        except BaseException:
+            self.abort()
+            raise
+        self.n_frames += 1
+
+    def _check_planes(self, planes: object) -> tuple[int, int]:
+        i = self.n_frames
+        if not isinstance(planes, np.ndarray) or planes.dtype != np.uint8 or planes.ndim != 2:
+            what = planes.dtype if isinstance(planes, np.ndarray) else type(planes).__name__
+            raise InputError(f"frame {i}: yuv420p planes must be a 2-D uint8 array, got {what}")
+        rows, w = planes.shape
+        if rows % 3 or w % 2:
+            raise InputError(
+                f"frame {i}: yuv420p planes of shape {planes.shape} are not (3 H / 2, W) for an "
+                "even width W and height H"
+            )
+        h = rows * 2 // 3
+        if self._shape is not None and (h, w) != self._shape[:2]:
+            raise InputError(
+                f"frame {i}: is {w}x{h} but the first frame was {self._shape[1]}x{self._shape[0]}"
+            )
+        if self._shape is None:
+            if self._size is not None and (w, h) != self._size:
+                sw, sh = self._size
+                raise InputError(f"frame {i}: is {w}x{h} but the writer was opened for {sw}x{sh}")
+            _check_size((w, h), f"frame {i} size")
+        return w, h
+
+    def _write_planes(self, planes: np.ndarray) -> None:
+        raise NotImplementedError
+
     def close(self) -> WriteReport:
         """Finish the output and move it into place; returns (and keeps) the report.
 
@@ -594,6 +659,22 @@ class _AVWriter(_VideoWriter):
             dst_colorspace=av.video.reformatter.Colorspace.ITU709,
             dst_color_range=av.video.reformatter.ColorRange.MPEG,
         )
+        vf.pts = self.n_frames
+        vf.time_base = 1 / self.fps
+        self._encode(vf)
+
+    def takes_yuv420p(self, size: tuple[int, int] | None) -> bool:
+        return (
+            self._pix_fmt == "yuv420p"
+            and size is not None
+            and size[0] % 2 == 0
+            and size[1] % 2 == 0
+        )
+
+    def _write_planes(self, planes: np.ndarray) -> None:
+        vf = self._av.VideoFrame.from_ndarray(planes, format="yuv420p")
+        vf.colorspace = vf.color_primaries = vf.color_trc = 1  # BT.709, as the stream says
+        vf.color_range = 1  # MPEG (tv)
         vf.pts = self.n_frames
         vf.time_base = 1 / self.fps
         self._encode(vf)
@@ -1008,7 +1089,12 @@ def write_video(
     path : path-like
         See :func:`open_writer`.
     frames : iterable of (H, W, 4) uint8 arrays
-        Consumed lazily, one frame at a time.
+        Consumed lazily, one frame at a time. An iterable that also has a ``size``
+        (width, height) and a ``yuv420p_frames()`` method (a
+        :class:`~charanim.animate.Animation`) is read through that method instead when the
+        output is an opaque MP4 or WebM of even size written with PyAV: the frames then
+        arrive converted (:meth:`FrameWriter.write_yuv420p`), which spares a colour
+        conversion and two copies of every frame.
     fps : float
     transparent : bool
     progress : bool or callable, optional
@@ -1032,17 +1118,22 @@ def write_video(
         is raised, nothing is left under ``path`` that was not there before.
     """
     writer = open_writer(path, fps=fps, transparent=transparent, **options)
+    total = len(frames) if hasattr(frames, "__len__") else None  # type: ignore[arg-type]
+    # An animation can hand its frames over in the encoder's own pixel format.
+    planar = getattr(frames, "yuv420p_frames", None)
+    write: Callable[[np.ndarray], None] = writer.write
+    if callable(planar) and not transparent and writer.takes_yuv420p(getattr(frames, "size", None)):
+        frames, write = planar(), writer.write_yuv420p
     bar = None
     if progress is True:
         from tqdm.auto import tqdm
 
-        total = len(frames) if hasattr(frames, "__len__") else None  # type: ignore[arg-type]
         bar = tqdm(total=total, unit="frame", desc=Path(path).name)
     source = _prefetched(frames, prefetch) if prefetch > 0 else iter(frames)
     try:
         with writer:
             for frame in source:
-                writer.write(frame)
+                write(frame)
                 if bar is not None:
                     bar.update(1)
                 elif callable(progress):

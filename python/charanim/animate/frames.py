@@ -283,6 +283,9 @@ class Animation:
 
     def draw(self, vertices: F64, vertex_depth: F64) -> NDArray[np.uint8]:
         """Draw one frame from its ``(V, 2)`` picture-pixel vertices and ``(V,)`` depths."""
+        return self._draw_with("render", vertices, vertex_depth)
+
+    def _draw_with(self, method: str, vertices: F64, vertex_depth: F64) -> NDArray[np.uint8]:
         if self._renderer is None:
             self._renderer = self._make_renderer()
         pos = np.ascontiguousarray((vertices + 0.5) * self.scale - 0.5, dtype=np.float32)
@@ -301,13 +304,40 @@ class Animation:
                 )
             )
         # (texture, ...) tuples: layer k samples texture k, drawn in this frame's depth order.
-        return self._renderer.render(layers)
+        return getattr(self._renderer, method)(layers)
 
     def __iter__(self) -> Iterator[NDArray[np.uint8]]:
         for vertices, lifted in self._chunks():
             z = self._builder.depth(lifted)
             for f in range(len(vertices)):
                 yield self.draw(vertices[f], z[f])
+
+    def yuv420p_frames(self) -> Iterator[NDArray[np.uint8]]:
+        """The frames as the video encoders take them: planar YUV 4:2:0, BT.709 limited range.
+
+        The renderer converts each frame itself (:meth:`charanim.render.Renderer.render_yuv420p`),
+        which is how :func:`charanim.video.write_video` writes an opaque animation to MP4 or
+        WebM without an RGBA copy and a colour conversion per frame.
+
+        Yields
+        ------
+        (3 * H // 2, W) uint8 array
+            Luma rows, then the Cb and Cr planes.
+
+        Raises
+        ------
+        InputError
+            The animation is transparent (4:2:0 has no alpha) or its size is odd.
+        """
+        w, h = self.size
+        if self.transparent:
+            raise InputError("a transparent animation has no yuv420p frames: they carry no alpha")
+        if w % 2 or h % 2:
+            raise InputError(f"yuv420p frames need an even width and height, not {w}x{h}")
+        for vertices, lifted in self._chunks():
+            z = self._builder.depth(lifted)
+            for f in range(len(vertices)):
+                yield self._draw_with("render_yuv420p", vertices[f], z[f])
 
     def __repr__(self) -> str:
         w, h = self.size
