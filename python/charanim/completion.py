@@ -221,18 +221,16 @@ def _detail(rgb: NDArray[np.uint8], hole: NDArray[np.bool_], scale: float) -> np
     amp = float(np.median(np.abs(band[source]))) * 2.0 + 1e-3
     band = np.clip(band, -amp, amp)
     ys, xs = np.nonzero(hole)
-    out = np.zeros((len(ys), 3), np.float32)
-    todo = np.ones(len(ys), bool)
+    detail = np.zeros_like(f)
+    # The pixels still without a source, fewer with every offset.
     for dy, dx in _DETAIL_OFFSETS * np.array([h, w]):
         sy, sx = ys + round(dy), xs + round(dx)
-        ok = todo & (sy >= 0) & (sy < h) & (sx >= 0) & (sx < w)
+        ok = (sy >= 0) & (sy < h) & (sx >= 0) & (sx < w)
         ok[ok] &= source[sy[ok], sx[ok]]
-        out[ok] = band[sy[ok], sx[ok]]
-        todo &= ~ok
-        if not todo.any():
+        detail[ys[ok], xs[ok]] = band[sy[ok], sx[ok]]
+        ys, xs = ys[~ok], xs[~ok]
+        if not len(ys):
             break
-    detail = np.zeros_like(f)
-    detail[ys, xs] = out
     return detail
 
 
@@ -312,6 +310,6 @@ def complete(
     if img.shape[2] == 4:
         # Alpha takes the value of the nearest known pixel: exact on constant alpha (an
         # opaque picture stays opaque), where Telea's gradient term would overshoot.
-        _, (iy, ix) = ndi.distance_transform_edt(mask, return_indices=True)
+        iy, ix = ndi.distance_transform_edt(mask, return_distances=False, return_indices=True)
         out[mask, 3] = img[iy[mask], ix[mask], 3]
     return out

@@ -190,7 +190,7 @@ def _propagate(colours: NDArray[np.float32], known: NDArray[np.bool_], sigma: fl
     This is Sun et al.'s estimate of F (or B) in the unknown region: the nearest definite
     colour, smoothed to suppress noise and texture.
     """
-    _, (iy, ix) = ndi.distance_transform_edt(~known, return_indices=True)
+    iy, ix = ndi.distance_transform_edt(~known, return_distances=False, return_indices=True)
     out = colours[iy, ix]
     if sigma > 0:
         out = cv2.GaussianBlur(out, (0, 0), sigmaX=sigma, sigmaY=sigma)
@@ -243,16 +243,15 @@ def _solve_poisson(
     cols: list[np.ndarray] = []
     diag = np.zeros(n)
     rhs = np.zeros(n)
-    pix = np.arange(h * w).reshape(h, w)
-    for p_sl, q_sl in (
-        ((slice(None), slice(0, w - 1)), (slice(None), slice(1, w))),  # horizontal edges
-        ((slice(0, h - 1), slice(None)), (slice(1, h), slice(None))),  # vertical edges
+    # The edges (p, p + step) with an unknown end, in raster order of p.
+    for touching, step in (
+        (unknown[:, :-1] | unknown[:, 1:], 1),  # horizontal edges
+        (unknown[:-1, :] | unknown[1:, :], w),  # vertical edges
     ):
-        p = pix[p_sl].ravel()
-        q = pix[q_sl].ravel()
+        r, c = np.nonzero(touching)
+        p = r * w + c
+        q = p + step
         ip, iq = flat_index[p], flat_index[q]
-        keep = (ip >= 0) | (iq >= 0)
-        p, q, ip, iq = p[keep], q[keep], ip[keep], iq[keep]
         cp = colour.reshape(-1, 3)
         dp = diff.reshape(-1, 3)
         d = 0.5 * (dp[p] + dp[q])

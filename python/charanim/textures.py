@@ -144,7 +144,7 @@ def _owner(alpha: NDArray[np.float32], coverage: list[NDArray[np.bool_]]) -> NDA
         owner[coverage[k]] = k
     covered = owner < n
     # Character pixels no layer covers go to the layer of the nearest covered pixel.
-    _, (iy, ix) = ndi.distance_transform_edt(~covered, return_indices=True)
+    iy, ix = ndi.distance_transform_edt(~covered, return_distances=False, return_indices=True)
     owner = owner[iy, ix]
     owner[alpha <= 0.0] = -1
     return owner
