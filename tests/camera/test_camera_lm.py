@@ -73,3 +73,44 @@ def test_fixed_columns_stay_fixed():
     np.testing.assert_array_equal(state.params[:, 0], 2.0)
     # Best intercept for slope 2: mean(y - 2 x).
     np.testing.assert_allclose(state.params[:, 1], np.mean(y - 2 * x, axis=1), atol=1e-8)
+
+
+@pytest.mark.parametrize("max_iter", [1, 3, 15])
+def test_the_last_iteration_skips_the_jacobian_and_changes_nothing(max_iter):
+    """A real camera fit's problems (the coarse pass of ad_char1 on the zombie walk): the
+    Jacobian after the last allowed iteration is not computed, and every problem ends as it
+    did when it was."""
+    from charanim import data
+    from charanim.camera.fit import start_parameters
+    from charanim.camera.model import base_focal, principal_point, residuals_and_jacobian
+    from charanim.joints import read_joints
+    from charanim.motion import load_motion
+
+    joints = read_joints(data.character_joints("ad_char1"))
+    motion = load_motion(data.motion_path("zombie_walk_fair"))
+    obs = joints.to_array()
+    X = np.asarray(motion.positions)[::8]
+    delta0 = base_focal(joints.width, 22.5)
+    pp = principal_point(joints.width, joints.height)
+    p0, _, frame_of, diag = start_parameters(obs, X, delta0, pp, 8, 1.0, affine=True)
+    asked = []
+
+    def fun(params, idx, jacobian=True, force=False):
+        asked.append(jacobian)
+        return residuals_and_jacobian(params, X[frame_of[idx]], obs, delta0, pp, jacobian or force)
+
+    def always(params, idx, jacobian=True):
+        return fun(params, idx, jacobian, force=True)
+
+    x_scale = np.ones_like(p0)
+    x_scale[:, 4:] = diag[:, None]
+    states = []
+    for f in (fun, always):
+        s = lm.start(f, p0, min_depth=1e-3 * diag)
+        lm.levenberg_marquardt(f, s, free=0, x_scale=x_scale, min_depth=1e-3 * diag,
+                               max_iter=max_iter)  # fmt: skip
+        states.append(s)
+    for name in lm.LMState.__dataclass_fields__:
+        np.testing.assert_array_equal(getattr(states[0], name), getattr(states[1], name))
+    assert (states[0].iterations == max_iter).any()
+    assert asked[: max_iter + 2].count(False) == 2  # the start and the last step's cost only

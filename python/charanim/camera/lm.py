@@ -283,8 +283,10 @@ def levenberg_marquardt(
                 step[i] = -np.linalg.lstsq(A[i], g[i], rcond=None)[0]
         p_new = p.copy()
         p_new[:, free:] += step
+        # After the last allowed iteration of every problem only the cost at the step is used.
+        last = bool(np.all(state.iterations[live] + 1 >= max_iter))
         r2, jac2, w2, data2, cost2, sq2 = _evaluate(
-            fun, p_new, index[live], loss, scale, min_depth, True, prior
+            fun, p_new, index[live], loss, scale, min_depth, not last, prior
         )
         # Predicted decrease of the quadratic model, in the same units as cost.
         pred = -(2.0 * np.einsum("bi,bi->b", g, step) + np.einsum("bi,bij,bj->b", step, H, step))
@@ -315,6 +317,9 @@ def levenberg_marquardt(
         fin = conv | stuck
         state.converged[live[conv]] = True
         state.done[live[fin]] = True
+        if last:
+            state.done[live] = True
+            break
         # Carry the residuals of accepted steps forward; rejected problems keep theirs.
         if np.all(accept):
             r, jac, w, data = r2, jac2, w2, data2
