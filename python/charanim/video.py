@@ -51,20 +51,19 @@ import logging
 import math
 import os
 import re
-import threading
 import time
 import weakref
-from collections.abc import Callable, Iterable, Iterator
+from collections.abc import Callable, Iterable
 from dataclasses import dataclass
 from fractions import Fraction
 from pathlib import Path
-from queue import Full, Queue
 from typing import Any
 
 import numpy as np
 from PIL import GifImagePlugin, Image
 
 from charanim._fs import swap_in_folder
+from charanim._threads import ahead
 from charanim.errors import CharanimError, InputError
 from charanim.image import write_png
 
@@ -1129,7 +1128,7 @@ def write_video(
         from tqdm.auto import tqdm
 
         bar = tqdm(total=total, unit="frame", desc=Path(path).name)
-    source = _prefetched(frames, prefetch) if prefetch > 0 else iter(frames)
+    source = ahead(frames, prefetch, name="charanim-frames") if prefetch > 0 else iter(frames)
     try:
         with writer:
             for frame in source:
@@ -1146,51 +1145,6 @@ def write_video(
             bar.close()
     assert writer.report is not None
     return writer.report
-
-
-def _prefetched(frames: Iterable[np.ndarray], depth: int) -> Iterator[np.ndarray]:
-    """Iterate ``frames`` in a worker thread, ``depth`` frames ahead of the consumer.
-
-    Making a frame (deforming and rendering: Rust, GIL released) then overlaps with
-    encoding the previous one (FFmpeg, GIL released), which on two cores nearly halves the
-    time of a clip. Exceptions raised while making frames are re-raised in the consumer;
-    closing the iterator (or an exception in the consumer) stops the worker.
-    """
-    queue: Queue[tuple[str, Any]] = Queue(maxsize=depth)
-    stop = threading.Event()
-
-    def put(item: tuple[str, Any]) -> bool:
-        while not stop.is_set():
-            try:
-                queue.put(item, timeout=0.1)
-                return True
-            except Full:
-                continue
-        return False
-
-    def work() -> None:
-        try:
-            for frame in frames:
-                if not put(("frame", frame)):
-                    return
-        except BaseException as exc:  # handed to the consumer, which re-raises it
-            put(("error", exc))
-            return
-        put(("end", None))
-
-    worker = threading.Thread(target=work, name="charanim-frames", daemon=True)
-    worker.start()
-    try:
-        while True:
-            kind, value = queue.get()
-            if kind == "end":
-                return
-            if kind == "error":
-                raise value
-            yield value
-    finally:
-        stop.set()
-        worker.join(timeout=5)
 
 
 __all__ = [

@@ -18,6 +18,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from charanim._threads import ahead
 from charanim.animate.order import DepthOrder
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, guard_targets
 from charanim.character import Character
@@ -32,6 +33,8 @@ DEFORMERS = ("asap", "arap")
 
 #: Frames deformed per ``solve_many`` call (bounds the (F, T, 3, 2) target buffer).
 CHUNK = 32
+#: Chunks deformed ahead of the frames being drawn.
+DEFORM_AHEAD = 1
 
 __all__ = ["CHUNK", "DEFORMERS", "Animation", "AnimationMeshes"]
 
@@ -306,8 +309,12 @@ class Animation:
         # (texture, ...) tuples: layer k samples texture k, drawn in this frame's depth order.
         return getattr(self._renderer, method)(layers)
 
+    def _chunks_ahead(self) -> Iterator[tuple[F64, F64]]:
+        # The next chunk is deformed in a worker thread while this one is drawn.
+        return ahead(self._chunks(), DEFORM_AHEAD, name="charanim-deform")
+
     def __iter__(self) -> Iterator[NDArray[np.uint8]]:
-        for vertices, lifted in self._chunks():
+        for vertices, lifted in self._chunks_ahead():
             z = self._builder.depth(lifted)
             for f in range(len(vertices)):
                 yield self.draw(vertices[f], z[f])
@@ -334,7 +341,7 @@ class Animation:
             raise InputError("a transparent animation has no yuv420p frames: they carry no alpha")
         if w % 2 or h % 2:
             raise InputError(f"yuv420p frames need an even width and height, not {w}x{h}")
-        for vertices, lifted in self._chunks():
+        for vertices, lifted in self._chunks_ahead():
             z = self._builder.depth(lifted)
             for f in range(len(vertices)):
                 yield self._draw_with("render_yuv420p", vertices[f], z[f])
