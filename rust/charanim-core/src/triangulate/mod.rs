@@ -8,7 +8,9 @@
 //! vertices). [`triangulate`] checks it (see `validate`: bad input is an error, never a
 //! panic), builds spade's `ConstrainedDelaunayTriangulation`, refines it (Ruppert/Chew via
 //! spade's `refine`: minimum angle, maximum area, vertex cap) and keeps the triangles
-//! inside the outline and outside the holes.
+//! inside the outline and outside the holes. With constraint segments, spade refines its
+//! whole working triangulation, which then also holds the corners of a frame around the
+//! region (see `frame`), so that the refinement's density follows the input alone.
 //!
 //! # Conventions
 //! * **Vertex order.** The output starts with the input points, deduplicated, in input
@@ -25,6 +27,8 @@
 
 mod layers;
 mod predicates;
+#[cfg(test)]
+mod tests;
 mod validate;
 
 use std::collections::HashMap;
@@ -59,9 +63,9 @@ pub struct RefineOptions {
     pub min_angle_deg: f64,
     /// Largest allowed triangle area, if any.
     pub max_area: Option<f64>,
-    /// Hard cap on the number of vertices (spade's working triangulation, which also covers
-    /// the region's convex hull, so the output never has more). `None`: spade's default of
-    /// eleven times the input size.
+    /// Hard cap on the number of vertices of spade's working triangulation, which also
+    /// covers the region's convex hull (and, with segments, a frame around it), so the
+    /// output never has more. `None`: spade's default of eleven times the input size.
     pub max_vertices: Option<usize>,
 }
 
@@ -136,9 +140,14 @@ pub(crate) fn run(
             )));
         }
     }
-    let verts: Vec<Point2<f64>> = prep.pts.iter().map(|p| Point2::new(p[0], p[1])).collect();
+    let mut verts: Vec<Point2<f64>> = prep.pts.iter().map(|p| Point2::new(p[0], p[1])).collect();
     let edges = prep.edges.clone();
     let has_segments = prep.edges.len() > prep.n_ring_edges;
+    if has_segments {
+        // See `frame`: with bones the working triangulation's outer faces are refined too.
+        verts.extend(frame(&prep.pts).map(|p| Point2::new(p[0], p[1])));
+    }
+    let n_work = verts.len();
 
     // Spade is called behind catch_unwind: the checks above should leave it nothing to panic
     // about, but a residual panic must become an error, not an abort across FFI.
@@ -160,7 +169,7 @@ pub(crate) fn run(
             params = params.with_max_allowed_area(a);
         }
         if let Some(cap) = options.max_vertices {
-            params = params.with_max_additional_vertices(cap - n_in);
+            params = params.with_max_additional_vertices(cap.saturating_sub(n_work));
         }
         if keep_constraints {
             params = params.keep_constraint_edges();
@@ -177,12 +186,47 @@ pub(crate) fn run(
             )))
         }
     };
-    if cdt.num_vertices() < n_in {
+    if cdt.num_vertices() < n_work {
         return Err(CoreError::Numerical(
             "spade merged distinct input points".into(),
         ));
     }
     extract(prep, &cdt, complete)
+}
+
+/// The four corners of a rectangle around `pts`, a tenth of their bounding box's diagonal
+/// beyond it on every side.
+///
+/// Spade refines its whole working triangulation unless told to exclude the outer faces,
+/// and its peeling of the outer faces counts every constraint crossing, which interior
+/// bones confuse; so with bones everything inside the convex hull is refined. The hull's
+/// edges are then fixed edges of the refinement although they are no part of the input,
+/// and where one passes a hair's breadth from an outline vertex (a flat sole along the
+/// edge from heel to toe) the sliver between them is a feature of that size: Ruppert's
+/// refinement resolves it, splitting the outline edge again and again and leaving
+/// triangles of a thousandth of a square pixel inside. With the frame's corners in the
+/// triangulation the hull is the frame, no closer to any input point than the margin, so
+/// the refinement's density follows the input alone; the frame and the faces outside the
+/// outline are dropped afterwards (see `extract`).
+fn frame(pts: &[[f64; 2]]) -> [[f64; 2]; 4] {
+    let (mut lo, mut hi) = ([f64::INFINITY; 2], [f64::NEG_INFINITY; 2]);
+    for p in pts {
+        for i in 0..2 {
+            lo[i] = lo[i].min(p[i]);
+            hi[i] = hi[i].max(p[i]);
+        }
+    }
+    let m = 0.1 * (hi[0] - lo[0]).hypot(hi[1] - lo[1]);
+    // Spade refuses coordinates too close to zero (and the input's are fine).
+    let c = |x: f64| {
+        if x.abs() < spade::MIN_ALLOWED_VALUE {
+            0.0
+        } else {
+            x
+        }
+    };
+    let (x0, y0, x1, y1) = (c(lo[0] - m), c(lo[1] - m), c(hi[0] + m), c(hi[1] + m));
+    [[x0, y0], [x1, y0], [x1, y1], [x0, y1]]
 }
 
 /// Walk the constraint graph from `from` through refinement vertices (index >= n_in,
