@@ -11,7 +11,6 @@ from __future__ import annotations
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
-from scipy import sparse
 
 from charanim.errors import InputError
 
@@ -44,14 +43,11 @@ class DepthOrder:
         self.triangles = tris
         self.triangle_layer = layer
         self.n_layers = int(n_layers)
-        # Which vertices each layer uses, as a row-normalised (L, V) averaging matrix.
-        rows = np.repeat(layer, 3)
-        member = sparse.coo_matrix(
-            (np.ones(rows.size), (rows, tris.ravel())), shape=(n_layers, n_vertices)
-        ).tocsr()
-        member.data[:] = 1.0  # duplicates summed: back to plain membership
-        count = np.asarray(member.sum(axis=1)).ravel()
-        self._average = sparse.diags(1.0 / np.maximum(count, 1.0)) @ member
+        # Which vertices each layer uses, as a row-normalised (L, V) averaging matrix
+        # (dense: a character has at most a handful of layers).
+        member = np.zeros((self.n_layers, int(n_vertices)))
+        member[np.repeat(layer, 3), tris.ravel()] = 1.0
+        self._average = member / np.maximum(member.sum(axis=1, keepdims=True), 1.0)
         #: Triangles of each layer, (T_l,) int arrays.
         self.layer_triangles = [np.flatnonzero(layer == k) for k in range(n_layers)]
 
@@ -63,7 +59,7 @@ class DepthOrder:
     def layer_depth(self, vertex_depth: ArrayLike) -> F64:
         """``(F, V)`` vertex depths -> ``(F, L)`` layer depths (mean over each layer's vertices)."""
         z = np.asarray(vertex_depth, dtype=np.float64)
-        return np.asarray(self._average @ z.T).T
+        return z @ self._average.T
 
     def layer_order(self, vertex_depth: ArrayLike) -> NDArray[np.int64]:
         """``(F, V)`` vertex depths -> ``(F, L)`` layer indices, farthest first.
