@@ -92,13 +92,14 @@ SUPPORTED_OUTPUTS = {
 _FRAME_NAME = re.compile(r"frame_\d{6}\.png\Z")
 
 # H.264 in yuv420p at a constant quality that is visually lossless for drawn characters.
-# x264's preset trades encoding time for file size at that quality: "superfast" needs
-# about 0.6x the CPU time of "veryfast" for about 2x the bytes (a 508x602 drawing: 3.7 vs
-# 6.1 ms a frame, 1.5 vs 0.7 Mbit/s at 30 fps), and encoding is most of an animation's
-# time, so it is the default; pass preset="veryfast" or slower for smaller files. VP9 in
-# constant-quality mode (crf with no bitrate cap), "good" deadline at cpu-used 4
-# (libvpx's speed/quality sweet spot), row threading.
-DEFAULT_H264_PRESET = "superfast"
+# x264's preset trades encoding time for file size at that quality. Measured in one run on
+# 300 frames of ad_char1's zombie walk (508x602, crf 18, colour conversion included):
+# "ultrafast" 0.97 s CPU, 2.5 Mbit/s, PSNR 39.4 dB; "superfast" 2.4 s, 1.7 Mbit/s, 39.6 dB;
+# "veryfast" 2.8 s, 0.8 Mbit/s, 38.7 dB. Encoding is the largest part of an animation's
+# time on a small machine, so the fastest is the default; pass preset="veryfast" or slower
+# for files a third the size. VP9 in constant-quality mode (crf with no bitrate cap),
+# "good" deadline at cpu-used 4 (libvpx's speed/quality sweet spot), row threading.
+DEFAULT_H264_PRESET = "ultrafast"
 H264_PRESETS = (
     "ultrafast",
     "superfast",
