@@ -99,3 +99,15 @@ def test_console_script_installed():
         [sys.executable, "-m", "charanim.cli", "data"], capture_output=True, text=True, check=True
     )
     assert "zombie_walk_fair" in proc.stdout and "ad_char1" in proc.stdout
+
+
+def test_python_dash_m_charanim_runs_the_command():
+    proc = subprocess.run(
+        [sys.executable, "-m", "charanim", "data"], capture_output=True, text=True
+    )
+    assert proc.returncode == 0, proc.stderr
+    assert "jumping_jacks_cmu14" in proc.stdout
+    bad = subprocess.run(
+        [sys.executable, "-m", "charanim", "fit", "nowhere.png"], capture_output=True, text=True
+    )
+    assert bad.returncode == 2 and "Traceback" not in bad.stderr
