@@ -4,6 +4,10 @@ character; then the whole pipeline (deform + render + encode) against encoding t
 frames alone, in the same run. ``python benches/bench_animate.py`` or ``benches/run.py
 animate``.
 
+``python benches/bench_animate.py peer [RUNS]`` times ``charanim animate`` on
+AnimatedDrawings' char1 drawing and zombie clip in fresh processes, from the picture and
+from a prepared folder, against the peer's 52 s.
+
 ``python benches/bench_animate.py quality [CHARACTER ...] [CLIP ...] [--strips DIR]``
 measures instead how well the deformed meshes hold together, ASAP against ARAP, for the
 bundled characters (prepared once with ``prepare_character`` and cached in
@@ -113,6 +117,9 @@ def render_table(char, motion) -> None:
 
 
 def pipeline_table(char, motion) -> None:
+    """The whole pipeline against encoding the same frames alone, in the same run: from RGBA
+    frames (what a script holding frames pays) and from the renderer's yuv420p planes (the
+    encoder's own input, the floor)."""
     from charanim.video import write_video
 
     n = 90
@@ -123,16 +130,79 @@ def pipeline_table(char, motion) -> None:
             start = time.perf_counter()
             write_video(out, anim, fps=anim.fps)
             t_pipe = time.perf_counter() - start
-            frames = list(anim)
-            start = time.perf_counter()
-            write_video(str(Path(tmp) / f"enc{suffix}"), frames, fps=anim.fps)
-            t_enc = time.perf_counter() - start
+            alone = {"RGBA": list(anim)}
+            if suffix == ".mp4":
+                alone["yuv420p"] = list(anim.yuv420p_frames())
             w, h = anim.size
             kind = "PNG frames" if suffix == "/" else "MP4"
+            for form, frames in alone.items():
+                start = time.perf_counter()
+                write_video(
+                    str(Path(tmp) / f"enc{form}{suffix}"), _Frames(frames, anim.size), fps=anim.fps
+                )
+                t_enc = time.perf_counter() - start
+                print(
+                    f"pipeline {kind:>10} {w}x{h}: {n / t_pipe:6.1f} frames/s; encoding the "
+                    f"{form} frames alone {n / t_enc:6.1f} frames/s -> {t_pipe / t_enc:5.2f}x"
+                )
+
+
+class _Frames:
+    """Frames held in memory, handed to ``write_video`` in the form they are in."""
+
+    def __init__(self, frames: list, size: tuple[int, int]) -> None:
+        self.frames, self.size = frames, size
+        self.planar = frames[0].ndim == 2
+
+    def __len__(self) -> int:
+        return len(self.frames)
+
+    def __iter__(self):
+        return iter(self.frames)
+
+    def yuv420p_frames(self):
+        if not self.planar:
+            raise AttributeError("RGBA frames")
+        return iter(self.frames)
+
+
+#: AnimatedDrawings on this kind of machine (2 cores, headless OSMesa, mp4v): its char1
+#: drawing with its zombie clip, 779 frames at 500x500, from the issue (not rerun here).
+PEER_SECONDS = 52.0
+PEER_COMMAND = ["--motion", "zombie_walk_fair", "--in-place", "--keep-heading"]
+
+
+def peer_table(runs: int = 3) -> None:
+    """``charanim animate`` on AnimatedDrawings' own drawing and clip, as a user runs it (a
+    fresh process each time): from the picture (preparation included) and from a prepared
+    folder; medians of ``runs`` runs against the peer's 52 s."""
+    import statistics
+    import subprocess
+
+    with tempfile.TemporaryDirectory() as tmp:
+        folder = Path(tmp) / "char1"
+        cli = [sys.executable, "-m", "charanim"]
+        subprocess.run(
+            [*cli, "prepare", "ad_char1", "--motion", "zombie_walk_fair", "-o", str(folder)],
+            check=True,
+            capture_output=True,
+        )
+        for label, source in (("from the picture", "ad_char1"), ("prepared folder", str(folder))):
+            times = []
+            for k in range(runs):
+                out = Path(tmp) / f"z{k}.mp4"
+                start = time.perf_counter()
+                subprocess.run(
+                    [*cli, "animate", source, *PEER_COMMAND, "-o", str(out), "-q"],
+                    check=True,
+                    capture_output=True,
+                )
+                times.append(time.perf_counter() - start)
+            t = statistics.median(times)
             print(
-                f"pipeline {kind:>10} {w}x{h}: {n / t_pipe:6.1f} frames/s, encoding alone "
-                f"{n / t_enc:6.1f} frames/s -> animation costs {t_pipe / t_enc - 1:5.2f}x "
-                "the encoding on top of it"
+                f"zombie walk, 779 frames, {label:>16}: median {t:5.2f} s of {runs} "
+                f"({', '.join(f'{x:.2f}' for x in times)}) -> {PEER_SECONDS / t:4.1f}x faster "
+                f"than AnimatedDrawings' {PEER_SECONDS:.0f} s"
             )
 
 
@@ -283,6 +353,9 @@ def main(argv: list[str] | None = None) -> None:
     args = sys.argv[1:] if argv is None else argv
     if args[:1] == ["quality"]:
         quality_table(args[1:])
+        return
+    if args[:1] == ["peer"]:
+        peer_table(int(args[1]) if len(args) > 1 else 3)
         return
     name = args[0] if args else "photo_street_man_usgov"  # a real-size mesh (~1.6k vertices)
     motion = load_motion(data.motion_path(data.DEFAULT_MOTION))
