@@ -12,6 +12,7 @@ from __future__ import annotations
 import cv2
 import numpy as np
 import pytest
+import scipy.ndimage as ndi
 from scipy.interpolate import RectBivariateSpline
 from skimage.filters import gaussian, sobel
 from skimage.segmentation import active_contour as skimage_active_contour
@@ -109,6 +110,22 @@ def test_snake_of_a_few_points_and_flat_pictures():
     init = _outline(sil, 3, 0.5, seed=1)
     np.testing.assert_allclose(
         active_contour(EdgeField(flat), init), _reference(flat, init), rtol=0, atol=1e-8
+    )
+
+
+@pytest.mark.parametrize("name", MASKED)
+def test_edge_pixels_and_their_distances_are_scipys(name):
+    sil = _silhouette(name)
+    field = EdgeField(sil)
+    fg = sil > 0.5
+    edge = fg & ~ndi.binary_erosion(fg, border_value=0)
+    np.testing.assert_array_equal(field.edge, edge)
+    dist, idx = ndi.distance_transform_edt(~edge, return_indices=True)
+    np.testing.assert_array_equal(field.nearest_edge_index, idx)
+    np.testing.assert_array_equal(field.edge_distance, dist)
+    empty = EdgeField(np.zeros((5, 6), np.float32))
+    np.testing.assert_array_equal(
+        empty.edge_distance, ndi.distance_transform_edt(np.ones((5, 6), bool))
     )
 
 
