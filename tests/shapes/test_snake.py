@@ -19,6 +19,7 @@ from skimage.segmentation import active_contour as skimage_active_contour
 
 import charanim.shapes.snap as snap
 from charanim import data
+from charanim.errors import InputError
 from charanim.image import read_image, read_mask
 from charanim.shapes import fit_shape
 from charanim.shapes.silhouette import rasterize_triangles
@@ -130,9 +131,9 @@ def test_edge_pixels_and_their_distances_are_scipys(name):
 
 
 def test_edge_field_refuses_what_is_not_a_picture():
-    with pytest.raises(ValueError, match=r"silhouette must be a non-empty \(H, W\) array"):
+    with pytest.raises(InputError, match=r"silhouette must be a non-empty \(H, W\) array"):
         EdgeField(np.zeros((0, 5)))
-    with pytest.raises(ValueError, match=r"silhouette must be a non-empty \(H, W\) array"):
+    with pytest.raises(InputError, match=r"silhouette must be a non-empty \(H, W\) array"):
         EdgeField(np.zeros((4, 5, 2)))
 
 

@@ -29,6 +29,8 @@ import numpy as np
 from numpy.typing import NDArray
 from scipy import ndimage
 
+from charanim.errors import InputError
+
 __all__ = ["EdgeField", "active_contour", "outline_normals", "snap_loop"]
 
 F64 = NDArray[np.float64]
@@ -45,6 +47,11 @@ class EdgeField:
     silhouette : (H, W) float array
         Foreground coverage in [0, 1].
 
+    Raises
+    ------
+    InputError
+        ``silhouette`` is not a non-empty 2-D array.
+
     Attributes
     ----------
     silhouette : (H, W) float array
@@ -56,7 +63,7 @@ class EdgeField:
         if sil.dtype.kind != "f":
             sil = sil.astype(np.float32)
         if sil.ndim != 2 or 0 in sil.shape:
-            raise ValueError(f"silhouette must be a non-empty (H, W) array, got {sil.shape}")
+            raise InputError(f"silhouette must be a non-empty (H, W) array, got {sil.shape}")
         self.silhouette = sil
 
     @cached_property
