@@ -49,6 +49,8 @@ __all__ = [
     "TEMPLATES",
     "Template",
     "build_template",
+    "clear_ring",
+    "densify_ring",
     "layer_bones",
     "part_radii",
     "polygon_self_intersects",
@@ -139,6 +141,12 @@ _TRIANGULATION_TRIES = 5
 _NUDGE = 1e-3
 # Pixels per figure height when a layer's parts are rasterised to trace its outline.
 _RASTER = 700.0
+# Least distance (pixels) of a snapped outline from its layer's points and bones.
+_CLEARANCE = 1.0
+# Longest outline edge given to the triangulator, in units of the template's spacing: about
+# the edge of an equilateral triangle of the area bound 0.8 (1.5 spacing)^2 (2.04 spacing),
+# so that the triangles along the outline are the size of the others.
+_OUTLINE_STEP = 2.0
 
 
 def layer_bones(template: str, foremost: str = "l") -> list[tuple[str, list[int]]]:
@@ -315,9 +323,10 @@ class Template:
         The capsule radius of each bone in pixels.
     stitch : tuple of (int, int, (M,) int64 array)
         ``(limb layer, body layer, shared vertices)`` for each stitched limb.
-    layer_inputs, layer_meta, point_vertex, max_area
+    layer_inputs, layer_meta, point_vertex, max_area, spacing
         What the layers were triangulated from (for :func:`retriangulate`):
-        ``point_vertex[l]`` is the vertex of each of layer ``l``'s input points.
+        ``point_vertex[l]`` is the vertex of each of layer ``l``'s input points; every
+        outline was split into edges of at most 2 ``spacing`` pixels.
     """
 
     name: str
@@ -336,6 +345,7 @@ class Template:
     layer_meta: tuple = ()
     point_vertex: tuple[I64, ...] = ()
     max_area: float = 0.0
+    spacing: float = 0.0
 
     @property
     def handle_indices(self) -> I64:
@@ -407,9 +417,8 @@ def _layer_outline(skeleton: F64, bones: list[int], radii: dict[str, float], spa
     if not contours:
         raise GeometryError("template layer is empty (the skeleton is degenerate)")
     c = max(contours, key=cv2.contourArea)[:, 0, :].astype(np.float64)
-    # Simplify the pixel staircase to a polygon. No extra points on its straight edges:
-    # refinement splits long boundary edges itself (and nearly collinear input points make
-    # the constrained refinement run away).
+    # Simplify the pixel staircase to a polygon (the caller puts points back along its
+    # long edges at the template's spacing, see densify_ring).
     eps = max(0.75, 0.15 * spacing * scale)
     ring = cv2.approxPolyDP(c.astype(np.float32).reshape(-1, 1, 2), eps, True)[:, 0]
     ring = ring.astype(np.float64)
@@ -574,7 +583,9 @@ def build_template(
     foremost : {"l", "r"}
         The character's side nearer the camera (its arm is layer 0 of ``half``/``side``).
     spacing : float, optional
-        Outline vertex spacing in pixels (default half the forearm radius).
+        The mesh's length scale in pixels (default half the forearm radius): the traced
+        outline is split into edges of at most 2 ``spacing`` and the triangles' area bound
+        is 0.8 (1.5 ``spacing``)^2.
     bone_spacing : float, optional
         Spacing of the extra constraint vertices along bones (default 1.2 forearm radii).
     widths : dict of str to float, optional
@@ -641,6 +652,7 @@ def build_template(
         # A layer-specific sub-pixel shift: outlines traced on one raster would otherwise
         # share corners by accident (only the stitch points are meant to be shared).
         outline = _layer_outline(sk, bones, radii, spacing) + 1e-3 * (li + 1)
+        outline = densify_ring(outline, _OUTLINE_STEP * spacing)
         joints = sorted({INDEX[BONES[b][0]] for b in bones} | {INDEX[BONES[b][1]] for b in bones})
         mine = np.flatnonzero(np.isin(bv_bone_a, bones))
         pts = [sk[joints], bv_pos[mine]]
@@ -677,6 +689,7 @@ def build_template(
         (bv_bone_a, bv_t_a),
         brad,
         max_area,
+        spacing,
     )
 
 
@@ -690,6 +703,7 @@ def _assemble(
     bv: tuple[I64, F64],
     brad: F64,
     max_area: float,
+    spacing: float,
 ) -> Template:
     """Triangulate and stitch the layers and index the joints, bone vertices, outlines."""
     bv_bone_a, bv_t_a = bv
@@ -759,6 +773,7 @@ def _assemble(
         layer_meta=tuple(metas),
         point_vertex=tuple(point_vertex),
         max_area=max_area,
+        spacing=spacing,
     )
 
 
@@ -793,6 +808,14 @@ def retriangulate(template: Template, vertices: F64, outlines: list[F64]) -> Tem
             zip(template.layer_inputs, template.layer_bone_ids, strict=True)
         )
     ]
+    clearance = min(_CLEARANCE, 0.25 * template.spacing)
+    if template.spacing > 0:
+        moved = _clear_stitch_points(template, vertices, clearance)
+        if all(
+            _inside(np.asarray(ring, dtype=np.float64), moved[pv]).all()
+            for ring, pv in zip(outlines, template.point_vertex, strict=True)
+        ):
+            vertices = moved
     new_layers, metas = [], []
     for li, (lay, meta) in enumerate(zip(template.layer_inputs, template.layer_meta, strict=True)):
         ring = np.asarray(outlines[li], dtype=np.float64)
@@ -804,10 +827,14 @@ def retriangulate(template: Template, vertices: F64, outlines: list[F64]) -> Tem
                 f"layer {lay.name!r}: a joint or bone vertex is outside the outline"
             )
         segs = np.asarray(lay.segments, dtype=np.int64).reshape(-1, 2)
-        a, b = pts[segs[:, 0]], pts[segs[:, 1]]
-        ea, eb = ring, np.roll(ring, -1, axis=0)
-        if _cross_pairs(a, b, ea, eb).any():
+        if _bones_cross(ring, pts, segs):
             raise GeometryError(f"layer {lay.name!r}: a bone crosses the outline")
+        if template.spacing > 0:
+            ring = densify_ring(ring, _OUTLINE_STEP * template.spacing)
+            clear = clear_ring(ring, pts, segs, clearance)
+            simple = not polygon_self_intersects(clear)
+            if simple and _inside(clear, pts).all() and not _bones_cross(clear, pts, segs):
+                ring = clear
         new_layers.append(Layer(ring, points=pts, segments=segs, name=lay.name))
         metas.append((len(ring), meta[1], meta[2], meta[3]))
     return _assemble(
@@ -820,7 +847,222 @@ def retriangulate(template: Template, vertices: F64, outlines: list[F64]) -> Tem
         (template.bone_vertex_bone, template.bone_vertex_t),
         template.bone_radius,
         template.max_area,
+        template.spacing,
     )
+
+
+def _clear_stitch_points(template: Template, vertices: F64, clearance: float) -> F64:
+    """``vertices`` with the stitch points moved ``clearance`` away from every bone and other
+    point where the fit brought them closer (a ring point 0.1 px from the shoulder bone).
+
+    The stitch points are the only input points that are no handles, so they may move; each
+    is one vertex shared by two layers, moved once for both.
+    """
+    if not template.stitch:
+        return vertices
+    free = np.unique(np.concatenate([verts[1:] for _, _, verts in template.stitch]))
+    bones = np.vstack(
+        [
+            pv[np.asarray(lay.segments, dtype=np.int64).reshape(-1, 2)]
+            for lay, pv in zip(template.layer_inputs, template.point_vertex, strict=True)
+        ]
+    )
+    others = np.unique(np.concatenate(template.point_vertex))
+    ia = np.concatenate([bones[:, 0], others])  # obstacles: the bones, then every point
+    ib = np.concatenate([bones[:, 1], others])
+    out = np.array(vertices, dtype=np.float64)
+    for _ in range(2):
+        p = out[free]
+        dist = segment_distance(p, out[ia], out[ib])
+        dist[(ia[None] == free[:, None]) | (ib[None] == free[:, None])] = np.inf
+        j = np.argmin(dist, axis=1)
+        near = dist[np.arange(len(free)), j]
+        move = near < clearance
+        if not move.any():
+            break
+        q = _closest_on_segments(p, out[ia[j]], out[ib[j]])
+        away = (p - q) / np.maximum(near, 1e-12)[:, None]
+        out[free[move]] = q[move] + clearance * away[move]
+    return out
+
+
+def densify_ring(ring: F64, step: float) -> F64:
+    """A closed polygon with every edge longer than ``step`` split evenly.
+
+    The outline vertices are what snapping moves (:mod:`charanim.shapes.snap`), so they
+    are given at about the template's spacing: the triangulator splits an outline edge
+    only where its quality bounds need it, which leaves long straight stretches with few
+    vertices to follow a silhouette that is not straight.
+
+    Parameters
+    ----------
+    ring : (N, 2) float array
+        The polygon, implicitly closed.
+    step : float
+        Longest edge wanted, pixels (positive).
+
+    Returns
+    -------
+    (M, 2) float array
+        ``ring``'s vertices, in order, with points added along its long edges.
+    """
+    ring = np.asarray(ring, dtype=np.float64)
+    d = np.roll(ring, -1, axis=0) - ring
+    pieces = np.maximum(np.ceil(np.linalg.norm(d, axis=1) / step), 1).astype(np.int64)
+    edge = np.repeat(np.arange(len(ring)), pieces)
+    first = np.repeat(np.cumsum(pieces) - pieces, pieces)
+    t = (np.arange(len(edge)) - first) / pieces[edge]
+    return ring[edge] + t[:, None] * d[edge]
+
+
+def _bones_cross(ring: F64, points: F64, segments: I64) -> bool:
+    """Whether a bone (a pair of indices into ``points``) crosses an edge of ``ring``."""
+    a, b = points[segments[:, 0]], points[segments[:, 1]]
+    return bool(_cross_pairs(a, b, ring, np.roll(ring, -1, axis=0)).any())
+
+
+def clear_ring(ring: F64, points: F64, segments: I64, clearance: float, rounds: int = 3) -> F64:
+    """A layer's outline kept ``clearance`` away from its points, its bones and itself.
+
+    Snapping may bring an outline within a hair of a joint near the silhouette's edge (an
+    ankle at the tip of a foot); the triangulation between them would be as fine as the gap
+    (triangles of a thousandth of a square pixel, folding freely in animation); or bring
+    two stretches of one outline within a hair of each other (an arm's outline snapped
+    against the trunk's); or leave two vertices a hair apart on one corner. Edges shorter
+    than half the clearance lose a vertex; where an edge passes closer than ``clearance``
+    to a point, vertices go in around the closest place, half a clearance apart; every
+    vertex closer than that to a point, a bone or an edge of the outline further along it
+    then moves along the outline's normal, away from it, until it is ``clearance`` away
+    (by at most ``clearance`` a round).
+
+    Parameters
+    ----------
+    ring : (N, 2) float array
+        The outline, a simple polygon holding the points.
+    points : (P, 2) float array
+        The layer's points (joints, bone vertices, stitch points).
+    segments : (S, 2) int array
+        The bones, as pairs of indices into ``points``.
+    clearance : float
+        Pixels.
+    rounds : int
+        Passes of splitting and moving (a moved vertex may bring its edges near another
+        point).
+
+    Returns
+    -------
+    (M, 2) float array
+        The moved outline (not checked: the caller checks it is still simple and holds the
+        points); ``ring`` itself where nothing is too close.
+    """
+    segs = np.asarray(segments, dtype=np.int64).reshape(-1, 2)
+    pts = np.asarray(points, dtype=np.float64)
+    a = np.vstack([pts[segs[:, 0]], pts])  # the bones, then every point on its own
+    b = np.vstack([pts[segs[:, 1]], pts])
+    out = np.asarray(ring, dtype=np.float64)
+    for _ in range(rounds):
+        # An edge shorter than half the clearance (two snapped vertices on one corner) is a
+        # feature that small too: drop its second vertex (not two neighbours at once).
+        short = np.linalg.norm(np.roll(out, -1, axis=0) - out, axis=1) < 0.5 * clearance
+        drop = np.roll(short, 1)
+        drop &= ~np.roll(drop, 1)
+        if not drop.any() or len(out) - drop.sum() < 3:
+            break
+        out = out[~drop]
+    offsets = 0.5 * clearance * np.arange(-2, 3)  # along the edge, around the closest place
+    for _ in range(rounds):
+        # Edges passing a point closer than the clearance between their ends: split there.
+        d = np.roll(out, -1, axis=0) - out
+        length = np.maximum(np.linalg.norm(d, axis=1), 1e-300)
+        s = ((pts[:, None, :] - out[None]) * d[None]).sum(axis=2) / length  # (P, N)
+        foot = out[None] + (np.clip(s / length, 0.0, 1.0)[..., None] * d[None])
+        gap = np.linalg.norm(pts[:, None, :] - foot, axis=2)
+        inner = (s > 0.4 * clearance) & (s < length - 0.4 * clearance)
+        gap = np.where(inner, gap, np.inf)
+        nearest = np.argmin(gap, axis=0)  # (N,) the closest point to each edge
+        edge = np.flatnonzero(gap[nearest, np.arange(len(out))] < clearance)
+        if edge.size:
+            at = s[nearest[edge], edge][:, None] + offsets[None]  # (E, 5) along the edge
+            ok = (at > 0.4 * clearance) & (at < length[edge, None] - 0.4 * clearance)
+            e, k = np.nonzero(ok)
+            t = at[e, k] / length[edge[e]]
+            new = out[edge[e]] + t[:, None] * d[edge[e]]
+            key = np.concatenate([np.arange(len(out), dtype=np.float64), edge[e] + t])
+            out = np.vstack([out, new])[np.argsort(key, kind="stable")]
+        # Vertices closer than the clearance to a point, a bone or an edge of the outline
+        # further along it (where two stretches of outline nearly touch): along the normal,
+        # away from it, by at most the clearance.
+        dist = segment_distance(out, a, b)
+        j = np.argmin(dist, axis=1)
+        near = dist[np.arange(len(out)), j]
+        q = _closest_on_segments(out, a[j], b[j])
+        q_self, near_self = _nearest_other_edge(out, clearance)
+        self_first = near_self < near
+        near = np.where(self_first, near_self, near)
+        q = np.where(self_first[:, None], q_self, q)
+        move = np.flatnonzero(near < clearance)
+        if move.size == 0:
+            if edge.size == 0:
+                break
+            continue
+        w = out[move] - q[move]  # from the obstacle
+        n = _ring_normals(out)[move]
+        n = np.where(((w * n).sum(axis=1) < 0)[:, None], -n, n)  # away from the obstacle
+        bw = (w * n).sum(axis=1)
+        h = -bw + np.sqrt(np.maximum(bw**2 - (w**2).sum(axis=1) + clearance**2, 0.0))
+        out = out.copy()
+        out[move] += np.minimum(h, clearance)[:, None] * n
+    return out
+
+
+def _closest_on_segments(p: F64, a: F64, b: F64) -> F64:
+    """(N, 2) closest point to ``p[i]`` on the segment ``a[i]-b[i]``."""
+    ab = b - a
+    u = ((p - a) * ab).sum(axis=1) / np.maximum((ab**2).sum(axis=1), 1e-300)
+    return a + np.clip(u, 0.0, 1.0)[:, None] * ab
+
+
+def _nearest_other_edge(ring: F64, radius: float) -> tuple[F64, F64]:
+    """For every vertex of a closed polygon, the closest point on an edge more than two
+    edges away along it, and its distance (``inf`` where none is within ``radius``).
+
+    Returns
+    -------
+    q : (N, 2) float array
+    dist : (N,) float array
+    """
+    from scipy.spatial import cKDTree
+
+    n = len(ring)
+    nxt = np.roll(ring, -1, axis=0)
+    half = 0.5 * np.linalg.norm(nxt - ring, axis=1)
+    # Candidate (vertex, edge) pairs: the edge's midpoint within radius + its half-length.
+    pairs = cKDTree(ring).sparse_distance_matrix(
+        cKDTree(0.5 * (ring + nxt)), radius + float(half.max(initial=0.0)), output_type="ndarray"
+    )
+    i, e = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
+    steps = (e - i) % n
+    keep = (steps > 2) & (steps < n - 3)  # edges i-3 .. i+2 are the vertex's own corner
+    i, e = i[keep], e[keep]
+    q_pair = _closest_on_segments(ring[i], ring[e], nxt[e])
+    d_pair = np.linalg.norm(ring[i] - q_pair, axis=1)
+    q = np.zeros_like(ring)
+    dist = np.full(n, np.inf)
+    order = np.lexsort((d_pair, i))  # by vertex, nearest first
+    first = order[np.r_[True, i[order][1:] != i[order][:-1]]] if order.size else order
+    q[i[first]] = q_pair[first]
+    dist[i[first]] = d_pair[first]
+    return q, dist
+
+
+def _ring_normals(ring: F64) -> F64:
+    """(N, 2) unit normals of a closed polygon at its vertices (either side)."""
+    d_next = np.roll(ring, -1, axis=0) - ring
+    d_prev = ring - np.roll(ring, 1, axis=0)
+    d = d_next / np.maximum(np.linalg.norm(d_next, axis=1, keepdims=True), 1e-12)
+    d += d_prev / np.maximum(np.linalg.norm(d_prev, axis=1, keepdims=True), 1e-12)
+    n = np.stack([d[:, 1], -d[:, 0]], axis=1)
+    return n / np.maximum(np.linalg.norm(n, axis=1, keepdims=True), 1e-12)
 
 
 def _cross_pairs(a: F64, b: F64, c: F64, d: F64) -> NDArray[np.bool_]:
