@@ -188,8 +188,9 @@ def triangulate(
     max_area : float, optional
         Largest triangle area.
     max_vertices : int, optional
-        Cap on the vertex count (refinement covers the region's convex hull when there are
-        segments, and stops at the cap; see ``refinement_complete``). ``None``: eleven
+        Cap on the vertex count (with segments refinement covers a frame around the region,
+        a tenth of its diagonal beyond it, and stops at the cap; see
+        ``refinement_complete``). ``None``: eleven
         times the number of input points.
 
     Returns

@@ -39,18 +39,18 @@ def test_real_characters_do_not_fold(character, clip):
     meshes = anim.meshes()
     c = character
     rest, tris = np.asarray(c.start_vertices), np.asarray(c.triangles)
-    # Triangles of under 1/20 px^2 in T_o cannot show on screen; since the camera fit's new
-    # start frame for ad_char1 (38), its front template has three clusters of them where the
-    # refinement ran away at the feet and a hand (1108 of 2786 triangles), which fold freely.
+    # Triangles of under 1/20 px^2 in T_o cannot show on screen (prepared meshes have none
+    # since the triangulator's refinement keeps clear of the outline; this keeps the count
+    # about what a viewer sees should a mesh have them again).
     visible = np.abs(signed_areas(rest, tris)) >= 0.05
     before = (oriented_ratio(raw, rest, tris) <= 0)[:, visible]
     after = (oriented_ratio(meshes.vertices, rest, tris) <= 0)[:, visible]
     # The problem is real: the deformer alone folds triangles on these clips ...
     assert before.sum() > 0
     # ... and the repair leaves next to none. Measured, visible folded triangle-frames
-    # before -> after (of 0.1-1.4 M): ad_char1 426 -> 0, 3831 -> 0, 7494 -> 0; the skier
-    # 281 -> 4, 4604 -> 41, 7191 -> 97 (left where a hand is crushed between its wrist
-    # and hand handles and no move within the budget has room).
+    # before -> after: ad_char1 141 -> 0, 2203 -> 0, 2096 -> 3; the skier 194 -> 0,
+    # 3440 -> 52, 5674 -> 22 (left where a foreshortened forearm is squeezed between its
+    # handles in the start shape and no move within the budget has room).
     assert after.sum() <= max(5, 0.02 * before.sum()), (after.sum(), before.sum())
     assert sum(b for b, _ in anim.fold_stats.values()) >= before.sum()
     # Handles stay exactly on the projected joints; moves stay local: within the documented
