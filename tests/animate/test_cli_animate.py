@@ -224,3 +224,33 @@ def test_preset_and_no_untangle_reach_the_writer_and_the_deformer(character_dir,
     assert exit_info.value.code == 2 and "invalid choice: 'quick'" in capsys.readouterr().err
     code, io = run([*args, "--preset", "fast", "-o", tmp_path / "o.webm"], capsys)
     assert code == 2 and "needs .mp4" in io.err
+
+
+def test_mp4_takes_the_renderers_planes_and_the_bar_counts_every_frame(
+    character_dir, tmp_path, capsys, monkeypatch
+):
+    import tqdm
+
+    import charanim.commands.animate as command
+    from charanim import video
+
+    def refuse(self, frame):
+        raise AssertionError("an opaque MP4 of even size was sent RGBA frames")
+
+    counts = []
+
+    class Bar(tqdm.tqdm):
+        def close(self):
+            counts.append((self.n, self.total))
+            super().close()
+
+    monkeypatch.setattr(video.FrameWriter, "write", refuse)
+    monkeypatch.setattr(command, "_show_progress", lambda quiet: True)
+    monkeypatch.setattr(tqdm, "tqdm", Bar)
+    folder, _ = character_dir
+    out = tmp_path / "o.mp4"
+    args = ["animate", folder, "--motion", "walk_cmu131_01", "--frames", "0:48", "-o", out]
+    code, io = run(args, capsys)
+    assert code == 0, io.err
+    assert counts and set(counts) == {(12, 12)}  # 48 clip frames at 120 fps are 12 at 30
+    assert "12 frames, 120x160" in io.out

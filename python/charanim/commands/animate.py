@@ -10,7 +10,6 @@ from __future__ import annotations
 import argparse
 import sys
 import time
-from collections.abc import Iterable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -107,16 +106,6 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
     return _prepare(picture, joints, motion, mask, args.quiet)
 
 
-def _progress(frames: Iterable[np.ndarray], total: int, quiet: bool) -> Iterator[np.ndarray]:
-    from tqdm import tqdm
-
-    disable = not _show_progress(quiet)
-    with tqdm(total=total, unit="frame", file=sys.stderr, disable=disable, leave=False) as bar:
-        for frame in frames:
-            yield frame
-            bar.update(1)
-
-
 def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> Any:
     from charanim.video import write_video
 
@@ -125,13 +114,22 @@ def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> 
         options["sprite_sheet"] = sheet
     if getattr(args, "preset", None) is not None:
         options["preset"] = args.preset
-    return write_video(
-        out,
-        _progress(anim, anim.n_frames, args.quiet),
-        fps=anim.fps,
-        transparent=args.transparent,
-        **options,
-    )
+    from tqdm import tqdm
+
+    disable = not _show_progress(args.quiet)
+    with tqdm(
+        total=anim.n_frames, unit="frame", file=sys.stderr, disable=disable, leave=False
+    ) as bar:
+        # The animation itself goes to the writer (not a generator over it), so that an
+        # MP4/WebM takes its frames as the renderer's yuv420p planes.
+        return write_video(
+            out,
+            anim,
+            fps=anim.fps,
+            transparent=args.transparent,
+            progress=lambda n: bar.update(n - bar.n),
+            **options,
+        )
 
 
 def _export_rig(path: str, anim: Any) -> Any:
