@@ -3,6 +3,8 @@ selection, resampling, root motion, blend-in, depth order, rendering and input e
 
 from __future__ import annotations
 
+import re
+
 import numpy as np
 import pytest
 from synth import clip, strip_figure
@@ -182,8 +184,33 @@ def test_keep_heading_in_animate(figure):
     anim = animate(figure, zombie, frames="::10", fps="clip", in_place=True, keep_heading=True)
     turn = heading(anim.poses) - heading(figure.start_pose[None])[0]
     assert np.abs(turn).max() < np.radians(45.0), np.degrees(np.abs(turn).max())
-    free = animate(figure, zombie, frames="::10", fps="clip", in_place=True)
+    free = animate(figure, zombie, frames="::10", fps="clip", in_place=True, keep_heading=False)
     assert np.ptp(heading(free.poses)) > np.radians(150.0)
+
+
+def test_a_front_character_on_a_turning_clip_is_warned_about(figure, walk, caplog):
+    import dataclasses
+
+    zombie = clip("zombie_walk_fair")  # turns about 200 degrees and back
+    kw = dict(frames="::10", fps="clip", in_place=True)
+    assert figure.template == "front"
+    with caplog.at_level("WARNING", logger="charanim.animate"):
+        default = animate(figure, zombie, **kw)
+    assert "pass keep_heading=True (--keep-heading)" in caplog.text
+    assert re.search(r"turns the figure by (\d+) degrees", caplog.text)
+    # The default changes nothing: the poses are the clip's.
+    np.testing.assert_array_equal(
+        default.poses, animate(figure, zombie, **kw, keep_heading=False).poses
+    )
+    for quiet in (
+        lambda: animate(figure, zombie, **kw, keep_heading=False),  # asked for
+        lambda: animate(figure, walk, frames="0:300", fps="clip"),  # turns little
+        lambda: animate(dataclasses.replace(figure, template="side"), zombie, **kw),  # can turn
+    ):
+        caplog.clear()
+        with caplog.at_level("WARNING", logger="charanim.animate"):
+            quiet()
+        assert caplog.text == ""
 
 
 def test_blend_in_starts_at_the_picture_pose(walk, figure):

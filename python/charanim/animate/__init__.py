@@ -13,6 +13,7 @@ target triangles ``f'`` (:mod:`~charanim.animate.targets`) fitted by the prefact
 
 from __future__ import annotations
 
+import logging
 from typing import Literal
 
 import numpy as np
@@ -37,9 +38,16 @@ from charanim.motion import Motion
 from charanim.render import BACKENDS, MAX_SIDE
 from charanim.skeleton import INDEX, JOINTS
 
+_log = logging.getLogger(__name__)
+
+#: A clip that turns a front-template character by more than this (degrees) without
+#: ``keep_heading`` is warned about.
+TURN_WARNING_DEG = 90.0
+
 __all__ = [
     "DEFORMERS",
     "MAX_DEFAULT_FPS",
+    "TURN_WARNING_DEG",
     "Animation",
     "AnimationMeshes",
     "DepthOrder",
@@ -153,7 +161,7 @@ def animate(
     deformer: str = "asap",
     blend_in: float = 0.0,
     in_place: bool = False,
-    keep_heading: bool = False,
+    keep_heading: bool | None = None,
     align: bool | None = None,
     anchor: bool = True,
     transparent: bool = False,
@@ -187,10 +195,13 @@ def animate(
     in_place : bool
         Pin the pelvis horizontally at its position in the first frame (with ``anchor``,
         the picture's); root motion is kept by default.
-    keep_heading : bool
+    keep_heading : bool or None
         Keep the figure facing as in the picture's start pose ``X_o``: the clip's slow
         turns about the vertical are taken out (:func:`~charanim.animate.clip.keep_heading`),
-        so a walk in circles stays on the side the picture shows.
+        so a walk in circles stays on the side the picture shows. ``None`` (default): off,
+        with a warning when the character has the single-layer front template and the clip
+        turns it by more than :data:`TURN_WARNING_DEG` (a front drawing has no side to turn
+        to: its arms are drawn across its body).
     align : bool or None
         Move the clip onto ``X_o`` (yaw, scale and translation of its first selected frame,
         :func:`~charanim.animate.clip.align_to_pose`). ``None``: only when the clip is not
@@ -252,6 +263,17 @@ def animate(
         shift = character.start_pose[INDEX["pelvis"]] - X[0, INDEX["pelvis"]]
         shift[1] = 0.0  # horizontally: the clip keeps its own height above the floor
         X = X + shift
+    if keep_heading is None:
+        keep_heading = False
+        turn = np.degrees(np.ptp(np.unwrap(heading(X))))
+        if character.template == "front" and turn > TURN_WARNING_DEG:
+            _log.warning(
+                "clip %s turns the figure by %.0f degrees, which a front drawing cannot show "
+                "(its arms cross its body); pass keep_heading=True (--keep-heading) to keep it "
+                "facing as in the picture",
+                motion.name,
+                turn,
+            )
     if keep_heading:
         X = _keep_heading(X, rate, facing=float(heading(character.start_pose[None])[0]))
     if in_place:

@@ -233,7 +233,8 @@ def cmd_demo(args: argparse.Namespace) -> int:
     args.sprite_sheet = None
     args.in_place = not args.root_motion  # the walk would leave the picture otherwise
     # ... and the zombie walk turns 200 degrees and back, which a drawing cannot show.
-    args.keep_heading = args.keep_heading or not args.root_motion
+    if args.keep_heading is None:
+        args.keep_heading = not args.root_motion
 
     def character_from(a: argparse.Namespace, motion: Any) -> Any:
         from charanim.adimport import prepare_ad_character
@@ -251,9 +252,11 @@ def cmd_demo(args: argparse.Namespace) -> int:
 def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--keep-heading",
-        action="store_true",
+        action=argparse.BooleanOptionalAction,
+        default=None,
         help="take the clip's slow turns out, so the figure keeps facing as in the picture "
-        "(the demo does unless --root-motion)",
+        "(a front drawing has no side to turn to: a warning says when a clip turns one; the "
+        "demo keeps the heading unless --root-motion)",
     )
     p.add_argument("--frames", metavar="START:STOP[:STEP]", help="clip frames (STOP exclusive)")
     p.add_argument("--size", metavar="WxH|SCALE", help="output size (default: the picture's)")

@@ -316,6 +316,8 @@ def run_case(
                         *("animate", char, "--motion", clip, "-o", f"{out_dir}/"),
                         *("--frames", spec, "--transparent", "--deformer", d),
                         *("--backend", backend, "-q"),
+                        # The truth turns with the clip: so must the animation.
+                        "--no-keep-heading",
                         *(("--in-place",) if case.in_place else ()),
                     ]
                 )
