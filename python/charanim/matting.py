@@ -389,24 +389,30 @@ def poisson_matte(
         f_est = _propagate(colour, fg_b, sigma)
         b_est = _propagate(colour, bg_b, sigma)
         diff = (f_est - b_est).astype(np.float32)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            prior = np.einsum("hwc,hwc->hw", colour - b_est, diff) / (
-                np.einsum("hwc,hwc->hw", diff, diff) + _EPS_FB**2
-            )
-        prior = np.clip(prior, 0.0, 1.0).astype(np.float32)
-        weight = np.full(prior.shape, _PRIOR_WEIGHT, np.float32)
-        if guide_f is not None:
-            prior = guide_f[box]
-            fb2 = np.einsum("hwc,hwc->hw", diff, diff)
-            weight = (_GUIDE_WEIGHT * _EPS_FB**2 / (fb2 + _EPS_FB**2)).astype(np.float32)
+        # The pull of each unknown alpha (the solve reads nothing else of these arrays).
+        c_u, d_u = colour[unk_b], diff[unk_b]
+        fb2 = np.einsum("nc,nc->n", d_u, d_u)
+        prior = np.zeros(unk_b.shape, np.float32)
+        weight = np.zeros(unk_b.shape, np.float32)
+        if guide_f is None:
+            with np.errstate(divide="ignore", invalid="ignore"):
+                proj = np.einsum("nc,nc->n", c_u - b_est[unk_b], d_u) / (fb2 + _EPS_FB**2)
+            prior[unk_b] = np.clip(proj, 0.0, 1.0)
+            weight[unk_b] = _PRIOR_WEIGHT
+        else:
+            prior[unk_b] = guide_f[box][unk_b]
+            weight[unk_b] = _GUIDE_WEIGHT * _EPS_FB**2 / (fb2 + _EPS_FB**2)
         sol = _solve_poisson(colour, diff, fg_b.astype(np.float32), unk_b, prior, weight)
         alpha_b[unk_b] = np.clip(sol, 0.0, 1.0)
         if it == iterations - 1:
             break
-        near_f = np.linalg.norm(colour - f_est, axis=2) < _NEAR
-        near_b = np.linalg.norm(colour - b_est, axis=2) < _NEAR
-        grow_f = unk_b & (alpha_b > _SURE) & near_f
-        grow_b = unk_b & (alpha_b < 1.0 - _SURE) & near_b
+        a_u = alpha_b[unk_b]
+        near_f = np.linalg.norm(c_u - f_est[unk_b], axis=1) < _NEAR
+        near_b = np.linalg.norm(c_u - b_est[unk_b], axis=1) < _NEAR
+        grow_f = np.zeros_like(unk_b)
+        grow_b = np.zeros_like(unk_b)
+        grow_f[unk_b] = (a_u > _SURE) & near_f
+        grow_b[unk_b] = (a_u < 1.0 - _SURE) & near_b
         if not (grow_f.any() or grow_b.any()):
             break
         fg_b |= grow_f

@@ -105,6 +105,69 @@ def _detail_reference(rgb, hole, scale):
     return detail
 
 
+def _poisson_matte_reference(img, tri, guide=None, iterations=3):
+    """Poisson matting as before: every estimate over the whole working box."""
+    fg, bg, unknown = tri == 255, tri == 0, tri == 128
+    alpha = fg.astype(np.float32)
+    half = float(matting._distance_outside(~unknown).max())
+    sigma = max(1.0, half / 3.0)
+    ys, xs = np.nonzero(unknown)
+    pad = int(np.ceil(4 * sigma)) + 2 + int(np.ceil(half))
+    y0, y1 = max(0, ys.min() - pad), min(tri.shape[0], ys.max() + pad + 1)
+    x0, x1 = max(0, xs.min() - pad), min(tri.shape[1], xs.max() + pad + 1)
+    box = (slice(y0, y1), slice(x0, x1))
+    if not (fg[box].any() and bg[box].any()):
+        box = (slice(None), slice(None))
+    colour = img[box][..., :3].astype(np.float32) * np.float32(1.0 / 255.0)
+    fg_b, bg_b, unk_b = fg[box].copy(), bg[box].copy(), unknown[box].copy()
+    alpha_b = fg_b.astype(np.float32)
+    eps2 = matting._EPS_FB**2
+    for it in range(iterations):
+        f_est = _propagate_reference(colour, fg_b, sigma)
+        b_est = _propagate_reference(colour, bg_b, sigma)
+        diff = (f_est - b_est).astype(np.float32)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            prior = np.einsum("hwc,hwc->hw", colour - b_est, diff) / (
+                np.einsum("hwc,hwc->hw", diff, diff) + eps2
+            )
+        prior = np.clip(prior, 0.0, 1.0).astype(np.float32)
+        weight = np.full(prior.shape, matting._PRIOR_WEIGHT, np.float32)
+        if guide is not None:
+            prior = guide[box]
+            fb2 = np.einsum("hwc,hwc->hw", diff, diff)
+            weight = (matting._GUIDE_WEIGHT * eps2 / (fb2 + eps2)).astype(np.float32)
+        sol = _solve_poisson_reference(colour, diff, fg_b.astype(np.float32), unk_b, prior, weight)
+        alpha_b[unk_b] = np.clip(sol, 0.0, 1.0)
+        if it == iterations - 1:
+            break
+        near_f = np.linalg.norm(colour - f_est, axis=2) < matting._NEAR
+        near_b = np.linalg.norm(colour - b_est, axis=2) < matting._NEAR
+        grow_f = unk_b & (alpha_b > matting._SURE) & near_f
+        grow_b = unk_b & (alpha_b < 1.0 - matting._SURE) & near_b
+        if not (grow_f.any() or grow_b.any()):
+            break
+        fg_b |= grow_f
+        bg_b |= grow_b
+        unk_b &= ~(grow_f | grow_b)
+        alpha_b[grow_f] = 1.0
+        alpha_b[grow_b] = 0.0
+        if not unk_b.any():
+            break
+    alpha[box] = alpha_b
+    return alpha
+
+
+@pytest.mark.parametrize("name", MASKED)
+@pytest.mark.parametrize("guided", [True, False])
+def test_poisson_matte_is_the_earlier_one(name, guided):
+    pic, mask = _picture_and_mask(name)
+    tri = matting.trimap_from_mask(mask, default_band_px(*mask.shape))
+    guide = cv2.GaussianBlur(mask.astype(np.float32), (0, 0), sigmaX=0.7) if guided else None
+    alpha = matting.poisson_matte(pic, tri, guide=guide)
+    assert ((alpha > 0.05) & (alpha < 0.95)).sum() > 500  # a real soft edge
+    np.testing.assert_array_equal(alpha, _poisson_matte_reference(pic, tri, guide))
+
+
 @pytest.mark.parametrize("name", MASKED)
 def test_poisson_matte_of_a_real_drawing_is_unchanged(name, monkeypatch):
     pic, mask = _picture_and_mask(name)
