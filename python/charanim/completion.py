@@ -26,7 +26,8 @@ plugged in without touching the callers. Built in:
     :data:`MULTISCALE_HOLE_PIXELS` pixels, scaled back up (bilinear) into the hole, plus
     the fine texture the copy lost, copied from the known part of the picture at scattered
     offsets (grain, clipped so no edge is pasted), with a full-resolution Telea fill
-    feathered in over the rim so that the seam does not show. It keeps FSR's continuation
+    feathered in over the rim so that the seam does not show (made in a worker thread while
+    FSR runs: both are OpenCV calls that release the GIL). It keeps FSR's continuation
     of structure at a bounded cost (about 1-2 s for a person-sized hole in a megapixel
     photo). Measured against the true pixels of a snow region cut out of the skier photo
     at 1 MP (9 % of the picture): mean error 4.7 levels (Telea 8.1, NS 4.7) and 38 % of the
@@ -43,6 +44,7 @@ Everything is vectorised (OpenCV, numpy); no Python loop visits a pixel.
 from __future__ import annotations
 
 from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import cv2
@@ -154,7 +156,8 @@ def _multiscale(rgb: NDArray[np.uint8], hole: NDArray[np.bool_]) -> NDArray[np.u
     scale = min(1.0, float(np.sqrt(MULTISCALE_HOLE_PIXELS / n_hole)))
     fsr = _METHODS.get("fsr_fast", _xphoto(cv2.xphoto.INPAINT_FSR_FAST))
     if scale >= 1.0:
-        return _near_border_from(fsr(rgb, hole), _telea(rgb, hole), hole, 2.0)
+        rim = _start(_telea, rgb, hole)
+        return _near_border_from(fsr(rgb, hole), rim.result(), hole, 2.0)
     lw, lh = max(1, round(w * scale)), max(1, round(h * scale))
     small = np.asarray(cv2.resize(rgb, (lw, lh), interpolation=cv2.INTER_AREA), np.uint8)
     # A small pixel is a hole pixel if any picture pixel under it is: no colour of the
@@ -164,18 +167,30 @@ def _multiscale(rgb: NDArray[np.uint8], hole: NDArray[np.bool_]) -> NDArray[np.u
     small_hole = cv2.dilate(small_hole.astype(np.uint8), np.ones((3, 3), np.uint8)) > 0
     if small_hole.all():
         return _telea(rgb, hole)
+    # A full-resolution Telea fill is feathered in over the rim, where the scaled copy is
+    # coarser than the picture beside it; it is made meanwhile, in a worker thread.
+    telea = _start(_telea, rgb, hole)
     filled_small = fsr(small, small_hole)
     up = cv2.resize(filled_small, (w, h), interpolation=cv2.INTER_LINEAR).astype(np.float32)
-    # Feather a full-resolution Telea fill in over the rim, where the scaled copy is
-    # coarser than the picture beside it.
-    rim = _telea(rgb, hole).astype(np.float32)
+    detail = _detail(rgb, hole, scale)
+    rim = telea.result().astype(np.float32)
     ramp = max(2.0, 2.0 / scale)
     wt = np.clip(1.0 - _inner_distance(hole) / ramp, 0.0, 1.0)
     # FSR leaves a band of wrong colour (green on ad_char1, where a hand touches the right
     # edge) where a hole meets the picture's border: Telea's fill takes over there too.
     wt = np.maximum(wt, _border_weight(hole.shape, 2.0 / scale, ramp))[..., None]
-    fill = wt * rim + (1.0 - wt) * (up + _detail(rgb, hole, scale))
+    fill = wt * rim + (1.0 - wt) * (up + detail)
     return np.clip(np.rint(fill), 0, 255).astype(np.uint8)
+
+
+def _start(fn: Callable[..., NDArray[np.uint8]], *args: Any) -> Future[NDArray[np.uint8]]:
+    """``fn(*args)`` run in a worker thread: OpenCV's fills release the GIL, so on two
+    cores Telea's fill is made while FSR fills the scaled copy."""
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="charanim-completion")
+    try:
+        return pool.submit(fn, *args)
+    finally:
+        pool.shutdown(wait=False)
 
 
 def _border_weight(shape: tuple[int, int], margin: float, ramp: float) -> NDArray[np.float32]:

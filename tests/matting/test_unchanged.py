@@ -190,6 +190,32 @@ def test_background_completion_of_a_real_drawing_is_unchanged(name, monkeypatch)
     )
 
 
+class _Done:
+    """A finished "future": what :func:`charanim.completion._start` gives, made in place."""
+
+    def __init__(self, value):
+        self.value = value
+
+    def result(self):
+        return self.value
+
+
+@pytest.mark.parametrize("name", ["ad_char1", "ad_char4"])
+def test_telea_made_in_a_worker_thread_changes_nothing(name, monkeypatch):
+    pic, mask = _picture_and_mask(name)
+    rgb = np.ascontiguousarray(pic[..., :3])
+    small = cv2.dilate(mask.astype(np.uint8), _disc(3.0)) > 0
+    tiny = np.zeros_like(small)
+    tiny[100:140, 100:150] = True  # a hole small enough for FSR at full resolution
+    tiny[-30:, -20:] = True  # touching the corner, where Telea's fill is blended in
+    holes = (small, tiny)
+    threaded = [completion.complete(rgb, h, method="multiscale", dilate_px=0) for h in holes]
+    monkeypatch.setattr(completion, "_start", lambda fn, *args: _Done(fn(*args)))
+    for h, got in zip(holes, threaded, strict=True):
+        want = completion.complete(rgb, h, method="multiscale", dilate_px=0)
+        np.testing.assert_array_equal(got, want)
+
+
 def test_texture_copy_reaches_every_hole_pixel_it_did():
     pic, mask = _picture_and_mask("ad_char1")
     rgb = np.ascontiguousarray(pic[..., :3])
