@@ -44,7 +44,6 @@ Everything is vectorised (OpenCV, numpy); no Python loop visits a pixel.
 from __future__ import annotations
 
 from collections.abc import Callable
-from concurrent.futures import Future, ThreadPoolExecutor
 from typing import Any
 
 import cv2
@@ -53,7 +52,7 @@ import scipy.ndimage as ndi
 from numpy.typing import NDArray
 
 from charanim.errors import InputError, NumericalError
-from charanim.matting import _check_image, _check_mask
+from charanim.matting import _check_image, _check_mask, _start
 
 __all__ = [
     "DEFAULT_DILATE_PX",
@@ -181,16 +180,6 @@ def _multiscale(rgb: NDArray[np.uint8], hole: NDArray[np.bool_]) -> NDArray[np.u
     wt = np.maximum(wt, _border_weight(hole.shape, 2.0 / scale, ramp))[..., None]
     fill = wt * rim + (1.0 - wt) * (up + detail)
     return np.clip(np.rint(fill), 0, 255).astype(np.uint8)
-
-
-def _start(fn: Callable[..., NDArray[np.uint8]], *args: Any) -> Future[NDArray[np.uint8]]:
-    """``fn(*args)`` run in a worker thread: OpenCV's fills release the GIL, so on two
-    cores Telea's fill is made while FSR fills the scaled copy."""
-    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="charanim-completion")
-    try:
-        return pool.submit(fn, *args)
-    finally:
-        pool.shutdown(wait=False)
 
 
 def _border_weight(shape: tuple[int, int], margin: float, ramp: float) -> NDArray[np.float32]:

@@ -19,7 +19,9 @@ Units: pictures are uint8; inside, colours are floats in [0, 1]; alpha is float3
 
 from __future__ import annotations
 
-from typing import Any
+from collections.abc import Callable
+from concurrent.futures import Future, ThreadPoolExecutor
+from typing import Any, TypeVar
 
 import cv2
 import numpy as np
@@ -29,6 +31,8 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from charanim.errors import ImageError, InputError, NumericalError
+
+T = TypeVar("T")
 
 __all__ = [
     "TRIMAP_BACKGROUND",
@@ -130,6 +134,16 @@ def _check_trimap(value: Any, shape: tuple[int, int]) -> NDArray[np.uint8]:
     return tri
 
 
+def _start(fn: Callable[..., T], *args: Any) -> Future[T]:
+    """``fn(*args)`` run in a worker thread, for work whose heavy kernels release the GIL
+    (OpenCV's, numpy's, scipy.ndimage's distance transform), so that two cores share it."""
+    pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="charanim-matting")
+    try:
+        return pool.submit(fn, *args)
+    finally:
+        pool.shutdown(wait=False)
+
+
 def _to_float_rgb(image: NDArray[np.uint8]) -> NDArray[np.float32]:
     return image[..., :3].astype(np.float32) * np.float32(1.0 / 255.0)
 
@@ -202,9 +216,10 @@ def _local_mean(
 ) -> NDArray[np.float32]:
     """Gaussian-weighted mean of the ``known`` colours around each pixel (normalised
     convolution), falling back on the nearest known colour where none is near."""
+    nearest_next = _start(_propagate, colours, known, 0.0)
     w = cv2.GaussianBlur(known.astype(np.float32), (0, 0), sigmaX=sigma, sigmaY=sigma)
     num = cv2.GaussianBlur(colours * known[..., None], (0, 0), sigmaX=sigma, sigmaY=sigma)
-    nearest = _propagate(colours, known, 0.0)
+    nearest = nearest_next.result()
     with np.errstate(divide="ignore", invalid="ignore"):
         mean = num / w[..., None]
     far = w < 1e-3
@@ -386,8 +401,9 @@ def poisson_matte(
     alpha_b = fg_b.astype(np.float32)
 
     for it in range(iterations):
-        f_est = _propagate(colour, fg_b, sigma)
+        f_next = _start(_propagate, colour, fg_b, sigma)
         b_est = _propagate(colour, bg_b, sigma)
+        f_est = f_next.result()
         diff = (f_est - b_est).astype(np.float32)
         # The pull of each unknown alpha (the solve reads nothing else of these arrays).
         c_u, d_u = colour[unk_b], diff[unk_b]

@@ -42,6 +42,7 @@ from charanim.matting import (
     _check_band,
     _check_image,
     _check_mask,
+    _start,
     estimate_foreground,
     poisson_matte,
     trimap_from_mask,
@@ -136,16 +137,21 @@ def _poisson(img: NDArray[np.uint8], hard: NDArray[np.bool_], band: float) -> np
     return poisson_matte(img, trimap, guide=guide)
 
 
-def _owner(alpha: NDArray[np.float32], coverage: list[NDArray[np.bool_]]) -> NDArray[np.int64]:
-    """Depth peeling: the layer each character pixel shows, -1 for the background."""
+def _nearest_layer(coverage: list[NDArray[np.bool_]]) -> NDArray[np.int64]:
+    """Depth peeling: the foremost layer covering each pixel, or, where none does (the mesh
+    is a little smaller than the silhouette), that of the nearest covered pixel."""
     n = len(coverage)
-    owner = np.full(alpha.shape, n, np.int64)
+    owner = np.full(coverage[0].shape, n, np.int64)
     for k in range(n - 1, -1, -1):  # back to front, so the front layer wins
         owner[coverage[k]] = k
-    covered = owner < n
-    # Character pixels no layer covers go to the layer of the nearest covered pixel.
-    iy, ix = ndi.distance_transform_edt(~covered, return_distances=False, return_indices=True)
-    owner = owner[iy, ix]
+    iy, ix = ndi.distance_transform_edt(owner == n, return_distances=False, return_indices=True)
+    return np.asarray(owner[iy, ix])
+
+
+def _owner(alpha: NDArray[np.float32], nearest: NDArray[np.int64]) -> NDArray[np.int64]:
+    """The layer each character pixel shows (:func:`_nearest_layer`), -1 for the
+    background (alpha 0)."""
+    owner = nearest.copy()
     owner[alpha <= 0.0] = -1
     return owner
 
@@ -216,11 +222,15 @@ def cut_layers(
     cov = [c > 0.5 for c in cov_f]
     rgb = np.ascontiguousarray(img[..., :3])
 
+    # The depth peeling of step 2 needs the matte only at its end: its search for the
+    # nearest covered pixel runs in a worker thread during step 1.
+    nearest = _start(_nearest_layer, cov)
+
     # 1. The character's matte.
     alpha = character_matte(img, sil, band_px=band, matte=matte)
 
     # 2. Depth peeling, front to back.
-    owner = _owner(alpha, cov)
+    owner = _owner(alpha, nearest.result())
 
     # 3. The background: the character grown by the band, completed.
     character = (alpha > 0.5 / 255.0) | (sil > 0.5)
