@@ -89,7 +89,7 @@ def test_energy_and_its_spline_gradient_are_fitpacks(name):
 @pytest.mark.parametrize("noise", [0.7, 2.5])
 def test_snake_follows_skimage_on_real_silhouettes(name, noise):
     sil = _silhouette(name)
-    init = _outline(sil, 2, noise, seed=len(name))
+    init = _outline(sil, 3, noise, seed=len(name))
     want = _reference(sil, init)
     got = active_contour(EdgeField(sil), init)
     assert np.linalg.norm(want - init, axis=1).mean() > 0.3 * noise  # the snake did move
