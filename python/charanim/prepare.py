@@ -49,30 +49,34 @@ class _Steps:
     """Times the steps and drives the progress bar."""
 
     def __init__(self, enabled: bool, total: int) -> None:
-        from tqdm import tqdm
-
         self.timings: dict[str, float] = {}
-        self.bar = tqdm(
-            total=total,
-            desc="preparing",
-            unit="step",
-            file=sys.stderr,
-            disable=not enabled,
-            leave=False,
-            bar_format="{desc}: {n_fmt}/{total_fmt}{postfix} [{elapsed}]",
-        )
+        self.bar = None
+        if enabled:  # tqdm is imported only to be shown
+            from tqdm import tqdm
+
+            self.bar = tqdm(
+                total=total,
+                desc="preparing",
+                unit="step",
+                file=sys.stderr,
+                leave=False,
+                bar_format="{desc}: {n_fmt}/{total_fmt}{postfix} [{elapsed}]",
+            )
 
     @contextmanager
     def step(self, name: str) -> Iterator[None]:
-        self.bar.set_postfix_str(name, refresh=True)
+        if self.bar is not None:
+            self.bar.set_postfix_str(name, refresh=True)
         t0 = time.perf_counter()
         yield
         self.timings[name] = time.perf_counter() - t0
         log.info("prepare: %s took %.3f s", name, self.timings[name])
-        self.bar.update(1)
+        if self.bar is not None:
+            self.bar.update(1)
 
     def close(self) -> None:
-        self.bar.close()
+        if self.bar is not None:
+            self.bar.close()
 
 
 def _picture(picture: Any) -> tuple[np.ndarray, str]:
