@@ -43,6 +43,7 @@ SPEEDUP_FILES = (
     "python/charanim/completion.py",
     "python/charanim/textures.py",
     "python/charanim/camera/lm.py",
+    "python/charanim/prepare.py",
 )
 
 
