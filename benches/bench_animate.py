@@ -138,7 +138,9 @@ def pipeline_table(char, motion) -> None:
             for form, frames in alone.items():
                 start = time.perf_counter()
                 write_video(
-                    str(Path(tmp) / f"enc{form}{suffix}"), _Frames(frames, anim.size), fps=anim.fps
+                    str(Path(tmp) / f"enc{form}{suffix}"),
+                    frames if form == "RGBA" else _Planes(frames, anim.size),
+                    fps=anim.fps,
                 )
                 t_enc = time.perf_counter() - start
                 print(
@@ -147,23 +149,20 @@ def pipeline_table(char, motion) -> None:
                 )
 
 
-class _Frames:
-    """Frames held in memory, handed to ``write_video`` in the form they are in."""
+class _Planes:
+    """yuv420p planes held in memory, handed to ``write_video`` as they are."""
 
-    def __init__(self, frames: list, size: tuple[int, int]) -> None:
-        self.frames, self.size = frames, size
-        self.planar = frames[0].ndim == 2
+    def __init__(self, planes: list, size: tuple[int, int]) -> None:
+        self.planes, self.size = planes, size
 
     def __len__(self) -> int:
-        return len(self.frames)
+        return len(self.planes)
 
     def __iter__(self):
-        return iter(self.frames)
+        raise TypeError("planes are not RGBA frames")
 
     def yuv420p_frames(self):
-        if not self.planar:
-            raise AttributeError("RGBA frames")
-        return iter(self.frames)
+        return iter(self.planes)
 
 
 #: AnimatedDrawings on this kind of machine (2 cores, headless OSMesa, mp4v): its char1
