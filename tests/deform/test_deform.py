@@ -75,7 +75,9 @@ def test_uniform_scaling_arap_keeps_size_asap_scales(mesh):
     h = np.array([order[0], order[min(12, len(order) - 1)]])
     scaled = centre + 1.4 * (v - centre)
     d = Deformer(v, t, h)
-    assert np.abs(d.intermediate(scaled[h]) - scaled).max() < 1e-9 * _size(v)
+    # Two handles pin a 17k-vertex mesh loosely (condition number ~1e8): round-off of the
+    # direct solve reaches ~1e-9 of the mesh's size, so allow 1e-8.
+    assert np.abs(d.intermediate(scaled[h]) - scaled).max() < 1e-8 * _size(v)
     out = d.solve(scaled[h])
     e = np.concatenate([t[:, [0, 1]], t[:, [1, 2]], t[:, [2, 0]]])
     ratio = np.linalg.norm(out[e[:, 0]] - out[e[:, 1]], axis=1) / np.linalg.norm(
