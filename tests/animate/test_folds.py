@@ -1,7 +1,10 @@
 """No folded triangles on real characters (issue: "animation of real characters ... produces
 no flipped triangles"): two bundled characters, a drawing and a photo, prepared for real
-and driven by three real clips. The raw least-squares solutions do fold triangles where
-handles crowd; :class:`charanim.deform.Untangler` (on by default) mends them locally."""
+and driven by three real clips. A fold is counted against T' (``rest_vertices``, the
+texture coordinates the renderer draws with), so a triangle the start shape T_o turned over
+counts in every frame. The raw least-squares solutions do fold triangles where handles
+crowd; :class:`charanim.deform.Untangler` (on by default) mends them locally, and the start
+shape itself is fold-free (:func:`charanim.shapes.foldfree.untangle_region`)."""
 
 from __future__ import annotations
 
@@ -39,19 +42,26 @@ def test_real_characters_do_not_fold(character, clip):
     meshes = anim.meshes()
     c = character
     rest, tris = np.asarray(c.start_vertices), np.asarray(c.triangles)
+    texture = np.asarray(c.rest_vertices)
+    # The start shape has no fold: a triangle T_o turned over against T' would be drawn
+    # mirrored in every frame (ARAP alone left 2 on ad_char1 and 4 on the skier's forearm,
+    # which the start pose points at the camera).
+    assert oriented_ratio(rest, texture, tris).min() > 0
     # Triangles of under 1/20 px^2 in T_o cannot show on screen (prepared meshes have none
     # since the triangulator's refinement keeps clear of the outline; this keeps the count
     # about what a viewer sees should a mesh have them again).
     visible = np.abs(signed_areas(rest, tris)) >= 0.05
-    before = (oriented_ratio(raw, rest, tris) <= 0)[:, visible]
-    after = (oriented_ratio(meshes.vertices, rest, tris) <= 0)[:, visible]
+    before = (oriented_ratio(raw, texture, tris) <= 0)[:, visible]
+    after = (oriented_ratio(meshes.vertices, texture, tris) <= 0)[:, visible]
     # The problem is real: the deformer alone folds triangles on these clips ...
     assert before.sum() > 0
     # ... and the repair leaves next to none. Measured, visible folded triangle-frames
-    # before -> after: ad_char1 141 -> 0, 2203 -> 0, 2096 -> 3; the skier 194 -> 0,
-    # 3440 -> 52, 5674 -> 22 (left where a foreshortened forearm is squeezed between its
-    # handles in the start shape and no move within the budget has room).
-    assert after.sum() <= max(5, 0.02 * before.sum()), (after.sum(), before.sum())
+    # before -> after: ad_char1 129 -> 0, 2238 -> 0, 1628 -> 0; the skier 112 -> 0,
+    # 2989 -> 41, 5746 -> 11 (left at its shoulder when the zombie walk's arms point at
+    # the camera, and at its hip in the dance: handles crowd within a few pixels and no
+    # move within the budget has room). With the start shape's folds, as before, the
+    # repaired frames kept 126, 780, 1011 and 252, 1612, 2038.
+    assert after.sum() <= max(3, 0.02 * before.sum()), (after.sum(), before.sum())
     assert sum(b for b, _ in anim.fold_stats.values()) >= before.sum()
     # Handles stay exactly on the projected joints; moves stay local: within the documented
     # budget (half of each vertex's longest rest edge per axis), scaled with the frame.

@@ -27,6 +27,7 @@ from numpy.typing import ArrayLike, NDArray
 from charanim.deform import Deformer
 from charanim.errors import CharanimError, GeometryError, InputError, NumericalError
 from charanim.mesh import LayeredMesh
+from charanim.shapes.foldfree import folded, untangle_region
 from charanim.shapes.select import select_template
 from charanim.shapes.silhouette import (
     clean_silhouette,
@@ -659,7 +660,11 @@ def start_shape(
     -------
     (V, 2) float array
         T_o: joint vertices at P X_i, bone vertices at the projection of the point at
-        fraction t along their 3D bone.
+        fraction t along their 3D bone. Where the ARAP solution turns triangles over
+        against T' (a limb the start pose foreshortens far more than the picture, squeezed
+        between its handles), the free vertices around those triangles are re-placed by
+        :func:`charanim.shapes.foldfree.untangle_region`: T_o is the reference of every
+        animation frame, and a fold in it would be drawn mirrored in all of them.
     """
     X = np.asarray(start_pose, dtype=np.float64)
     if X.shape != (len(JOINTS), 3):
@@ -674,7 +679,14 @@ def start_shape(
         raise InputError("start_pose: a joint is behind the camera")
     q = h[:, :2] / h[:, 2:3]
     handles = np.concatenate([np.asarray(joint_vertex), np.asarray(bone_vertex)]).astype(np.int64)
-    return Deformer(rest_vertices, triangles, handles).solve(q)
+    start = Deformer(rest_vertices, triangles, handles).solve(q)
+    rest, tris = np.asarray(rest_vertices, dtype=np.float64), np.asarray(triangles, np.int64)
+    n_folded = int(folded(start, rest, tris).sum())
+    if n_folded:
+        repaired = untangle_region(start, rest, tris, handles)
+        if folded(repaired, rest, tris).sum() < n_folded:
+            start = repaired
+    return start
 
 
 def vertex_bone_weights(
