@@ -135,6 +135,10 @@ def _mask_values(img: Image.Image, path: str | os.PathLike[str]) -> np.ndarray:
     return arr / 255.0
 
 
+#: zlib level of the PNGs charanim writes (characters' textures, PNG frame folders).
+PNG_COMPRESS_LEVEL = 3
+
+
 def write_png(path: str | os.PathLike[str], image: np.ndarray) -> None:
     """Write an (H, W, 3|4) uint8 array as PNG atomically (temp file + rename)."""
     p = Path(path)
@@ -143,7 +147,9 @@ def write_png(path: str | os.PathLike[str], image: np.ndarray) -> None:
         raise ImageError(f"{p}: expected an (H, W, 3|4) uint8 image, got {arr.dtype} {arr.shape}")
     tmp = p.with_name(f".{p.name}.tmp-{os.getpid()}")
     try:
-        Image.fromarray(arr).save(tmp, format="PNG")
+        # zlib level 3, not Pillow's 6: a quarter of the time for 13-15 % more bytes
+        # (ad_char1's texture: 0.26 -> 0.07 s, 418 -> 471 kB); same pixels.
+        Image.fromarray(arr).save(tmp, format="PNG", compress_level=PNG_COMPRESS_LEVEL)
         os.replace(tmp, p)
     finally:
         if tmp.exists():
