@@ -20,17 +20,24 @@ def planes(w: int, h: int, y: int = 63, u: int = 102, v: int = 240) -> np.ndarra
 
 
 @pytest.mark.parametrize("suffix", [".mp4", ".webm"])
-def test_planes_decode_to_their_colour(tmp_path, suffix):
-    # Y 63, Cb 102, Cr 240 is pure red in BT.709 limited range (BT.601 would be 81, 90, 240):
-    # the decoder must read the stream's BT.709 tags to get red back.
-    with open_writer(tmp_path / f"red{suffix}", fps=10) as w:
-        assert w.takes_yuv420p((64, 48)) and not w.takes_yuv420p((63, 48))
-        for _ in range(3):
-            w.write_yuv420p(planes(64, 48, 63, 102, 240))
-    assert w.report.n_frames == 3 and w.report.size == (64, 48)
-    frames = decode(w.report.path)
-    assert len(frames) == 3
-    assert np.abs(frames[1][8:40, 8:56].astype(int).mean(axis=(0, 1)) - (255, 0, 0)).max() < 12
+@pytest.mark.parametrize("size", [(64, 48), (62, 46)])
+def test_planes_decode_to_their_colour(tmp_path, suffix, size):
+    # BT.709 limited range: red is Y 63, Cb 102, Cr 240 (BT.601 would be 81, 90, 240), so the
+    # decoder must read the stream's BT.709 tags to get red back; then green and blue. Every
+    # frame decodes to its own colour (the writer reuses one frame buffer), also at a width
+    # whose rows are padded in FFmpeg's frames (62: lines of 64).
+    codes = [(63, 102, 240), (173, 42, 26), (32, 240, 118)] * 2
+    rgb = [(255, 0, 0), (0, 255, 0), (0, 0, 255)] * 2
+    w, h = size
+    with open_writer(tmp_path / f"rgb{suffix}", fps=10) as writer:
+        assert writer.takes_yuv420p(size) and not writer.takes_yuv420p((w - 1, h))
+        for y, u, v in codes:
+            writer.write_yuv420p(planes(w, h, y, u, v))
+    assert writer.report.n_frames == 6 and writer.report.size == size
+    frames = decode(writer.report.path)
+    assert len(frames) == 6
+    for got, want in zip(frames, rgb, strict=True):
+        assert np.abs(got[8:-8, 8:-8].astype(int).mean(axis=(0, 1)) - want).max() < 12
 
 
 @pytest.mark.parametrize(
