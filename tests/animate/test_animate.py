@@ -316,3 +316,22 @@ def test_layers_are_drawn_far_to_near(walk, figure):
     behind = anim.draw(V, far)[y, x]
     assert in_front[0] > in_front[2]  # red over blue
     assert behind[2] > behind[0]  # blue over red
+
+
+@pytest.mark.parametrize("n", [1, 2, 7, 779])
+@pytest.mark.parametrize("size", [1, 2, 3, 16, 61, 2000])
+def test_moving_average_is_scipys_uniform_filter(n, size):
+    from scipy.ndimage import uniform_filter1d
+
+    from charanim.animate.clip import moving_average
+
+    x = np.cumsum(np.random.default_rng(n * 31 + size).normal(size=n)) * 3.0
+    want = uniform_filter1d(x, size, mode="nearest")
+    np.testing.assert_allclose(moving_average(x, size), want, rtol=0, atol=1e-10)
+
+
+def test_moving_average_refuses_an_empty_window():
+    from charanim.animate.clip import moving_average
+
+    with pytest.raises(InputError, match="at least one value, got 0"):
+        moving_average(np.zeros(5), 0)

@@ -211,12 +211,10 @@ def keep_heading(
     -------
     (F, J, 3) float array
     """
-    from scipy.ndimage import uniform_filter1d
-
     X = np.array(poses, dtype=np.float64)
     size = max(1, round(window * fps))
     raw = heading(X)
-    yaw = uniform_filter1d(raw, size=size, mode="nearest")
+    yaw = moving_average(raw, size)
     to = raw[0] if facing is None else float(facing)
     turn = yaw - to
     turn -= 2 * np.pi * np.round(turn[0] / (2 * np.pi))  # the first frame's turn in -pi..pi
@@ -228,6 +226,34 @@ def keep_heading(
     out[..., 0] = c[:, None] * d[..., 0] + s[:, None] * d[..., 2]
     out[..., 2] = -s[:, None] * d[..., 0] + c[:, None] * d[..., 2]
     return out + pelvis
+
+
+def moving_average(values: ArrayLike, size: int) -> F64:
+    """Mean of each ``size`` consecutive values around every position, edges repeated.
+
+    The same as ``scipy.ndimage.uniform_filter1d(values, size, mode="nearest")`` (for even
+    sizes the window reaches one further back than forward), without importing scipy.
+
+    Parameters
+    ----------
+    values : (N,) float array
+    size : int
+        Window length, at least 1.
+
+    Returns
+    -------
+    (N,) float array
+    """
+    x = np.asarray(values, dtype=np.float64)
+    size = int(size)
+    if size < 1:
+        raise InputError(f"the window must hold at least one value, got {size}")
+    if len(x) == 0:
+        return x.copy()
+    before = size // 2
+    padded = np.concatenate([np.full(before, x[0]), x, np.full(size - 1 - before, x[-1])])
+    sums = np.cumsum(np.concatenate([[0.0], padded]))
+    return (sums[size:] - sums[:-size]) / size
 
 
 def align_to_pose(poses: ArrayLike, target: ArrayLike, frame: int = 0) -> F64:
