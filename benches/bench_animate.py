@@ -175,9 +175,13 @@ def peer_table(runs: int = 3) -> None:
     """``charanim animate`` on AnimatedDrawings' own drawing and clip, as a user runs it (a
     fresh process each time): from the picture (preparation included) and from a prepared
     folder; medians of ``runs`` runs against the peer's 52 s."""
+    import os
     import statistics
     import subprocess
 
+    # As an installed package runs: with its bytecode cached (this machine's environment sets
+    # PYTHONDONTWRITEBYTECODE, which would recompile every module in every run).
+    env = {k: v for k, v in os.environ.items() if k != "PYTHONDONTWRITEBYTECODE"}
     with tempfile.TemporaryDirectory() as tmp:
         folder = Path(tmp) / "char1"
         cli = [sys.executable, "-m", "charanim"]
@@ -185,6 +189,7 @@ def peer_table(runs: int = 3) -> None:
             [*cli, "prepare", "ad_char1", "--motion", "zombie_walk_fair", "-o", str(folder)],
             check=True,
             capture_output=True,
+            env=env,
         )
         for label, source in (("from the picture", "ad_char1"), ("prepared folder", str(folder))):
             times = []
@@ -195,6 +200,7 @@ def peer_table(runs: int = 3) -> None:
                     [*cli, "animate", source, *PEER_COMMAND, "-o", str(out), "-q"],
                     check=True,
                     capture_output=True,
+                    env=env,
                 )
                 times.append(time.perf_counter() - start)
             t = statistics.median(times)
