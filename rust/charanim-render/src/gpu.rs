@@ -10,7 +10,7 @@
 
 use std::sync::mpsc;
 
-use crate::yuv::{check_yuv420p_size, rgba_to_yuv420p};
+use crate::yuv::{check_yuv420p_size, convert_block, copy_block, rgba_to_yuv420p, Rect};
 use crate::{
     check_frame, check_setup, draw_order, premultiplied_color, unpremultiply_in_place, Background,
     CoreError, Frame, Image, Result,
@@ -48,6 +48,10 @@ pub struct GpuRenderer {
     /// Per-frame staging, kept to reuse their allocations.
     vertex_data: Vec<Vertex>,
     index_data: Vec<u32>,
+    /// The premultiplied background picture (empty without one), for its yuv420p planes.
+    background_rgba: Vec<u8>,
+    /// The yuv420p frames so far (over a background picture), made by the first.
+    planes: Option<Planes>,
 }
 
 /// Find an adapter: a GPU if there is one, else whatever the primary backends offer
@@ -311,6 +315,11 @@ impl GpuRenderer {
             indices: None,
             vertex_data: Vec::new(),
             index_data: Vec::new(),
+            background_rgba: match background {
+                Background::Image(img) => img.premultiplied(),
+                _ => Vec::new(),
+            },
+            planes: None,
         })
     }
 
@@ -348,20 +357,25 @@ impl GpuRenderer {
 
     /// Draw one frame and return it with premultiplied alpha, as the render target holds it.
     pub fn render_premultiplied(&mut self, frame: &Frame<'_>) -> Result<Vec<u8>> {
-        self.draw(frame)?;
+        let stride = self.draw(frame, None)? as usize;
         let row = self.width as usize * 4;
-        let mut out = Vec::with_capacity(row * self.height as usize);
-        self.read_back(|mapped, stride| {
+        let n = row * self.height as usize;
+        let mut out = Vec::with_capacity(n);
+        self.read_back(|mapped, _| {
             for r in mapped.chunks(stride) {
                 out.extend_from_slice(&r[..row]);
             }
             Ok(())
         })?;
+        out.truncate(n);
         Ok(out)
     }
 
-    /// Draw one frame into the render target and queue its copy into the read-back buffer.
-    fn draw(&mut self, frame: &Frame<'_>) -> Result<()> {
+    /// Draw one frame into the render target and queue the copy of `block` (the whole frame
+    /// when `None`) into the read-back buffer, rows padded to 256 bytes; returns the padded
+    /// row length. With a block and a background picture only the block's background is
+    /// laid down: the rest of the target is left stale and must not be read.
+    fn draw(&mut self, frame: &Frame<'_>, block: Option<Rect>) -> Result<u32> {
         check_frame(frame, self.bind_groups.len())?;
         let scope = self.device.push_error_scope(wgpu::ErrorFilter::Validation);
 
@@ -415,12 +429,25 @@ impl GpuRenderer {
             });
 
         // Lay down the background: copy the picture in, or clear to the colour.
+        let whole = Rect::whole(self.width, self.height);
+        let block = block.unwrap_or(whole);
+        let at = |r: &Rect| wgpu::Origin3d {
+            x: r.x0,
+            y: r.y0,
+            z: 0,
+        };
         let load = match &self.background {
             Some(bg) => {
                 encoder.copy_texture_to_texture(
-                    bg.as_image_copy(),
-                    self.target.as_image_copy(),
-                    extent(self.width, self.height),
+                    wgpu::TexelCopyTextureInfo {
+                        origin: at(&block),
+                        ..bg.as_image_copy()
+                    },
+                    wgpu::TexelCopyTextureInfo {
+                        origin: at(&block),
+                        ..self.target.as_image_copy()
+                    },
+                    extent(block.width(), block.height()),
                 );
                 wgpu::LoadOp::Load
             }
@@ -458,33 +485,77 @@ impl GpuRenderer {
             }
         }
 
-        // Copy the frame into the read-back buffer, rows padded to 256 bytes.
+        // Copy the block into the read-back buffer, rows padded to 256 bytes.
+        let align = wgpu::COPY_BYTES_PER_ROW_ALIGNMENT;
+        let padded_row = (block.width() * 4).div_ceil(align) * align;
         encoder.copy_texture_to_buffer(
-            self.target.as_image_copy(),
+            wgpu::TexelCopyTextureInfo {
+                origin: at(&block),
+                ..self.target.as_image_copy()
+            },
             wgpu::TexelCopyBufferInfo {
                 buffer: &self.readback,
                 layout: wgpu::TexelCopyBufferLayout {
                     offset: 0,
-                    bytes_per_row: Some(self.padded_row),
-                    rows_per_image: Some(self.height),
+                    bytes_per_row: Some(padded_row),
+                    rows_per_image: Some(block.height()),
                 },
             },
-            extent(self.width, self.height),
+            extent(block.width(), block.height()),
         );
         self.queue.submit([encoder.finish()]);
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(gpu_error(e));
         }
-        Ok(())
+        Ok(padded_row)
     }
 
     /// Draw one frame and convert it to yuv420p (see [`crate::yuv`]) into `out`, straight
     /// from the read-back buffer.
+    ///
+    /// Over a background picture only the block the layers cover changes from frame to
+    /// frame: the background's planes are converted once, and per frame only that block
+    /// (with the last frame's, to put the background back) is laid down, read back and
+    /// converted. The planes are the same as converting the whole frame.
     pub fn render_yuv420p(&mut self, frame: &Frame<'_>, out: &mut Vec<u8>) -> Result<()> {
         check_yuv420p_size(self.width, self.height)?;
-        self.draw(frame)?;
         let (w, h) = (self.width, self.height);
-        self.read_back(|mapped, stride| rgba_to_yuv420p(mapped, w, h, stride, out))
+        if self.background.is_none() {
+            let stride = self.draw(frame, None)?;
+            return self.read_back(|mapped, _| rgba_to_yuv420p(mapped, w, h, stride as usize, out));
+        }
+        check_frame(frame, self.bind_groups.len())?;
+        let planes = match self.planes.take() {
+            Some(p) => p,
+            None => {
+                // The first frame: the whole of it, and the background's planes.
+                let mut base = Vec::new();
+                rgba_to_yuv420p(&self.background_rgba, w, h, w as usize * 4, &mut base)?;
+                Planes {
+                    frame: base.clone(),
+                    base,
+                    drawn: Some(Rect::whole(w, h)),
+                }
+            }
+        };
+        let mut planes = planes;
+        let covered = covered_block(frame, w, h);
+        // Put the background back where the last frame drew, then draw this one's block.
+        if let Some(last) = planes.drawn {
+            copy_block(&planes.base, &mut planes.frame, w, h, last)?;
+        }
+        if let Some(block) = covered {
+            let stride = self.draw(frame, Some(block))?;
+            let frame_planes = &mut planes.frame;
+            self.read_back(|mapped, _| {
+                convert_block(mapped, stride as usize, frame_planes, w, h, block)
+            })?;
+        }
+        planes.drawn = covered;
+        out.clear();
+        out.extend_from_slice(&planes.frame);
+        self.planes = Some(planes);
+        Ok(())
     }
 
     /// Map the read-back buffer (rows padded to `self.padded_row` bytes) after the last
@@ -508,6 +579,36 @@ impl GpuRenderer {
         self.readback.unmap();
         result
     }
+}
+
+/// The yuv420p frames of a renderer over a background picture (see
+/// [`GpuRenderer::render_yuv420p`]).
+struct Planes {
+    /// The background's planes.
+    base: Vec<u8>,
+    /// The last frame's planes.
+    frame: Vec<u8>,
+    /// The block of `frame` that differs from `base`.
+    drawn: Option<Rect>,
+}
+
+/// The even-aligned block that every layer's vertices lie in (and a pixel more), or `None`
+/// when there is nothing to draw in the frame.
+fn covered_block(frame: &Frame<'_>, width: u32, height: u32) -> Option<Rect> {
+    let mut min = [f32::INFINITY; 2];
+    let mut max = [f32::NEG_INFINITY; 2];
+    for layer in frame.layers.iter().filter(|l| !l.triangles.is_empty()) {
+        for p in layer.positions {
+            for k in 0..2 {
+                min[k] = min[k].min(p[k]);
+                max[k] = max[k].max(p[k]);
+            }
+        }
+    }
+    if !(min[0] <= max[0] && min[1] <= max[1]) {
+        return None;
+    }
+    Rect::around(min, max, width, height)
 }
 
 fn extent(width: u32, height: u32) -> wgpu::Extent3d {

@@ -72,24 +72,118 @@ pub fn rgba_to_yuv420p(
     out: &mut Vec<u8>,
 ) -> Result<()> {
     check_yuv420p_size(width, height)?;
-    let (w, h) = (width as usize, height as usize);
-    if stride < w * 4 || rgba.len() < stride * (h - 1) + w * 4 {
+    out.clear();
+    out.resize(yuv420p_len(width, height), 0);
+    let whole = Rect::whole(width, height);
+    convert_block(rgba, stride, out, width, height, whole)
+}
+
+/// A block of a frame, `[x0, x1) x [y0, y1)` pixels, on even coordinates (so that it
+/// covers whole 2x2 chroma blocks).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct Rect {
+    /// First column.
+    pub x0: u32,
+    /// First row.
+    pub y0: u32,
+    /// One past the last column.
+    pub x1: u32,
+    /// One past the last row.
+    pub y1: u32,
+}
+
+impl Rect {
+    /// The whole `width x height` frame.
+    pub fn whole(width: u32, height: u32) -> Self {
+        Self {
+            x0: 0,
+            y0: 0,
+            x1: width,
+            y1: height,
+        }
+    }
+
+    /// The even-aligned block of a `width x height` frame (both even) that holds every
+    /// pixel whose centre lies within one pixel of `[min, max]`, or `None` if that misses
+    /// the frame.
+    pub fn around(min: [f32; 2], max: [f32; 2], width: u32, height: u32) -> Option<Self> {
+        let lo = |v: f32| ((v.floor() as i64 - 1).max(0) as u32) & !1;
+        let hi = |v: f32, n: u32| (((v.ceil() as i64 + 2).clamp(0, n as i64) as u32) + 1) & !1;
+        let r = Self {
+            x0: lo(min[0]),
+            y0: lo(min[1]),
+            x1: hi(max[0], width).min(width),
+            y1: hi(max[1], height).min(height),
+        };
+        (r.x0 < r.x1 && r.y0 < r.y1).then_some(r)
+    }
+
+    /// Width in pixels.
+    pub fn width(&self) -> u32 {
+        self.x1 - self.x0
+    }
+
+    /// Height in pixels.
+    pub fn height(&self) -> u32 {
+        self.y1 - self.y0
+    }
+}
+
+fn check_block(planes: &[u8], width: u32, height: u32, block: Rect) -> Result<()> {
+    check_yuv420p_size(width, height)?;
+    let even = [block.x0, block.y0, block.x1, block.y1]
+        .iter()
+        .all(|v| v.is_multiple_of(2));
+    if !even
+        || block.x1 > width
+        || block.y1 > height
+        || block.x0 >= block.x1
+        || block.y0 >= block.y1
+    {
         return Err(CoreError::InvalidInput(format!(
-            "{} bytes with a row stride of {stride} cannot hold {w}x{h} RGBA pixels",
+            "{block:?} is not an even-aligned block of a {width}x{height} frame"
+        )));
+    }
+    if planes.len() != yuv420p_len(width, height) {
+        return Err(CoreError::InvalidInput(format!(
+            "{} bytes are not a {width}x{height} yuv420p frame",
+            planes.len()
+        )));
+    }
+    Ok(())
+}
+
+/// Convert `block.width() x block.height()` premultiplied RGBA8 pixels (rows of `stride`
+/// bytes) into the `block` of `planes`, a whole `width x height` yuv420p frame; the rest of
+/// `planes` is left as it is.
+pub fn convert_block(
+    rgba: &[u8],
+    stride: usize,
+    planes: &mut [u8],
+    width: u32,
+    height: u32,
+    block: Rect,
+) -> Result<()> {
+    check_block(planes, width, height, block)?;
+    let (bw, bh) = (block.width() as usize, block.height() as usize);
+    if stride < bw * 4 || rgba.len() < stride * (bh - 1) + bw * 4 {
+        return Err(CoreError::InvalidInput(format!(
+            "{} bytes with a row stride of {stride} cannot hold {bw}x{bh} RGBA pixels",
             rgba.len()
         )));
     }
-    out.clear();
-    out.resize(yuv420p_len(width, height), 0);
-    let (luma, chroma) = out.split_at_mut(w * h);
+    let (w, h) = (width as usize, height as usize);
+    let (x0, y0) = (block.x0 as usize, block.y0 as usize);
+    let (luma, chroma) = planes.split_at_mut(w * h);
     let (cb, cr) = chroma.split_at_mut(w * h / 4);
-    let (cw, round) = (w / 2, 1i32 << (SHIFT - 1));
-    let y_offset = (16 << SHIFT) + round;
+    let cw = w / 2;
+    let y_offset = (16 << SHIFT) + (1i32 << (SHIFT - 1));
     // Chroma from the sum of four pixels: two more fractional bits.
     let (c_shift, c_offset) = (SHIFT + 2, (128 << (SHIFT + 2)) + (1 << (SHIFT + 1)));
     // Luma, row by row: a plain map over the pixels, which the compiler vectorises.
-    for (y, dst) in luma.chunks_exact_mut(w).enumerate() {
-        let src = &rgba[y * stride..][..w * 4];
+    for y in 0..bh {
+        let src = &rgba[y * stride..][..bw * 4];
+        let dst = &mut luma[(y0 + y) * w + x0..][..bw];
         for (d, p) in dst.iter_mut().zip(src.chunks_exact(4)) {
             let px = u32::from_le_bytes([p[0], p[1], p[2], p[3]]) as i32;
             let (r, g, b) = (px & 0xff, (px >> 8) & 0xff, (px >> 16) & 0xff);
@@ -97,16 +191,39 @@ pub fn rgba_to_yuv420p(
         }
     }
     // Chroma, two rows at a time: the sums of each 2x2 block.
-    let rows = cb.chunks_exact_mut(cw).zip(cr.chunks_exact_mut(cw));
-    for (by, (cb_row, cr_row)) in rows.enumerate() {
-        let top = &rgba[2 * by * stride..][..w * 4];
-        let bottom = &rgba[(2 * by + 1) * stride..][..w * 4];
+    for by in 0..bh / 2 {
+        let top = &rgba[2 * by * stride..][..bw * 4];
+        let bottom = &rgba[(2 * by + 1) * stride..][..bw * 4];
+        let at = (y0 / 2 + by) * cw + x0 / 2;
+        let cb_row = &mut cb[at..][..bw / 2];
+        let cr_row = &mut cr[at..][..bw / 2];
         let blocks = top.chunks_exact(8).zip(bottom.chunks_exact(8));
         for ((t, b), (u, v)) in blocks.zip(cb_row.iter_mut().zip(cr_row.iter_mut())) {
             let sum = |k: usize| t[k] as i32 + t[k + 4] as i32 + b[k] as i32 + b[k + 4] as i32;
             let (sr, sg, sb) = (sum(0), sum(1), sum(2));
             *u = ((UR * sr + UG * sg + UB * sb + c_offset) >> c_shift) as u8;
             *v = ((VR * sr + VG * sg + VB * sb + c_offset) >> c_shift) as u8;
+        }
+    }
+    Ok(())
+}
+
+/// Copy the `block` of one `width x height` yuv420p frame into another.
+pub fn copy_block(from: &[u8], to: &mut [u8], width: u32, height: u32, block: Rect) -> Result<()> {
+    check_block(from, width, height, block)?;
+    check_block(to, width, height, block)?;
+    let (w, h) = (width as usize, height as usize);
+    let (x0, bw) = (block.x0 as usize, block.width() as usize);
+    for y in block.y0 as usize..block.y1 as usize {
+        let at = y * w + x0;
+        to[at..at + bw].copy_from_slice(&from[at..at + bw]);
+    }
+    let cw = w / 2;
+    for plane in 0..2 {
+        let base = w * h + plane * (w * h / 4);
+        for y in block.y0 as usize / 2..block.y1 as usize / 2 {
+            let at = base + y * cw + x0 / 2;
+            to[at..at + bw / 2].copy_from_slice(&from[at..at + bw / 2]);
         }
     }
     Ok(())
@@ -218,5 +335,64 @@ mod tests {
         assert!(err.to_string().contains("even"), "{err}");
         let err = rgba_to_yuv420p(&[0; 15], 2, 2, 8, &mut out).unwrap_err();
         assert!(err.to_string().contains("cannot hold"), "{err}");
+    }
+
+    #[test]
+    fn a_block_converts_like_the_whole_frame_and_copies_back() {
+        let (w, h) = (10u32, 6u32);
+        let rgba: Vec<u8> = (0..w * h * 4).map(|i| (i * 37 % 251) as u8).collect();
+        let mut whole = Vec::new();
+        rgba_to_yuv420p(&rgba, w, h, w as usize * 4, &mut whole).unwrap();
+        let block = Rect {
+            x0: 2,
+            y0: 2,
+            x1: 8,
+            y1: 6,
+        };
+        // The block's pixels as their own rows, with a stride of 7 pixels.
+        let stride = 28;
+        let mut sub = vec![0u8; stride * 4];
+        for y in 0..4 {
+            let from = ((2 + y) * w as usize + 2) * 4;
+            sub[y * stride..y * stride + 24].copy_from_slice(&rgba[from..from + 24]);
+        }
+        let mut planes = vec![9u8; yuv420p_len(w, h)];
+        convert_block(&sub, stride, &mut planes, w, h, block).unwrap();
+        let mut back = vec![9u8; yuv420p_len(w, h)];
+        copy_block(&whole, &mut back, w, h, block).unwrap();
+        assert_eq!(
+            planes, back,
+            "the block converted alone equals the whole frame's block"
+        );
+        assert!(planes.contains(&9), "outside the block nothing is written");
+        let odd = Rect { x0: 1, ..block };
+        assert!(convert_block(&sub, stride, &mut planes, w, h, odd).is_err());
+        assert!(copy_block(&whole, &mut back[1..], w, h, block).is_err());
+    }
+
+    #[test]
+    fn around_pads_aligns_and_clips() {
+        let r = Rect::around([10.3, 5.0], [20.2, 7.9], 40, 30).unwrap();
+        assert_eq!(
+            r,
+            Rect {
+                x0: 8,
+                y0: 4,
+                x1: 24,
+                y1: 10
+            }
+        );
+        let r = Rect::around([-50.0, -3.0], [3.0, 100.0], 40, 30).unwrap();
+        assert_eq!(
+            r,
+            Rect {
+                x0: 0,
+                y0: 0,
+                x1: 6,
+                y1: 30
+            }
+        );
+        assert_eq!(Rect::around([45.0, 0.0], [60.0, 10.0], 40, 30), None);
+        assert_eq!(Rect::around([-9.0, 0.0], [-4.0, 10.0], 40, 30), None);
     }
 }

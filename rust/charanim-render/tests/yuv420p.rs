@@ -60,3 +60,57 @@ fn odd_sizes_are_refused() {
         assert!(err.to_string().contains("even"), "{err}");
     }
 }
+
+#[test]
+fn a_sequence_of_frames_matches_whole_frame_conversion() {
+    // Over a background picture the GPU path converts only the block the layers cover
+    // (and restores the last one's): every frame must still equal the whole frame
+    // converted, as the mesh moves, leaves the frame, comes back and vanishes. The planes
+    // come from one renderer that draws nothing else; the RGBA frames from another.
+    let (w, h) = (330, 240);
+    let shifts: [Option<(f32, f32)>; 8] = [
+        Some((0.0, 0.0)),
+        Some((60.0, 25.0)),
+        Some((-200.0, 0.0)), // partly off the left edge
+        Some((900.0, 0.0)),  // entirely off the frame
+        Some((10.5, -100.0)),
+        None, // no triangles at all
+        Some((-5.0, 3.0)),
+        Some((0.0, 0.0)),
+    ];
+    let mesh = GridMesh::new(12, 10, 64, 64, [20.0, 10.0, 300.0, 220.0], 14.0, 0.7);
+    let moved: Vec<Vec<[f32; 2]>> = shifts
+        .iter()
+        .map(|s| {
+            let (dx, dy) = s.unwrap_or((0.0, 0.0));
+            mesh.positions
+                .iter()
+                .map(|p| [p[0] + dx, p[1] + dy])
+                .collect()
+        })
+        .collect();
+    let frames: Vec<Frame<'_>> = shifts
+        .iter()
+        .zip(&moved)
+        .map(|(s, pos)| Frame {
+            layers: match s {
+                Some(_) => vec![layer(0, pos, &mesh.uvs, &mesh.triangles)],
+                None => vec![layer(0, &[], &[], &[])],
+            },
+        })
+        .collect();
+    for (mut planes_r, mut rgba_r) in renderers(w, h).into_iter().zip(renderers(w, h)) {
+        let mut got = Vec::new();
+        for (k, frame) in frames.iter().enumerate() {
+            planes_r.render_yuv420p(frame, &mut got).unwrap();
+            let rgba = rgba_r.render(frame).unwrap();
+            let mut want = Vec::new();
+            rgba_to_yuv420p(&rgba, w, h, w as usize * 4, &mut want).unwrap();
+            assert!(
+                got == want,
+                "{:?}, frame {k}: planes differ",
+                planes_r.backend()
+            );
+        }
+    }
+}
