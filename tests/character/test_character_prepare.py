@@ -16,6 +16,7 @@ from charanim.joints import Joints2D, read_joints
 from charanim.motion import load_motion
 from charanim.prepare import STEPS, complete_joints, over_checkerboard, prepare_character
 from charanim.skeleton import JOINTS
+from meshcheck import signed_areas
 from pictures import png_with_header
 
 CLIP = "walk_cmu131_01"
@@ -172,14 +173,6 @@ def test_over_checkerboard_keeps_opaque_pixels() -> None:
 
 
 # -- end to end -----------------------------------------------------------------------------
-
-
-def signed_areas(v: np.ndarray, t: np.ndarray) -> np.ndarray:
-    p = v[t]
-    return 0.5 * (
-        (p[:, 1, 0] - p[:, 0, 0]) * (p[:, 2, 1] - p[:, 0, 1])
-        - (p[:, 1, 1] - p[:, 0, 1]) * (p[:, 2, 0] - p[:, 0, 0])
-    )
 
 
 @pytest.fixture(scope="module")

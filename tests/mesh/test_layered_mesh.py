@@ -11,12 +11,7 @@ import pytest
 
 from charanim.errors import GeometryError, InputError
 from charanim.mesh import Layer, LayeredMesh, triangulate_layers
-
-
-def signed_areas(v: np.ndarray, t: np.ndarray) -> np.ndarray:
-    a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
-    ab, ac = b - a, c - a
-    return 0.5 * (ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0])
+from meshcheck import signed_areas
 
 
 def torso_and_arm() -> list[Layer]:

@@ -8,6 +8,7 @@ import pytest
 import charanim
 from charanim.mesh import Triangulation, triangulate
 from corpus import CorpusMesh, circle, make_corpus
+from meshcheck import signed_areas
 
 
 def ring_area(r: np.ndarray) -> float:
@@ -25,12 +26,6 @@ def inside(ring: np.ndarray, p: np.ndarray) -> np.ndarray:
             x = ax + (p[:, 1] - ay) * (bx - ax) / (by - ay)
         res ^= straddle & (p[:, 0] < x)
     return res
-
-
-def signed_areas(v: np.ndarray, t: np.ndarray) -> np.ndarray:
-    a, b, c = v[t[:, 0]], v[t[:, 1]], v[t[:, 2]]
-    ab, ac = b - a, c - a
-    return 0.5 * (ab[:, 0] * ac[:, 1] - ab[:, 1] * ac[:, 0])
 
 
 def min_angles(v: np.ndarray, t: np.ndarray) -> np.ndarray:

@@ -20,6 +20,7 @@ from charanim.shapes.templates import (
     spread_limbs,
 )
 from charanim.skeleton import BONES, INDEX
+from meshcheck import signed_areas
 
 _ARM = {
     k: [BONE_INDEX[(f"{k}_shoulder", f"{k}_elbow")], BONE_INDEX[(f"{k}_elbow", f"{k}_wrist")]]
@@ -46,9 +47,7 @@ def mixing_triangles(shape: FittedShape) -> np.ndarray:
 
 
 def areas(v: np.ndarray, t: np.ndarray) -> np.ndarray:
-    p = v[t]
-    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
-    return 0.5 * np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    return np.abs(signed_areas(v, t))
 
 
 def arms_up(joints: np.ndarray) -> np.ndarray:
