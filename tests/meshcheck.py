@@ -58,3 +58,29 @@ def oriented_ratio(
         the rest mesh is oriented). Infinite or NaN for a triangle of zero rest area.
     """
     return signed_areas(vertices, triangles) / signed_areas(rest, triangles)
+
+
+def grid(
+    k: int, jitter: float = 0.0, seed: int = 0
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64]]:
+    """A ``k x k`` grid of unit squares cut into counter-clockwise triangles.
+
+    Returns
+    -------
+    vertices : ((k + 1)^2, 2) float array
+        Grid points, each moved by up to ``jitter`` (uniform, from ``seed``).
+    triangles : (2 k^2, 3) int array
+    boundary : (4 k,) int array
+        The boundary vertices (the fixed set of the fold-repair tests).
+    """
+    rng = np.random.default_rng(seed)
+    j, i = np.mgrid[0 : k + 1, 0 : k + 1]
+    v = np.stack([i.ravel(), j.ravel()], axis=1).astype(np.float64)
+    v += rng.uniform(-jitter, jitter, v.shape)
+    idx = (j * (k + 1) + i)[:-1, :-1].ravel()
+    a, b, c, d = idx, idx + 1, idx + k + 2, idx + k + 1
+    tris = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
+    boundary = np.flatnonzero(
+        (i.ravel() == 0) | (j.ravel() == 0) | (i.ravel() == k) | (j.ravel() == k)
+    )
+    return v, tris, boundary

@@ -20,16 +20,6 @@ from charanim.skeleton import INDEX
 from meshcheck import signed_areas
 
 
-@pytest.fixture(scope="module")
-def walk():
-    return clip("walk_cmu131_01")
-
-
-@pytest.fixture(scope="module")
-def figure(walk):
-    return strip_figure(walk, 0)
-
-
 @pytest.mark.parametrize("name", motions())
 @pytest.mark.parametrize("deformer", ["asap", "arap"])
 def test_no_triangle_flips_on_real_clips(name, deformer):

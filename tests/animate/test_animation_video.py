@@ -6,22 +6,11 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from synth import clip, strip_figure
 
 from charanim import video
 from charanim.animate import animate
 from charanim.errors import InputError
 from yuvcheck import yuv420p_reference
-
-
-@pytest.fixture(scope="module")
-def walk():
-    return clip("walk_cmu131_01")
-
-
-@pytest.fixture(scope="module")
-def figure(walk):
-    return strip_figure(walk, 0)
 
 
 def decode(path):

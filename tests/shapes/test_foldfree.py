@@ -10,23 +10,7 @@ import pytest
 from charanim.deform import Deformer
 from charanim.errors import InputError
 from charanim.shapes.foldfree import folded, untangle_region
-from meshcheck import oriented_ratio
-
-
-def grid(k: int, jitter: float = 0.0, seed: int = 0):
-    """A k x k grid of unit squares cut into counter-clockwise triangles, with the
-    boundary vertices as the fixed set."""
-    rng = np.random.default_rng(seed)
-    j, i = np.mgrid[0 : k + 1, 0 : k + 1]
-    v = np.stack([i.ravel(), j.ravel()], axis=1).astype(np.float64)
-    v += rng.uniform(-jitter, jitter, v.shape)
-    idx = (j * (k + 1) + i)[:-1, :-1].ravel()
-    a, b, c, d = idx, idx + 1, idx + k + 2, idx + k + 1
-    tris = np.concatenate([np.stack([a, b, c], 1), np.stack([a, c, d], 1)])
-    boundary = np.flatnonzero(
-        (i.ravel() == 0) | (j.ravel() == 0) | (i.ravel() == k) | (j.ravel() == k)
-    )
-    return v, tris, boundary
+from meshcheck import grid, oriented_ratio
 
 
 def rings_around(tris, seeds, rings):
