@@ -1,8 +1,8 @@
 """Animation per frame (paper §7): ASAP targets f', the prefactored solve and the render, at
-720p and 1080p on wgpu (a GPU, or lavapipe) and the CPU rasteriser, on a prepared bundled
-character; then the whole pipeline (deform + render + encode) against encoding the same
-frames alone, in the same run. ``python benches/bench_animate.py`` or ``benches/run.py
-animate``.
+720p and 1080p on wgpu (a GPU, or lavapipe), the fast CPU rasteriser and the reference one,
+on a prepared bundled character; then the whole pipeline (deform + render + encode) against
+encoding the same frames alone, in the same run. ``python benches/bench_animate.py`` or
+``benches/run.py animate``.
 
 ``python benches/bench_animate.py peer [RUNS]`` times ``charanim animate`` on
 AnimatedDrawings' char1 drawing and zombie clip in fresh processes, from the picture and
@@ -91,11 +91,11 @@ def _pick(v, z, i):
 
 
 def render_table(char, motion) -> None:
-    print(f"{'size':>10} {'backend':>8} {'ms/frame':>9} {'vs cpu':>7}  device")
+    print(f"{'size':>10} {'backend':>9} {'ms/frame':>9} {'vs ref':>7}  device")
     for w, h in SIZES:
         times: dict[str, float] = {}
         infos: dict[str, str] = {}
-        for backend in ("cpu", "gpu"):
+        for backend in ("reference", "cpu", "gpu"):
             try:
                 anim = animate(char, motion, frames="0:8", fps="clip", size=(w, h), backend=backend)
                 vertices, lifted = anim.deform()
@@ -111,7 +111,7 @@ def render_table(char, motion) -> None:
             infos[backend] = anim._renderer.adapter_info
         for backend, t in times.items():
             print(
-                f"{w:>5}x{h:<4} {backend:>8} {1e3 * t:9.2f} {times['cpu'] / t:6.2f}x  "
+                f"{w:>5}x{h:<4} {backend:>9} {1e3 * t:9.2f} {times['reference'] / t:6.2f}x  "
                 f"{infos[backend]}"
             )
 

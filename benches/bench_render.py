@@ -1,6 +1,7 @@
 """Per-frame render time: a ~2k-triangle mesh with a 512² texture at 720p and 1080p,
-wgpu (on a GPU, or Mesa's lavapipe where there is none) against the CPU rasteriser,
-measured in the same run. ``python benches/bench_render.py`` or ``benches/run.py render``.
+wgpu (on a GPU, or Mesa's lavapipe where there is none) and the fast CPU rasteriser
+against the reference one, measured in the same run. ``python benches/bench_render.py`` or
+``benches/run.py render``.
 """
 
 from __future__ import annotations
@@ -44,12 +45,12 @@ def per_frame(r: Renderer, layers: list[tuple[Any, ...]], seconds: float = 2.0) 
 
 
 def main() -> None:
-    print(f"{'size':>10} {'triangles':>9} {'backend':>8} {'ms/frame':>9} {'vs cpu':>7}  device")
+    print(f"{'size':>10} {'triangles':>9} {'backend':>8} {'ms/frame':>9} {'vs ref':>7}  device")
     for w, h in SIZES:
         tex, layers = scene(w, h)
         times: dict[str, float] = {}
         infos: dict[str, str] = {}
-        for backend in ("cpu", "gpu"):
+        for backend in ("reference", "cpu", "gpu"):
             try:
                 r = Renderer(w, h, [tex], background=(30, 30, 30), backend=backend)
             except NumericalError as exc:
@@ -58,7 +59,7 @@ def main() -> None:
             times[backend] = per_frame(r, layers)
             infos[backend] = r.adapter_info
         for backend, t in times.items():
-            ratio = times["cpu"] / t if "cpu" in times else float("nan")
+            ratio = times["reference"] / t
             print(
                 f"{w}x{h:<5} {len(layers[0][2]):>9} {backend:>8} {t * 1e3:>9.2f} "
                 f"{ratio:>6.2f}x  {infos[backend]}"

@@ -45,7 +45,7 @@ __all__ = ["BACKENDS", "DEFAULT_BACKGROUND", "MAX_SIDE", "Renderer"]
 log = logging.getLogger(__name__)
 
 #: The values ``backend`` accepts.
-BACKENDS = ("auto", "gpu", "cpu")
+BACKENDS = ("auto", "gpu", "cpu", "reference")
 
 #: The largest output or texture side, in pixels (as rust/charanim-render's MAX_SIDE).
 MAX_SIDE = 16_384
@@ -173,9 +173,12 @@ class Renderer:
         Laid down under the first layer; default :data:`DEFAULT_BACKGROUND`.
     transparent : bool
         Leave the background out: the frame starts transparent and alpha is coverage.
-    backend : {"auto", "gpu", "cpu"}
-        ``"auto"`` draws with wgpu when an adapter can be had and with the CPU rasteriser
-        otherwise; ``"gpu"`` raises when there is no adapter.
+    backend : {"auto", "gpu", "cpu", "reference"}
+        ``"auto"`` draws with wgpu on a hardware GPU and with the fast CPU rasteriser
+        otherwise (Mesa's lavapipe, a software Vulkan, draws these meshes slower than it);
+        ``"gpu"`` uses wgpu on whatever adapter there is, lavapipe included, and raises
+        when there is none; ``"cpu"`` is the fast CPU rasteriser; ``"reference"`` the
+        plain floating-point one that the others are tested against (slow).
 
     Examples
     --------
@@ -215,7 +218,7 @@ class Renderer:
             image = _rgba_image(background, "background", size)
         else:
             colour = _colour(background, "background")
-        if backend != "cpu":
+        if backend not in ("cpu", "reference"):
             _quiet_mesa()
         self._inner = _core.Renderer(size[0], size[1], texs, colour, image, backend)
         self._n_textures = len(texs)
@@ -237,7 +240,8 @@ class Renderer:
 
     @property
     def backend(self) -> str:
-        """``"gpu"`` (wgpu, on a GPU or lavapipe) or ``"cpu"`` (the reference rasteriser)."""
+        """``"gpu"`` (wgpu, on a GPU or lavapipe), ``"cpu"`` (the fast CPU rasteriser) or
+        ``"reference"`` (the reference rasteriser)."""
         return self._inner.backend
 
     @property

@@ -245,11 +245,16 @@ def test_frames_render(walk, figure):
     assert (f[covered][:, 0] > 0).any()
 
 
-def test_gpu_and_cpu_agree(walk, figure):
-    a = animate(figure, walk, frames="0:20:10", fps="clip", backend="cpu")
-    b = animate(figure, walk, frames="0:20:10", fps="clip", backend="auto")
-    for fa, fb in zip(a, b, strict=True):
-        diff = np.abs(fa.astype(int) - fb.astype(int)).max(axis=-1)
+def test_backends_agree(walk, figure):
+    # The fast CPU rasteriser within a level of the reference; whatever "auto" picks
+    # (wgpu on a GPU) about the same picture.
+    frames = {
+        b: list(animate(figure, walk, frames="0:20:10", fps="clip", backend=b))
+        for b in ("reference", "cpu", "auto")
+    }
+    for ref, fast, auto in zip(*frames.values(), strict=True):
+        assert np.abs(fast.astype(int) - ref.astype(int)).max() <= 1
+        diff = np.abs(auto.astype(int) - ref.astype(int)).max(axis=-1)
         assert (diff > 40).mean() < 0.01
 
 

@@ -1,5 +1,5 @@
 """charanim.render through the binding: known answers, the bundled picture drawn 1:1, a
-golden image, and the wgpu backend against the CPU rasteriser."""
+golden image, and the wgpu backend and the fast CPU rasteriser against the reference one."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ from charanim.render import Renderer
 
 NO_GPU = gpu_available()
 needs_gpu = pytest.mark.skipif(NO_GPU is not None, reason=f"no wgpu adapter: {NO_GPU}")
-BACKENDS = ["cpu", pytest.param("gpu", marks=needs_gpu)]
+BACKENDS = ["cpu", "reference", pytest.param("gpu", marks=needs_gpu)]
 
 
 def quad(w: int, h: int) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
@@ -111,7 +111,7 @@ def test_the_golden_frame(backend: str, tmp_path: Path) -> None:
     r = Renderer(w, h, [pic, pic], background=(235, 225, 200), backend=backend)
     out = r.render(layers)
     path = GOLDEN / "two_layers_wave.png"
-    if os.environ.get("CHARANIM_GOLDEN_UPDATE") and backend == "cpu":
+    if os.environ.get("CHARANIM_GOLDEN_UPDATE") and backend == "reference":
         Image.fromarray(out).save(path)
     with Image.open(path) as im:
         expected = np.asarray(im.convert("RGBA"))
@@ -119,20 +119,26 @@ def test_the_golden_frame(backend: str, tmp_path: Path) -> None:
     compare(out, expected, tmp_path, f"golden-{backend}")
 
 
-@needs_gpu
+@pytest.mark.parametrize("backend", ["cpu", pytest.param("gpu", marks=needs_gpu)])
 @pytest.mark.parametrize("transparent", [False, True])
-def test_gpu_and_cpu_agree_on_a_deformed_translucent_scene(
-    transparent: bool, tmp_path: Path
+def test_backends_agree_with_the_reference_on_a_deformed_translucent_scene(
+    backend: str, transparent: bool, tmp_path: Path
 ) -> None:
+    """wgpu within 2/255 of the reference rasteriser (but for a few edge pixels); the fast
+    CPU one within 1/255 on every pixel, with the same coverage."""
     pic, layers, (w, h) = golden_scene()
     pic = pic.copy()
     pic[..., 3] = (pic[..., 3].astype(np.int64) * 3 // 4).astype(np.uint8)  # translucent
     bg = None if transparent else (30, 60, 90)
     frames = [
         Renderer(w, h, [pic, pic], background=bg, transparent=transparent, backend=b).render(layers)
-        for b in ("gpu", "cpu")
+        for b in (backend, "reference")
     ]
-    compare(frames[0], frames[1], tmp_path, f"gpu-vs-cpu-{transparent}")
+    if backend == "gpu":
+        compare(frames[0], frames[1], tmp_path, f"gpu-vs-reference-{transparent}")
+    else:
+        compare(frames[0], frames[1], tmp_path, f"cpu-vs-reference-{transparent}", 1, 0.0)
+        np.testing.assert_array_equal(frames[0][..., 3] > 0, frames[1][..., 3] > 0)
     assert (frames[0][..., 3] > 0).sum() > 10_000  # something was drawn
 
 
@@ -180,15 +186,23 @@ def test_background_picture_and_reuse_across_frames(backend: str) -> None:
 
 
 def test_the_backend_and_adapter_are_reported() -> None:
-    r = Renderer(4, 4, [np.zeros((1, 1, 4), np.uint8)], backend="cpu")
+    tex = [np.zeros((1, 1, 4), np.uint8)]
+    r = Renderer(4, 4, tex, backend="cpu")
     assert r.backend == "cpu" and "CPU" in r.adapter_info and r.fallback_reason is None
     assert repr(r) == "Renderer(4x4, backend='cpu')"
-    auto = Renderer(4, 4, [np.zeros((1, 1, 4), np.uint8)])
-    if NO_GPU is None:
-        assert auto.backend == "gpu" and auto.fallback_reason is None
-        assert auto.adapter_info
-    else:
+    ref = Renderer(4, 4, tex, backend="reference")
+    assert ref.backend == "reference" and "reference" in ref.adapter_info
+    auto = Renderer(4, 4, tex)
+    if NO_GPU is not None:
         assert auto.backend == "cpu"
+        return
+    gpu = Renderer(4, 4, tex, backend="gpu")
+    assert auto.fallback_reason is None
+    if ", Cpu," in gpu.adapter_info:
+        # A software adapter (lavapipe): auto draws on the CPU and names what it passed over.
+        assert auto.backend == "cpu" and gpu.adapter_info.split(" (")[0] in auto.adapter_info
+    else:
+        assert auto.backend == "gpu" and auto.adapter_info == gpu.adapter_info
 
 
 def test_auto_falls_back_to_the_cpu_and_says_so_once(

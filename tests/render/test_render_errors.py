@@ -23,7 +23,10 @@ TRI = np.array([[0, 1, 2]])
         ({"width": True}, r"width must be a positive integer, got True"),
         ({"height": 20_000}, r"height is 20000, more than 16384 pixels"),
         ({"textures": [np.zeros((1, 16385, 4), np.uint8)]}, r"textures\[0\] is 16385x1, more than"),
-        ({"backend": "cuda"}, r"backend must be one of \('auto', 'gpu', 'cpu'\), got 'cuda'"),
+        (
+            {"backend": "cuda"},
+            r"backend must be one of \('auto', 'gpu', 'cpu', 'reference'\), got 'cuda'",
+        ),
         ({"textures": TEX}, r"textures must be a list of \(h, w, 4\) uint8 arrays"),
         ({"textures": [TEX.astype(float)]}, r"textures\[0\] must be a uint8 array .* float64"),
         ({"textures": [TEX, TEX[..., :2]]}, r"textures\[1\] must have shape \(H, W, 4\)"),
@@ -89,7 +92,8 @@ def test_the_rust_side_validates_too() -> None:
         r.render([(3, pos, pos, TRI.astype(np.uint32), None)])
     with pytest.raises(InputError, match=r"layers\[0\].positions must have shape \(V, 2\)"):
         r.render([(0, np.zeros((3, 3), np.float32), pos, TRI.astype(np.uint32), None)])
-    with pytest.raises(InputError, match=r"backend must be 'auto', 'gpu' or 'cpu', got \"x\""):
+    message = r"backend must be 'auto', 'gpu', 'cpu' or 'reference', got \"x\""
+    with pytest.raises(InputError, match=message):
         _core.Renderer(8, 8, [TEX], None, None, "x")
     with pytest.raises(InputError, match=r"the output size must be positive, got 0x8"):
         _core.Renderer(0, 8, [TEX], None, None, "cpu")

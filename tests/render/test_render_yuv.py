@@ -1,5 +1,5 @@
 """Renderer.render_yuv420p: the frame the renderer draws, converted to BT.709 yuv420p in
-the core, against a floating-point oracle (tests/yuvcheck.py) on both backends."""
+the core, against a floating-point oracle (tests/yuvcheck.py) on every backend."""
 
 from __future__ import annotations
 
@@ -13,7 +13,7 @@ from yuvcheck import yuv420p_reference
 
 NO_GPU = gpu_available()
 needs_gpu = pytest.mark.skipif(NO_GPU is not None, reason=f"no wgpu adapter: {NO_GPU}")
-BACKENDS = ["cpu", pytest.param("gpu", marks=needs_gpu)]
+BACKENDS = ["cpu", "reference", pytest.param("gpu", marks=needs_gpu)]
 
 
 @pytest.mark.parametrize("backend", BACKENDS)

@@ -213,7 +213,7 @@ def animate(
         (for comparisons with a ground-truth projection of the clip).
     transparent : bool
         Frames without the background, alpha = coverage.
-    backend : {"auto", "gpu", "cpu"}
+    backend : {"auto", "gpu", "cpu", "reference"}
     untangle : bool
         Mend the triangles that the deformer turns over where handles crowd (a crease, a
         foreshortened limb) by local vertex moves (:class:`~charanim.deform.Untangler`);

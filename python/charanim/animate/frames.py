@@ -87,7 +87,7 @@ class Animation:
     deformer : {"asap", "arap"}
     transparent : bool
         No background: alpha is the character's coverage.
-    backend : {"auto", "gpu", "cpu"}
+    backend : {"auto", "gpu", "cpu", "reference"}
         Renderer backend.
     source_frames : (F,) float array, optional
         The clip frame (possibly fractional) each output frame shows.

@@ -294,7 +294,12 @@ def _common(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument("--transparent", action="store_true", help="no background (alpha)")
     p.add_argument(
-        "--backend", choices=["auto", "gpu", "cpu"], default="auto", help="renderer backend"
+        "--backend",
+        choices=["auto", "gpu", "cpu", "reference"],
+        default="auto",
+        help="renderer: auto (wgpu on a hardware GPU, else the CPU rasteriser), gpu (wgpu on "
+        "any adapter, Mesa's software lavapipe included), cpu, or reference (the slow "
+        "floating-point rasteriser the others are tested against)",
     )
     p.add_argument("-q", "--quiet", action="store_true", help="no progress bar or summary")
 

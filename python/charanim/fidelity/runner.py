@@ -267,7 +267,7 @@ def run_case(
     deformers : iterable of {"asap", "arap"}
     scene : Scene, optional
         A ready scene (tests pass a tampered one); by default :func:`make_scene` of the case.
-    backend : {"auto", "gpu", "cpu"}
+    backend : {"auto", "gpu", "cpu", "reference"}
         The renderer ``charanim animate`` uses.
     """
     t0 = time.perf_counter()
@@ -396,7 +396,7 @@ def run_grid(
         Keep every case's files in a subfolder named after it.
     on_result : callable, optional
         Called with each result as it comes (e.g. to save partial results).
-    backend : {"auto", "gpu", "cpu"}
+    backend : {"auto", "gpu", "cpu", "reference"}
     """
     import sys
 

@@ -160,8 +160,9 @@ impl PyRenderer {
             "auto" => Ok(Backend::Auto),
             "gpu" => Ok(Backend::Gpu),
             "cpu" => Ok(Backend::Cpu),
+            "reference" => Ok(Backend::Reference),
             other => Err(CoreError::InvalidInput(format!(
-                "backend must be 'auto', 'gpu' or 'cpu', got {other:?}"
+                "backend must be 'auto', 'gpu', 'cpu' or 'reference', got {other:?}"
             ))),
         };
         let renderer = guard(py, || {
@@ -173,7 +174,8 @@ impl PyRenderer {
             height,
             backend: match renderer.backend() {
                 Backend::Gpu => "gpu",
-                _ => "cpu",
+                Backend::Reference => "reference",
+                Backend::Cpu | Backend::Auto => "cpu",
             },
             adapter_info: renderer.adapter_info(),
             fallback_reason: renderer.fallback_reason().map(str::to_string),
@@ -217,7 +219,7 @@ impl PyRenderer {
         Ok(arr.into_pyarray(py))
     }
 
-    /// `"gpu"` or `"cpu"`.
+    /// `"gpu"`, `"cpu"` (the fast CPU rasteriser) or `"reference"`.
     #[getter]
     fn backend(&self) -> &'static str {
         self.backend

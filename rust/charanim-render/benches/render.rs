@@ -1,7 +1,7 @@
 //! Per-frame render time of a ~2k-triangle mesh textured with a 512² texture at 720p and
-//! 1080p, wgpu (whatever adapter: lavapipe where there is no GPU) against the CPU
-//! rasteriser, and the RGBA -> yuv420p conversion the video path uses against a plain copy
-//! of the frame (the floor any conversion pays). `cargo bench -p charanim-render`.
+//! 1080p, wgpu (whatever adapter: lavapipe where there is no GPU), the fast CPU rasteriser
+//! and the reference one, and the RGBA -> yuv420p conversion the video path uses against a
+//! plain copy of the frame (the floor any conversion pays). `cargo bench -p charanim-render`.
 
 use std::time::Duration;
 
@@ -41,7 +41,7 @@ fn bench(c: &mut Criterion) {
                 depth: Some(&mesh.depth),
             }],
         };
-        for backend in [Backend::Gpu, Backend::Cpu] {
+        for backend in [Backend::Gpu, Backend::Cpu, Backend::Reference] {
             let made = Renderer::new(
                 w,
                 h,

@@ -165,15 +165,40 @@ impl Edge {
 
     /// Narrow the column span `[lo, hi]` (offsets from the row's first column) to where
     /// `row + i * step_x + bias >= 0`.
+    ///
+    /// The bound `-e / s` is estimated in floating point, clamped to the span and then
+    /// corrected by testing the edge function at the neighbouring columns, so the result is
+    /// exact (the estimate is off by far less than a column within the span) without the
+    /// two integer divisions a row per edge that the plain formula costs.
     fn clip(&self, lo: &mut i64, hi: &mut i64) {
         let e = self.row + self.bias;
         let s = self.step_x;
+        let inside = |i: i64| e + i * s >= 0;
+        if *lo > *hi {
+            return;
+        }
         if s > 0 {
-            // i >= ceil(-e / s)
-            *lo = (*lo).max((-e).div_euclid(s) + i64::from((-e).rem_euclid(s) != 0));
+            // The first i with e + i s >= 0.
+            let mut i = ((-e) as f64 / s as f64) as i64;
+            i = i.clamp(*lo, *hi + 1);
+            while i <= *hi && !inside(i) {
+                i += 1;
+            }
+            while i > *lo && inside(i - 1) {
+                i -= 1;
+            }
+            *lo = i;
         } else if s < 0 {
-            // i <= floor(e / -s)
-            *hi = (*hi).min(e.div_euclid(-s));
+            // The last i with e + i s >= 0.
+            let mut i = (e as f64 / (-s) as f64) as i64;
+            i = i.clamp(*lo - 1, *hi);
+            while i >= *lo && !inside(i) {
+                i -= 1;
+            }
+            while i < *hi && inside(i + 1) {
+                i += 1;
+            }
+            *hi = i;
         } else if e < 0 {
             *hi = *lo - 1;
         }
@@ -209,6 +234,50 @@ impl Plane {
 }
 
 fn draw_triangle(target: &mut Target<'_>, tex: &Texture, p: [[f32; 2]; 3], uv: [[f32; 2]; 3]) {
+    let width = target.width as usize;
+    for_each_span(target.width, target.height, p, uv, |s| {
+        let (mut u, mut w) = (s.u, s.v);
+        let start = (s.row * width + s.col0) * 4;
+        let end = (s.row * width + s.col1) * 4;
+        for dst in target.rgba[start..end].chunks_exact_mut(4) {
+            let src = sample_bilinear(tex, u as f32, w as f32);
+            blend_over(dst, src);
+            u += s.du;
+            w += s.dv;
+        }
+    });
+}
+
+/// One row's run of covered pixel centres, `[col0, col1)`, with the texture coordinates at
+/// its first pixel and their change per column.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Span {
+    /// The row.
+    pub row: usize,
+    /// The first covered column.
+    pub col0: usize,
+    /// One past the last covered column (> `col0`).
+    pub col1: usize,
+    /// u at the first pixel's centre, texture pixels.
+    pub u: f64,
+    /// v at the first pixel's centre.
+    pub v: f64,
+    /// Change of u per column.
+    pub du: f64,
+    /// Change of v per column.
+    pub dv: f64,
+}
+
+/// The covered spans of one triangle in a `width x height` frame, top row first, with the
+/// conventions of the crate docs (1/256-pixel snapping, pixel centres, top-left rule, uv
+/// interpolated over the unsnapped vertices). Degenerate and off-frame triangles have none.
+pub(crate) fn for_each_span(
+    width: i64,
+    height: i64,
+    p: [[f32; 2]; 3],
+    uv: [[f32; 2]; 3],
+    mut f: impl FnMut(Span),
+) {
     let mut v = p.map(snap);
     let (mut p, mut uv) = (p, uv);
     let area = (v[1].x - v[0].x) * (v[2].y - v[0].y) - (v[1].y - v[0].y) * (v[2].x - v[0].x);
@@ -227,9 +296,9 @@ fn draw_triangle(target: &mut Target<'_>, tex: &Texture, p: [[f32; 2]; 3], uv: [
     let min_y = v.iter().map(|q| q.y).min().unwrap_or(0);
     let max_y = v.iter().map(|q| q.y).max().unwrap_or(0);
     let col0 = (min_x + SUBPIXEL - 1).div_euclid(SUBPIXEL).max(0);
-    let col1 = max_x.div_euclid(SUBPIXEL).min(target.width - 1);
+    let col1 = max_x.div_euclid(SUBPIXEL).min(width - 1);
     let row0 = (min_y + SUBPIXEL - 1).div_euclid(SUBPIXEL).max(0);
-    let row1 = max_y.div_euclid(SUBPIXEL).min(target.height - 1);
+    let row1 = max_y.div_euclid(SUBPIXEL).min(height - 1);
     if col0 > col1 || row0 > row1 {
         return;
     }
@@ -256,7 +325,6 @@ fn draw_triangle(target: &mut Target<'_>, tex: &Texture, p: [[f32; 2]; 3], uv: [
     let pu = Plane::new(&pf, uv.map(|t| t[0] as f64), det);
     let pv = Plane::new(&pf, uv.map(|t| t[1] as f64), det);
 
-    let width = target.width as usize;
     for row in row0..=row1 {
         let (mut lo, mut hi) = (0, col1 - col0);
         for e in &edges {
@@ -265,16 +333,15 @@ fn draw_triangle(target: &mut Target<'_>, tex: &Texture, p: [[f32; 2]; 3], uv: [
         if lo <= hi {
             let (c_lo, c_hi) = (col0 + lo, col0 + hi);
             let y = row as f64;
-            let mut u = pu.at(c_lo as f64, y);
-            let mut w = pv.at(c_lo as f64, y);
-            let start = (row as usize * width + c_lo as usize) * 4;
-            let end = (row as usize * width + c_hi as usize + 1) * 4;
-            for dst in target.rgba[start..end].chunks_exact_mut(4) {
-                let src = sample_bilinear(tex, u as f32, w as f32);
-                blend_over(dst, src);
-                u += pu.dx;
-                w += pv.dx;
-            }
+            f(Span {
+                row: row as usize,
+                col0: c_lo as usize,
+                col1: c_hi as usize + 1,
+                u: pu.at(c_lo as f64, y),
+                v: pv.at(c_lo as f64, y),
+                du: pu.dx,
+                dv: pv.dx,
+            });
         }
         for e in &mut edges {
             e.row += e.step_y;
@@ -321,6 +388,61 @@ fn blend_over(dst: &mut [u8], src: [f32; 4]) {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The division formula the estimate-and-correct clip replaces.
+    fn clip_by_division(e: &Edge, lo: i64, hi: i64) -> (i64, i64) {
+        let (v, s) = (e.row + e.bias, e.step_x);
+        if s > 0 {
+            (
+                lo.max((-v).div_euclid(s) + i64::from((-v).rem_euclid(s) != 0)),
+                hi,
+            )
+        } else if s < 0 {
+            (lo, hi.min(v.div_euclid(-s)))
+        } else if v < 0 {
+            (lo, lo - 1)
+        } else {
+            (lo, hi)
+        }
+    }
+
+    #[test]
+    fn edge_clip_matches_the_division_formula() {
+        // Random edges from tiny to the largest coordinates, bounds on either side of the
+        // span and exactly on it.
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed
+        };
+        for k in 0..400_000u32 {
+            let scale = 1i64 << (next() % 38);
+            let s = (next() % (2 * scale as u64 + 1)) as i64 - scale;
+            let (lo, hi) = ((next() % 40) as i64, (next() % 3000) as i64);
+            let row = match k % 3 {
+                // The bound exactly on a column.
+                0 => -s * ((next() % 4000) as i64 - 500),
+                1 => (next() >> 4) as i64 - (1i64 << 59),
+                _ => (next() % (1 << 20)) as i64 * s.signum() - (1 << 19) * s.signum(),
+            };
+            let e = Edge {
+                row,
+                step_x: s,
+                step_y: 0,
+                bias: -((k % 2) as i64),
+            };
+            let (mut a, mut b) = (lo, hi);
+            e.clip(&mut a, &mut b);
+            let (c, d) = clip_by_division(&e, lo, hi);
+            // Empty spans may come out with different bounds; non-empty ones must agree.
+            assert_eq!(a > b, c > d, "{row} {s} [{lo}, {hi}]");
+            if c <= d {
+                assert_eq!((a, b), (c, d), "{row} {s} [{lo}, {hi}]");
+            }
+        }
+    }
 
     #[test]
     fn edge_clip_is_exact() {

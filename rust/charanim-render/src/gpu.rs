@@ -12,8 +12,8 @@ use std::sync::mpsc;
 
 use crate::yuv::{check_yuv420p_size, convert_block, copy_block, rgba_to_yuv420p, Rect};
 use crate::{
-    check_frame, check_setup, draw_order, premultiplied_color, unpremultiply_in_place, Background,
-    CoreError, Frame, Image, Result,
+    check_frame, check_setup, covered_block, draw_order, premultiplied_color,
+    unpremultiply_in_place, Background, CoreError, Frame, Image, Result,
 };
 
 const TARGET_FORMAT: wgpu::TextureFormat = wgpu::TextureFormat::Rgba8Unorm;
@@ -57,7 +57,7 @@ pub struct GpuRenderer {
 /// Find an adapter: a GPU if there is one, else whatever the primary backends offer
 /// (lavapipe on Vulkan), else OpenGL (e.g. Mesa's llvmpipe through EGL). `WGPU_BACKEND`
 /// (e.g. `vulkan`, `gl`) restricts the search.
-fn request_adapter() -> Result<wgpu::Adapter> {
+pub(crate) fn request_adapter() -> Result<wgpu::Adapter> {
     let wanted = wgpu::Backends::from_env();
     let tries = match wanted {
         Some(b) => vec![b],
@@ -96,10 +96,20 @@ impl GpuRenderer {
         background: &Background,
     ) -> Result<Self> {
         check_setup(width, height, textures, background)?;
+        Self::on_adapter(request_adapter()?, width, height, textures, background)
+    }
 
-        // The adapter and a device with the adapter's own size limits (a headless
-        // renderer may be asked for frames or textures beyond WebGPU's defaults).
-        let adapter = request_adapter()?;
+    /// A wgpu renderer on `adapter` (see [`GpuRenderer::new`]).
+    pub(crate) fn on_adapter(
+        adapter: wgpu::Adapter,
+        width: u32,
+        height: u32,
+        textures: &[Image],
+        background: &Background,
+    ) -> Result<Self> {
+        check_setup(width, height, textures, background)?;
+        // A device with the adapter's own size limits (a headless renderer may be asked for
+        // frames or textures beyond WebGPU's defaults).
         let info = adapter.get_info();
         let limits = wgpu::Limits::downlevel_defaults().using_resolution(adapter.limits());
         let max_side = limits.max_texture_dimension_2d;
@@ -590,25 +600,6 @@ struct Planes {
     frame: Vec<u8>,
     /// The block of `frame` that differs from `base`.
     drawn: Option<Rect>,
-}
-
-/// The even-aligned block that every layer's vertices lie in (and a pixel more), or `None`
-/// when there is nothing to draw in the frame.
-fn covered_block(frame: &Frame<'_>, width: u32, height: u32) -> Option<Rect> {
-    let mut min = [f32::INFINITY; 2];
-    let mut max = [f32::NEG_INFINITY; 2];
-    for layer in frame.layers.iter().filter(|l| !l.triangles.is_empty()) {
-        for p in layer.positions {
-            for k in 0..2 {
-                min[k] = min[k].min(p[k]);
-                max[k] = max[k].max(p[k]);
-            }
-        }
-    }
-    if !(min[0] <= max[0] && min[1] <= max[1]) {
-        return None;
-    }
-    Rect::around(min, max, width, height)
 }
 
 fn extent(width: u32, height: u32) -> wgpu::Extent3d {

@@ -1,10 +1,11 @@
 //! charanim's headless renderer: the layered, textured 2D triangle meshes of a character
 //! (Hornung, Dekkers & Kobbelt 2007, Sec. 5, "Animation") drawn into RGBA video frames.
 //!
-//! Two backends share one set of conventions and must agree within 2/255 per channel:
-//! [`gpu`] draws with wgpu (any adapter; Mesa's lavapipe where there is no GPU) and
-//! [`cpu`] is the reference rasteriser, used when no adapter can be had and as the
-//! oracle the GPU output is tested against. [`Renderer`] picks one.
+//! Three backends share one set of conventions: [`gpu`] draws with wgpu (any adapter;
+//! Mesa's lavapipe where there is no GPU), [`fast`] is a fixed-point CPU rasteriser for
+//! machines without a GPU, and [`cpu`] is the reference rasteriser, written out plainly in
+//! floating point: the oracle the other two are tested against (wgpu within 2/255 per
+//! channel, the fast one within 1/255 with the same coverage). [`Renderer`] picks one.
 //!
 //! # Conventions
 //! - **Pixel centres at integers.** Output positions are in output pixels, x right, y down,
@@ -33,6 +34,7 @@
 #![warn(missing_docs)]
 
 pub mod cpu;
+pub mod fast;
 pub mod gpu;
 pub mod scene;
 pub mod yuv;
@@ -125,13 +127,16 @@ pub struct Frame<'a> {
 /// Which backend to use.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Backend {
-    /// wgpu when an adapter can be had, the CPU rasteriser otherwise.
+    /// wgpu on a hardware adapter; the fast CPU rasteriser when the only adapter is a
+    /// software one (it draws these meshes faster than lavapipe does) or there is none.
     #[default]
     Auto,
-    /// wgpu only; an error when no adapter can be had.
+    /// wgpu only (on whatever adapter, lavapipe included); an error when there is none.
     Gpu,
-    /// The CPU reference rasteriser.
+    /// The fast CPU rasteriser ([`fast`]).
     Cpu,
+    /// The CPU reference rasteriser ([`cpu`]): slow, plain, the oracle.
+    Reference,
 }
 
 /// A frame renderer bound to one output size and one set of textures: build it once,
@@ -141,17 +146,21 @@ pub enum Backend {
 pub struct Renderer {
     inner: Inner,
     fallback_reason: Option<String>,
+    /// The software adapter [`Backend::Auto`] passed over for the fast CPU rasteriser.
+    passed_over: Option<String>,
 }
 
 enum Inner {
     Gpu(Box<gpu::GpuRenderer>),
-    Cpu(cpu::CpuRenderer),
+    Fast(fast::FastRenderer),
+    Reference(cpu::CpuRenderer),
 }
 
 impl Renderer {
     /// A renderer of `width x height` frames over `background`, sampling `textures`.
-    /// With [`Backend::Auto`] the GPU is tried first and, failing that, the CPU is used;
-    /// [`Renderer::fallback_reason`] then says why.
+    /// With [`Backend::Auto`] a hardware adapter draws with wgpu; a software adapter or none
+    /// gives the fast CPU rasteriser, and [`Renderer::fallback_reason`] says why when there
+    /// was no adapter at all.
     pub fn new(
         width: u32,
         height: u32,
@@ -160,31 +169,47 @@ impl Renderer {
         backend: Backend,
     ) -> Result<Self> {
         check_setup(width, height, &textures, &background)?;
-        let (inner, fallback_reason) = match backend {
-            Backend::Cpu => (
-                Inner::Cpu(cpu::CpuRenderer::new(width, height, textures, background)?),
+        let fast = |textures, background| -> Result<Inner> {
+            Ok(Inner::Fast(fast::FastRenderer::new(
+                width, height, textures, background,
+            )?))
+        };
+        let (inner, fallback_reason, passed_over) = match backend {
+            Backend::Cpu => (fast(textures, background)?, None, None),
+            Backend::Reference => (
+                Inner::Reference(cpu::CpuRenderer::new(width, height, textures, background)?),
+                None,
                 None,
             ),
-            Backend::Gpu => (
-                Inner::Gpu(Box::new(gpu::GpuRenderer::new(
-                    width,
-                    height,
-                    &textures,
-                    &background,
-                )?)),
-                None,
-            ),
-            Backend::Auto => match gpu::GpuRenderer::new(width, height, &textures, &background) {
-                Ok(g) => (Inner::Gpu(Box::new(g)), None),
-                Err(e) => (
-                    Inner::Cpu(cpu::CpuRenderer::new(width, height, textures, background)?),
-                    Some(e.to_string()),
-                ),
+            Backend::Gpu => {
+                let g = gpu::GpuRenderer::new(width, height, &textures, &background)?;
+                (Inner::Gpu(Box::new(g)), None, None)
+            }
+            Backend::Auto => match gpu::request_adapter() {
+                Ok(adapter) if adapter.get_info().device_type == wgpu::DeviceType::Cpu => {
+                    let name = adapter.get_info().name;
+                    (fast(textures, background)?, None, Some(name))
+                }
+                Ok(adapter) => {
+                    let g = gpu::GpuRenderer::on_adapter(
+                        adapter,
+                        width,
+                        height,
+                        &textures,
+                        &background,
+                    );
+                    match g {
+                        Ok(g) => (Inner::Gpu(Box::new(g)), None, None),
+                        Err(e) => (fast(textures, background)?, Some(e.to_string()), None),
+                    }
+                }
+                Err(e) => (fast(textures, background)?, Some(e.to_string()), None),
             },
         };
         Ok(Self {
             inner,
             fallback_reason,
+            passed_over,
         })
     }
 
@@ -192,7 +217,8 @@ impl Renderer {
     pub fn render(&mut self, frame: &Frame<'_>) -> Result<Vec<u8>> {
         match &mut self.inner {
             Inner::Gpu(g) => g.render(frame),
-            Inner::Cpu(c) => c.render(frame),
+            Inner::Fast(f) => f.render(frame),
+            Inner::Reference(c) => c.render(frame),
         }
     }
 
@@ -202,15 +228,17 @@ impl Renderer {
     pub fn render_yuv420p(&mut self, frame: &Frame<'_>, out: &mut Vec<u8>) -> Result<()> {
         match &mut self.inner {
             Inner::Gpu(g) => g.render_yuv420p(frame, out),
-            Inner::Cpu(c) => c.render_yuv420p(frame, out),
+            Inner::Fast(f) => f.render_yuv420p(frame, out),
+            Inner::Reference(c) => c.render_yuv420p(frame, out),
         }
     }
 
-    /// The backend in use: [`Backend::Gpu`] or [`Backend::Cpu`].
+    /// The backend in use: [`Backend::Gpu`], [`Backend::Cpu`] or [`Backend::Reference`].
     pub fn backend(&self) -> Backend {
         match self.inner {
             Inner::Gpu(_) => Backend::Gpu,
-            Inner::Cpu(_) => Backend::Cpu,
+            Inner::Fast(_) => Backend::Cpu,
+            Inner::Reference(_) => Backend::Reference,
         }
     }
 
@@ -218,11 +246,18 @@ impl Renderer {
     pub fn adapter_info(&self) -> String {
         match &self.inner {
             Inner::Gpu(g) => g.adapter_info(),
-            Inner::Cpu(_) => "charanim CPU reference rasteriser".to_string(),
+            Inner::Fast(_) => match &self.passed_over {
+                Some(name) => format!(
+                    "charanim CPU rasteriser (the only adapter, {name}, draws in software and \
+                     slower; backend \"gpu\" uses it anyway)"
+                ),
+                None => "charanim CPU rasteriser".to_string(),
+            },
+            Inner::Reference(_) => "charanim CPU reference rasteriser".to_string(),
         }
     }
 
-    /// Why [`Backend::Auto`] fell back to the CPU, if it did.
+    /// Why [`Backend::Auto`] fell back to the CPU for want of an adapter, if it did.
     pub fn fallback_reason(&self) -> Option<&str> {
         self.fallback_reason.as_deref()
     }
@@ -231,7 +266,8 @@ impl Renderer {
     pub fn width(&self) -> u32 {
         match &self.inner {
             Inner::Gpu(g) => g.width(),
-            Inner::Cpu(c) => c.width(),
+            Inner::Fast(f) => f.width(),
+            Inner::Reference(c) => c.width(),
         }
     }
 
@@ -239,7 +275,8 @@ impl Renderer {
     pub fn height(&self) -> u32 {
         match &self.inner {
             Inner::Gpu(g) => g.height(),
-            Inner::Cpu(c) => c.height(),
+            Inner::Fast(f) => f.height(),
+            Inner::Reference(c) => c.height(),
         }
     }
 }
@@ -364,6 +401,25 @@ pub(crate) fn check_frame(frame: &Frame<'_>, n_textures: usize) -> Result<()> {
         }
     }
     Ok(())
+}
+
+/// The even-aligned block of a `width x height` frame holding every pixel within a pixel of
+/// the layers' vertices (see [`yuv::Rect::around`]), or `None` when nothing is drawn.
+pub(crate) fn covered_block(frame: &Frame<'_>, width: u32, height: u32) -> Option<yuv::Rect> {
+    let mut min = [f32::INFINITY; 2];
+    let mut max = [f32::NEG_INFINITY; 2];
+    for layer in frame.layers.iter().filter(|l| !l.triangles.is_empty()) {
+        for p in layer.positions {
+            for k in 0..2 {
+                min[k] = min[k].min(p[k]);
+                max[k] = max[k].max(p[k]);
+            }
+        }
+    }
+    if !(min[0] <= max[0] && min[1] <= max[1]) {
+        return None;
+    }
+    yuv::Rect::around(min, max, width, height)
 }
 
 /// The order in which a layer's triangles are drawn: far to near by depth (stable), or

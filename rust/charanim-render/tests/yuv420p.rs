@@ -1,4 +1,4 @@
-//! `Renderer::render_yuv420p` on both backends: the planes are exactly the RGBA frame
+//! `Renderer::render_yuv420p` on every backend: the planes are exactly the RGBA frame
 //! converted by `yuv::rgba_to_yuv420p` (so the GPU path reads its padded read-back rows
 //! correctly), and odd sizes are refused with an error naming the problem.
 
@@ -12,7 +12,10 @@ use common::layer;
 fn renderers(w: u32, h: u32) -> Vec<Renderer> {
     let bg = Background::Image(pattern_texture(w, h, false));
     let textures = vec![pattern_texture(64, 64, true)];
-    let mut out = vec![Renderer::new(w, h, textures.clone(), bg.clone(), Backend::Cpu).unwrap()];
+    let mut out: Vec<Renderer> = [Backend::Cpu, Backend::Reference]
+        .into_iter()
+        .map(|b| Renderer::new(w, h, textures.clone(), bg.clone(), b).unwrap())
+        .collect();
     match Renderer::new(w, h, textures, bg, Backend::Gpu) {
         Ok(g) => out.push(g),
         Err(e) if e.to_string().contains("no wgpu adapter") => eprintln!("SKIPPED gpu: {e}"),
@@ -63,7 +66,7 @@ fn odd_sizes_are_refused() {
 
 #[test]
 fn a_sequence_of_frames_matches_whole_frame_conversion() {
-    // Over a background picture the GPU path converts only the block the layers cover
+    // Over a background picture the GPU and fast CPU paths convert only the block the layers cover
     // (and restores the last one's): every frame must still equal the whole frame
     // converted, as the mesh moves, leaves the frame, comes back and vanishes. The planes
     // come from one renderer that draws nothing else; the RGBA frames from another.

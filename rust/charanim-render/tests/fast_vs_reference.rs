@@ -1,0 +1,272 @@
+//! The fast CPU rasteriser against the reference one: the same coverage pixel for pixel and
+//! colours within 1/255 per channel, over the scenes the GPU is checked on, and over a
+//! sequence of frames (the fast one puts back only the block the last frame drew).
+
+mod common;
+
+use charanim_render::cpu::CpuRenderer;
+use charanim_render::fast::FastRenderer;
+use charanim_render::scene::{pattern_texture, GridMesh};
+use charanim_render::yuv::rgba_to_yuv420p;
+use charanim_render::{Background, Frame, Image, Layer};
+use common::{full_quad, layer, solid};
+
+/// Per-channel tolerance of the premultiplied frames.
+const TOLERANCE: u8 = 1;
+
+/// The largest per-channel difference of two frames, and how many channels differ at all.
+fn diff(a: &[u8], b: &[u8]) -> (u8, usize) {
+    assert_eq!(a.len(), b.len());
+    let max = a
+        .iter()
+        .zip(b)
+        .map(|(x, y)| x.abs_diff(*y))
+        .max()
+        .unwrap_or(0);
+    (max, a.iter().zip(b).filter(|(x, y)| x != y).count())
+}
+
+/// Render `frames` in order on both, checking each against the reference.
+fn agree(name: &str, w: u32, h: u32, textures: Vec<Image>, bg: Background, frames: &[Frame<'_>]) {
+    let mut r = CpuRenderer::new(w, h, textures.clone(), bg.clone()).unwrap();
+    let mut f = FastRenderer::new(w, h, textures, bg).unwrap();
+    for (k, frame) in frames.iter().enumerate() {
+        let want = r.render_premultiplied(frame).unwrap().to_vec();
+        let got = f.render_premultiplied(frame).unwrap();
+        let (max, differ) = diff(&got, &want);
+        eprintln!(
+            "{name} frame {k}: max {max}, {differ} of {} channels differ",
+            got.len()
+        );
+        assert!(
+            max <= TOLERANCE,
+            "{name} frame {k}: a channel differs by {max}"
+        );
+        // Straight alpha as the backends return it: only faint pixels may differ more.
+        let (a, b) = (f.render(frame).unwrap(), r.render(frame).unwrap());
+        for (p, q) in a.chunks_exact(4).zip(b.chunks_exact(4)) {
+            if p[3].min(q[3]) >= 128 {
+                let d = p
+                    .iter()
+                    .zip(q)
+                    .map(|(x, y)| x.abs_diff(*y))
+                    .max()
+                    .unwrap_or(0);
+                assert!(d <= 2 * TOLERANCE + 1, "{name} frame {k}: {p:?} vs {q:?}");
+            }
+        }
+    }
+}
+
+#[test]
+fn full_screen_quads_agree() {
+    for (w, h) in [(64, 48), (333, 392), (1, 1)] {
+        let (pos, tris) = full_quad(w, h);
+        let f = Frame {
+            layers: vec![layer(0, &pos, &pos, &tris)],
+        };
+        let tex = vec![pattern_texture(w, h, true)];
+        agree("quad", w, h, tex, Background::Transparent, &[f]);
+    }
+}
+
+#[test]
+fn coverage_is_the_reference_one_exactly() {
+    // Opaque white over nothing: alpha is 255 exactly where the reference covers a pixel.
+    let (w, h) = (256, 192);
+    let mesh = GridMesh::new(17, 13, 1, 1, [-7.3, 3.1, 250.6, 201.9], 9.0, 0.3);
+    let f = Frame {
+        layers: vec![layer(0, &mesh.positions, &mesh.uvs, &mesh.triangles)],
+    };
+    let tex = vec![solid(1, 1, [255, 255, 255, 255])];
+    let mut r = CpuRenderer::new(w, h, tex.clone(), Background::Transparent).unwrap();
+    let mut fast = FastRenderer::new(w, h, tex, Background::Transparent).unwrap();
+    let want = r.render_premultiplied(&f).unwrap().to_vec();
+    let got = fast.render_premultiplied(&f).unwrap();
+    assert!(
+        got.chunks_exact(4).any(|p| p[3] == 0),
+        "the mesh leaves gaps"
+    );
+    assert!(got == want, "the coverage differs");
+}
+
+#[test]
+fn deformed_layers_with_depth_agree() {
+    let (w, h) = (320, 240);
+    let textures = vec![
+        pattern_texture(64, 64, true),
+        pattern_texture(50, 70, false),
+    ];
+    let meshes: Vec<(GridMesh, GridMesh)> = (0..3)
+        .map(|k| {
+            let phase = k as f32 * 0.9;
+            (
+                GridMesh::new(12, 10, 64, 64, [20.0, 10.0, 290.0, 220.0], 14.0, phase),
+                GridMesh::new(7, 9, 50, 70, [90.3, 40.7, 200.1, 235.2], 25.0, -phase),
+            )
+        })
+        .collect();
+    let frames: Vec<Frame<'_>> = meshes
+        .iter()
+        .map(|(a, b)| Frame {
+            layers: vec![
+                Layer {
+                    depth: Some(&a.depth),
+                    ..layer(0, &a.positions, &a.uvs, &a.triangles)
+                },
+                Layer {
+                    depth: Some(&b.depth),
+                    ..layer(1, &b.positions, &b.uvs, &b.triangles)
+                },
+                layer(0, &b.positions, &b.uvs, &b.triangles),
+            ],
+        })
+        .collect();
+    let bg = Background::Color([20, 40, 60, 255]);
+    agree("layers", w, h, textures, bg, &frames);
+}
+
+#[test]
+fn backgrounds_agree() {
+    let (w, h) = (97, 61);
+    let mesh = GridMesh::new(6, 5, 32, 32, [-10.0, 5.5, 90.0, 70.0], 6.0, 0.4);
+    let f = Frame {
+        layers: vec![layer(0, &mesh.positions, &mesh.uvs, &mesh.triangles)],
+    };
+    for bg in [
+        Background::Transparent,
+        Background::Color([200, 100, 50, 255]),
+        Background::Color([200, 100, 50, 90]),
+        Background::Image(pattern_texture(w, h, true)),
+    ] {
+        let name = format!("{bg:?}").chars().take(20).collect::<String>();
+        let tex = vec![pattern_texture(32, 32, true)];
+        agree(&name, w, h, tex, bg, std::slice::from_ref(&f));
+    }
+}
+
+#[test]
+fn magnified_minified_and_clamped_textures_agree() {
+    // A 4x3 texture blown up, a 512x512 one shrunk, and uvs far outside a texture
+    // (clamp-to-edge), including negative ones.
+    let (w, h) = (200, 150);
+    let big = GridMesh::new(3, 3, 4, 3, [0.0, 0.0, 199.0, 149.0], 0.0, 0.0);
+    let small = GridMesh::new(3, 3, 512, 512, [30.0, 20.0, 90.0, 80.0], 2.0, 0.0);
+    let mut outside = GridMesh::new(4, 4, 16, 16, [100.0, 60.0, 190.0, 140.0], 3.0, 0.5);
+    for uv in &mut outside.uvs {
+        *uv = [uv[0] * 3.0 - 20.0, uv[1] * 2.5 - 13.7];
+    }
+    let f = Frame {
+        layers: vec![
+            layer(0, &big.positions, &big.uvs, &big.triangles),
+            layer(1, &small.positions, &small.uvs, &small.triangles),
+            layer(2, &outside.positions, &outside.uvs, &outside.triangles),
+        ],
+    };
+    let textures = vec![
+        pattern_texture(4, 3, false),
+        pattern_texture(512, 512, true),
+        pattern_texture(16, 16, true),
+    ];
+    agree("scaled", w, h, textures, Background::Transparent, &[f]);
+}
+
+#[test]
+fn a_soup_of_random_translucent_triangles_agrees() {
+    let (w, h) = (256, 192);
+    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+    let mut next = move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        (seed >> 11) as f32 / (1u64 << 53) as f32
+    };
+    let n = 600;
+    let mut positions = Vec::with_capacity(3 * n);
+    let mut uvs = Vec::with_capacity(3 * n);
+    for _ in 0..n {
+        let (cx, cy) = (next() * 300.0 - 20.0, next() * 230.0 - 20.0);
+        let size = 2.0 + next() * 40.0;
+        for _ in 0..3 {
+            positions.push([cx + (next() - 0.5) * size, cy + (next() - 0.5) * size]);
+            uvs.push([next() * 63.0, next() * 63.0]);
+        }
+    }
+    let triangles: Vec<[u32; 3]> = (0..n as u32)
+        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
+        .collect();
+    let depth: Vec<f32> = (0..n).map(|_| (next() * 10.0).floor()).collect();
+    let f = Frame {
+        layers: vec![Layer {
+            depth: Some(&depth),
+            ..layer(0, &positions, &uvs, &triangles)
+        }],
+    };
+    let tex = vec![pattern_texture(64, 64, true)];
+    agree(
+        "soup",
+        w,
+        h,
+        tex,
+        Background::Transparent,
+        std::slice::from_ref(&f),
+    );
+}
+
+#[test]
+fn a_moving_sequence_agrees_frame_by_frame() {
+    // The fast renderer keeps its frame and puts back only the block the last frame drew:
+    // each frame must still be what the reference draws from scratch, as the mesh moves,
+    // leaves the frame, comes back and vanishes, over every kind of background.
+    let (w, h) = (330, 240);
+    let shifts: [Option<(f32, f32)>; 8] = [
+        Some((0.0, 0.0)),
+        Some((60.0, 25.0)),
+        Some((-200.0, 0.0)),
+        Some((900.0, 0.0)),
+        Some((10.5, -100.0)),
+        None,
+        Some((-5.0, 3.0)),
+        Some((0.0, 0.0)),
+    ];
+    let mesh = GridMesh::new(12, 10, 64, 64, [20.0, 10.0, 300.0, 220.0], 14.0, 0.7);
+    let moved: Vec<Vec<[f32; 2]>> = shifts
+        .iter()
+        .map(|s| {
+            let (dx, dy) = s.unwrap_or((0.0, 0.0));
+            mesh.positions
+                .iter()
+                .map(|p| [p[0] + dx, p[1] + dy])
+                .collect()
+        })
+        .collect();
+    let frames: Vec<Frame<'_>> = shifts
+        .iter()
+        .zip(&moved)
+        .map(|(s, pos)| Frame {
+            layers: match s {
+                Some(_) => vec![layer(0, pos, &mesh.uvs, &mesh.triangles)],
+                None => vec![layer(0, &[], &[], &[])],
+            },
+        })
+        .collect();
+    for bg in [
+        Background::Transparent,
+        Background::Color([10, 200, 30, 255]),
+        Background::Image(pattern_texture(w, h, false)),
+    ] {
+        let tex = vec![pattern_texture(64, 64, true)];
+        agree("sequence", w, h, tex.clone(), bg.clone(), &frames);
+        // And the planes: the premultiplied frame converted, block by block or not.
+        let mut fast = FastRenderer::new(w, h, tex.clone(), bg.clone()).unwrap();
+        let mut other = FastRenderer::new(w, h, tex, bg.clone()).unwrap();
+        let mut got = Vec::new();
+        for (k, frame) in frames.iter().enumerate() {
+            fast.render_yuv420p(frame, &mut got).unwrap();
+            let rgba = other.render_premultiplied(frame).unwrap();
+            let mut want = Vec::new();
+            rgba_to_yuv420p(&rgba, w, h, w as usize * 4, &mut want).unwrap();
+            assert!(got == want, "{bg:?} frame {k}: planes differ");
+        }
+    }
+}
