@@ -180,15 +180,11 @@ pub fn convert_block(
     let y_offset = (16 << SHIFT) + (1i32 << (SHIFT - 1));
     // Chroma from the sum of four pixels: two more fractional bits.
     let (c_shift, c_offset) = (SHIFT + 2, (128 << (SHIFT + 2)) + (1 << (SHIFT + 1)));
-    // Luma, row by row: a plain map over the pixels, which the compiler vectorises.
+    // Luma, row by row.
     for y in 0..bh {
         let src = &rgba[y * stride..][..bw * 4];
         let dst = &mut luma[(y0 + y) * w + x0..][..bw];
-        for (d, p) in dst.iter_mut().zip(src.chunks_exact(4)) {
-            let px = u32::from_le_bytes([p[0], p[1], p[2], p[3]]) as i32;
-            let (r, g, b) = (px & 0xff, (px >> 8) & 0xff, (px >> 16) & 0xff);
-            *d = ((YR * r + YG * g + YB * b + y_offset) >> SHIFT) as u8;
-        }
+        luma_row(src, dst, y_offset);
     }
     // Chroma, two rows at a time: the sums of each 2x2 block.
     for by in 0..bh / 2 {
@@ -207,6 +203,50 @@ pub fn convert_block(
     }
     Ok(())
 }
+
+/// The luma of one row of premultiplied RGBA pixels: `Y = (YR r + YG g + YB b + offset) >> SHIFT`.
+#[inline]
+fn luma_scalar(src: &[u8], dst: &mut [u8], offset: i32) {
+    for (d, p) in dst.iter_mut().zip(src.chunks_exact(4)) {
+        let px = u32::from_le_bytes([p[0], p[1], p[2], p[3]]) as i32;
+        let (r, g, b) = (px & 0xff, (px >> 8) & 0xff, (px >> 16) & 0xff);
+        *d = ((YR * r + YG * g + YB * b + offset) >> SHIFT) as u8;
+    }
+}
+
+/// [`luma_scalar`] eight pixels at a time in SSE2, with the same integer arithmetic (so the
+/// same bytes): per pixel one multiply-add of `(r, b)` with `(YR, YB)` and one of `(g, a)`
+/// with `(YG - 2^16, 0)` (`YG` does not fit an `i16`), plus `g << 16`.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+fn luma_row(src: &[u8], dst: &mut [u8], offset: i32) {
+    use safe_arch::*;
+    let mask = set_splat_i32_m128i(0x00ff_00ff);
+    let rb_weights = set_splat_i32_m128i((YB << 16) | YR);
+    // The low half is YG's 16 bits, read as i16: YG - 2^16.
+    let ga_weights = set_splat_i32_m128i(YG & 0xffff);
+    let g_high = set_splat_i32_m128i(0x00ff_0000);
+    let off = set_splat_i32_m128i(offset);
+    let four = |chunk: &[u8]| {
+        let px = load_unaligned_m128i(chunk.try_into().expect("16 bytes"));
+        let rb = mul_i16_horizontal_add_m128i(bitand_m128i(px, mask), rb_weights);
+        let ga = bitand_m128i(shr_imm_u32_m128i::<8>(px), mask);
+        let g = add_i32_m128i(
+            mul_i16_horizontal_add_m128i(ga, ga_weights),
+            bitand_m128i(shl_imm_u32_m128i::<8>(px), g_high),
+        );
+        shr_imm_i32_m128i::<{ SHIFT as i32 }>(add_i32_m128i(add_i32_m128i(rb, g), off))
+    };
+    let n = dst.len() / 8 * 8;
+    for (d, s) in dst[..n].chunks_exact_mut(8).zip(src.chunks_exact(32)) {
+        let y = pack_i32_to_i16_m128i(four(&s[..16]), four(&s[16..]));
+        let bytes = get_i64_from_m128i_s(pack_i16_to_u8_m128i(y, y)).to_le_bytes();
+        d.copy_from_slice(&bytes);
+    }
+    luma_scalar(&src[n * 4..], &mut dst[n..], offset);
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+use luma_scalar as luma_row;
 
 /// Copy the `block` of one `width x height` yuv420p frame into another.
 pub fn copy_block(from: &[u8], to: &mut [u8], width: u32, height: u32, block: Rect) -> Result<()> {
@@ -325,6 +365,30 @@ mod tests {
                 "Cr of block {block}: {v} vs {}",
                 e[2]
             );
+        }
+    }
+
+    #[test]
+    fn luma_rows_are_the_scalar_formula_byte_for_byte() {
+        // Every length up to a few SIMD widths (the tails), random pixels and the extremes.
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed as u8
+        };
+        let offset = (16 << SHIFT) + (1i32 << (SHIFT - 1));
+        for n in 0..40 {
+            let mut src: Vec<u8> = (0..4 * n).map(|_| next()).collect();
+            if n > 2 {
+                src[..4].fill(255);
+                src[4..8].fill(0);
+            }
+            let (mut a, mut b) = (vec![0u8; n], vec![1u8; n]);
+            luma_row(&src, &mut a, offset);
+            luma_scalar(&src, &mut b, offset);
+            assert_eq!(a, b, "{n} pixels");
         }
     }
 
