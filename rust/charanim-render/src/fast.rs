@@ -297,9 +297,8 @@ use shade_scalar as shade;
 #[inline]
 fn shade_span(frame: &mut [u32], width: usize, tex: &Texture, s: Span) {
     let scale = (1u64 << UV_BITS) as f64;
-    // The reference samples at f32 texture coordinates; the 32.32 steps stay within
-    // 2^-20 texel of them over any span a frame can hold.
-    // (Truncated to fixed point: within 2^-32 texel, and no libm call per span.)
+    // The reference samples at f32 texture coordinates; the 32.32 steps (truncated, which
+    // needs no libm call) stay within 2^-20 texel of them over any span a frame can hold.
     let mut u = ((s.u as f32) as f64 * scale) as i64;
     let mut v = ((s.v as f32) as f64 * scale) as i64;
     let (du, dv) = ((s.du * scale) as i64, (s.dv * scale) as i64);
@@ -309,7 +308,9 @@ fn shade_span(frame: &mut [u32], width: usize, tex: &Texture, s: Span) {
     let n = row.len() as i64;
     // Where every sample's four texels lie inside the texture (u and v are affine along the
     // span, so checking both ends suffices), no clamping is needed.
-    let (u_end, v_end) = (u + (n - 1) * du, v + (n - 1) * dv);
+    // (Saturating: a sliver's gradient can be huge; it then takes the clamped path.)
+    let end = |a: i64, d: i64| a.saturating_add(d.saturating_mul(n - 1));
+    let (u_end, v_end) = (end(u, du), end(v, dv));
     let inside = |a: i64, b: i64, size: i64| {
         let (lo, hi) = (a.min(b) >> UV_BITS, a.max(b) >> UV_BITS);
         lo >= 0 && hi + 1 < size
@@ -334,8 +335,9 @@ fn shade_span(frame: &mut [u32], width: usize, tex: &Texture, s: Span) {
         for dst in row {
             let (iu, iv) = (u >> UV_BITS, v >> UV_BITS);
             let (fx, fy) = weights(u, v);
-            u += du;
-            v += dv;
+            // Wrapping: clamping keeps any coordinate's texels inside the texture.
+            u = u.wrapping_add(du);
+            v = v.wrapping_add(dv);
             let x0 = iu.clamp(0, tw - 1) as usize;
             let x1 = (iu + 1).clamp(0, tw - 1) as usize;
             let y0 = iv.clamp(0, th - 1) as usize * stride;
