@@ -127,25 +127,30 @@ def pipeline_table(char, motion) -> None:
         for suffix in (".mp4", "/"):
             anim = animate(char, motion, frames=f"0:{n}", fps="clip", in_place=True)
             out = str(Path(tmp) / f"pipe{suffix}")
-            start = time.perf_counter()
+            start, cpu = time.perf_counter(), time.process_time()
             write_video(out, anim, fps=anim.fps)
             t_pipe = time.perf_counter() - start
+            c_pipe = time.process_time() - cpu
             alone = {"RGBA": list(anim)}
             if suffix == ".mp4":
                 alone["yuv420p"] = list(anim.yuv420p_frames())
             w, h = anim.size
             kind = "PNG frames" if suffix == "/" else "MP4"
             for form, frames in alone.items():
-                start = time.perf_counter()
+                start, cpu = time.perf_counter(), time.process_time()
                 write_video(
                     str(Path(tmp) / f"enc{form}{suffix}"),
                     frames if form == "RGBA" else _Planes(frames, anim.size),
                     fps=anim.fps,
                 )
                 t_enc = time.perf_counter() - start
+                c_enc = time.process_time() - cpu
+                # CPU time (all threads) too: on a busy machine the wall-clock ratio
+                # measures the other load as much as the pipeline.
                 print(
                     f"pipeline {kind:>10} {w}x{h}: {n / t_pipe:6.1f} frames/s; encoding the "
-                    f"{form} frames alone {n / t_enc:6.1f} frames/s -> {t_pipe / t_enc:5.2f}x"
+                    f"{form} frames alone {n / t_enc:6.1f} frames/s -> {t_pipe / t_enc:5.2f}x "
+                    f"(CPU {1e3 * c_pipe / n:.2f} vs {1e3 * c_enc / n:.2f} ms a frame)"
                 )
 
 

@@ -57,6 +57,7 @@ DEFAULT_BACKGROUND = (0, 0, 0, 255)
 _MAX_COORDINATE = 1_048_576.0
 
 _fallback_reported = False
+_software_reported = False
 
 
 def _rgba_image(value: Any, name: str, size: tuple[int, int] | None = None) -> NDArray[np.uint8]:
@@ -223,10 +224,14 @@ class Renderer:
         self._inner = _core.Renderer(size[0], size[1], texs, colour, image, backend)
         self._n_textures = len(texs)
         reason = self._inner.fallback_reason
-        global _fallback_reported
+        global _fallback_reported, _software_reported
         if reason is not None and not _fallback_reported:
             _fallback_reported = True
             log.warning("charanim.render: no GPU adapter, rendering on the CPU (%s)", reason)
+        elif backend == "auto" and self.backend == "cpu" and not _software_reported:
+            # Not a failure: the only adapter draws in software, slower than the CPU path.
+            _software_reported = True
+            log.info("charanim.render: %s", self._inner.adapter_info)
 
     @property
     def width(self) -> int:

@@ -185,14 +185,19 @@ def test_background_picture_and_reuse_across_frames(backend: str) -> None:
         np.testing.assert_array_equal(out[8:], bg[8:])
 
 
-def test_the_backend_and_adapter_are_reported() -> None:
+def test_the_backend_and_adapter_are_reported(
+    monkeypatch: pytest.MonkeyPatch, caplog: pytest.LogCaptureFixture
+) -> None:
+    monkeypatch.setattr(render_module, "_software_reported", False)
     tex = [np.zeros((1, 1, 4), np.uint8)]
     r = Renderer(4, 4, tex, backend="cpu")
     assert r.backend == "cpu" and "CPU" in r.adapter_info and r.fallback_reason is None
     assert repr(r) == "Renderer(4x4, backend='cpu')"
     ref = Renderer(4, 4, tex, backend="reference")
     assert ref.backend == "reference" and "reference" in ref.adapter_info
-    auto = Renderer(4, 4, tex)
+    with caplog.at_level(logging.INFO, logger="charanim.render"):
+        auto = Renderer(4, 4, tex)
+        Renderer(4, 4, tex)
     if NO_GPU is not None:
         assert auto.backend == "cpu"
         return
@@ -201,6 +206,9 @@ def test_the_backend_and_adapter_are_reported() -> None:
     if ", Cpu," in gpu.adapter_info:
         # A software adapter (lavapipe): auto draws on the CPU and names what it passed over.
         assert auto.backend == "cpu" and gpu.adapter_info.split(" (")[0] in auto.adapter_info
+        # Said once, at INFO (it is not a failure).
+        lines = [r.getMessage() for r in caplog.records if r.levelno == logging.INFO]
+        assert len(lines) == 1 and "software" in lines[0], lines
     else:
         assert auto.backend == "gpu" and auto.adapter_info == gpu.adapter_info
 
