@@ -178,8 +178,7 @@ pub fn convert_block(
     let (cb, cr) = chroma.split_at_mut(w * h / 4);
     let cw = w / 2;
     let y_offset = (16 << SHIFT) + (1i32 << (SHIFT - 1));
-    // Chroma from the sum of four pixels: two more fractional bits.
-    let (c_shift, c_offset) = (SHIFT + 2, (128 << (SHIFT + 2)) + (1 << (SHIFT + 1)));
+    let c_offset = (128 << C_SHIFT) + (1 << (C_SHIFT - 1));
     // Luma, row by row.
     for y in 0..bh {
         let src = &rgba[y * stride..][..bw * 4];
@@ -193,16 +192,87 @@ pub fn convert_block(
         let at = (y0 / 2 + by) * cw + x0 / 2;
         let cb_row = &mut cb[at..][..bw / 2];
         let cr_row = &mut cr[at..][..bw / 2];
-        let blocks = top.chunks_exact(8).zip(bottom.chunks_exact(8));
-        for ((t, b), (u, v)) in blocks.zip(cb_row.iter_mut().zip(cr_row.iter_mut())) {
-            let sum = |k: usize| t[k] as i32 + t[k + 4] as i32 + b[k] as i32 + b[k + 4] as i32;
-            let (sr, sg, sb) = (sum(0), sum(1), sum(2));
-            *u = ((UR * sr + UG * sg + UB * sb + c_offset) >> c_shift) as u8;
-            *v = ((VR * sr + VG * sg + VB * sb + c_offset) >> c_shift) as u8;
-        }
+        chroma_row(top, bottom, cb_row, cr_row, c_offset);
     }
     Ok(())
 }
+
+/// Chroma fixed point: two more fractional bits than [`SHIFT`], from the sum of four pixels.
+const C_SHIFT: u32 = SHIFT + 2;
+
+/// One row of 2x2 blocks: `top` and `bottom` pixel rows (premultiplied RGBA), one `Cb, Cr`
+/// pair per block from its channel sums.
+#[inline]
+fn chroma_scalar(top: &[u8], bottom: &[u8], cb: &mut [u8], cr: &mut [u8], offset: i32) {
+    let blocks = top.chunks_exact(8).zip(bottom.chunks_exact(8));
+    for ((t, b), (u, v)) in blocks.zip(cb.iter_mut().zip(cr.iter_mut())) {
+        let sum = |k: usize| t[k] as i32 + t[k + 4] as i32 + b[k] as i32 + b[k + 4] as i32;
+        let (sr, sg, sb) = (sum(0), sum(1), sum(2));
+        *u = ((UR * sr + UG * sg + UB * sb + offset) >> C_SHIFT) as u8;
+        *v = ((VR * sr + VG * sg + VB * sb + offset) >> C_SHIFT) as u8;
+    }
+}
+
+/// [`chroma_scalar`] four blocks at a time in SSE2 with the same integer arithmetic: the
+/// blocks' channel sums in `i16` lanes, one multiply-add each for `(r, g)` and `(b, a)`
+/// against `(UR, UG)`, `(UB, 0)` (and the `V` weights), the pairs added across lanes.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+fn chroma_row(top: &[u8], bottom: &[u8], cb: &mut [u8], cr: &mut [u8], offset: i32) {
+    use safe_arch::*;
+    let z = zeroed_m128i();
+    let pairs = |a: i32, b: i32| set_splat_i32_m128i((b << 16) | (a & 0xffff));
+    let (u_rg, u_ba) = (pairs(UR, UG), pairs(UB, 0));
+    let (v_rg, v_ba) = (pairs(VR, VG), pairs(VB, 0));
+    let off = set_splat_i32_m128i(offset);
+    // Two blocks (4 pixels of each row) -> [r, g, b, a] sums of each, as i16 lanes.
+    let sums = |t: &[u8], b: &[u8]| {
+        let t = load_unaligned_m128i(t.try_into().expect("16 bytes"));
+        let b = load_unaligned_m128i(b.try_into().expect("16 bytes"));
+        let lo = add_i16_m128i(unpack_low_i8_m128i(t, z), unpack_low_i8_m128i(b, z));
+        let hi = add_i16_m128i(unpack_high_i8_m128i(t, z), unpack_high_i8_m128i(b, z));
+        // lo = [p0, p1], hi = [p2, p3] (vertical sums): add the pixels of each block.
+        add_i16_m128i(unpack_low_i64_m128i(lo, hi), unpack_high_i64_m128i(lo, hi))
+    };
+    // Four blocks' sums -> their four values, `(w_rg r + w_ba b ...) >> C_SHIFT`.
+    let value = |s01: m128i, s23: m128i, rg: m128i, ba: m128i| {
+        // [r g | b a] per block: (r, g) pairs and (b, a) pairs are alternate i32 lanes.
+        let m01 = cast_to_m128_from_m128i(mul_i16_horizontal_add_m128i(s01, blend(rg, ba)));
+        let m23 = cast_to_m128_from_m128i(mul_i16_horizontal_add_m128i(s23, blend(rg, ba)));
+        let even = cast_to_m128i_from_m128(shuffle_abi_f32_all_m128::<0b10_00_10_00>(m01, m23));
+        let odd = cast_to_m128i_from_m128(shuffle_abi_f32_all_m128::<0b11_01_11_01>(m01, m23));
+        shr_imm_i32_m128i::<{ C_SHIFT as i32 }>(add_i32_m128i(add_i32_m128i(even, odd), off))
+    };
+    let n = cb.len().min(cr.len()) / 4 * 4;
+    let groups = top.chunks_exact(32).zip(bottom.chunks_exact(32));
+    let outs = cb[..n].chunks_exact_mut(4).zip(cr[..n].chunks_exact_mut(4));
+    for ((t, b), (u, v)) in groups.zip(outs) {
+        let (s01, s23) = (sums(&t[..16], &b[..16]), sums(&t[16..], &b[16..]));
+        let uv = pack_i32_to_i16_m128i(value(s01, s23, u_rg, u_ba), value(s01, s23, v_rg, v_ba));
+        let bytes = get_i64_from_m128i_s(pack_i16_to_u8_m128i(uv, uv)).to_le_bytes();
+        u.copy_from_slice(&bytes[..4]);
+        v.copy_from_slice(&bytes[4..]);
+    }
+    chroma_scalar(
+        &top[n * 8..],
+        &bottom[n * 8..],
+        &mut cb[n..],
+        &mut cr[n..],
+        offset,
+    );
+}
+
+/// `[rg, ba, rg, ba]` as i32 lanes: the weights of one block's `[r g | b a]` lanes, twice.
+#[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+#[inline(always)]
+fn blend(rg: safe_arch::m128i, ba: safe_arch::m128i) -> safe_arch::m128i {
+    use safe_arch::*;
+    // Both are splats: interleave their low lanes.
+    let x = unpack_low_i32_m128i(rg, ba);
+    unpack_low_i64_m128i(x, x)
+}
+
+#[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
+use chroma_scalar as chroma_row;
 
 /// The luma of one row of premultiplied RGBA pixels: `Y = (YR r + YG g + YB b + offset) >> SHIFT`.
 #[inline]
@@ -389,6 +459,33 @@ mod tests {
             luma_row(&src, &mut a, offset);
             luma_scalar(&src, &mut b, offset);
             assert_eq!(a, b, "{n} pixels");
+        }
+    }
+
+    #[test]
+    fn chroma_rows_are_the_scalar_formula_byte_for_byte() {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut next = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            seed as u8
+        };
+        let offset = (128 << C_SHIFT) + (1 << (C_SHIFT - 1));
+        for blocks in 0..24 {
+            let mut top: Vec<u8> = (0..8 * blocks).map(|_| next()).collect();
+            let bottom: Vec<u8> = (0..8 * blocks).map(|_| next()).collect();
+            if blocks > 1 {
+                top[..8].fill(255);
+                top[8..16].fill(0);
+            }
+            let (mut a, mut b) = (
+                (vec![0u8; blocks], vec![0u8; blocks]),
+                (vec![1u8; blocks], vec![1u8; blocks]),
+            );
+            chroma_row(&top, &bottom, &mut a.0, &mut a.1, offset);
+            chroma_scalar(&top, &bottom, &mut b.0, &mut b.1, offset);
+            assert_eq!(a, b, "{blocks} blocks");
         }
     }
 
