@@ -254,8 +254,12 @@ class Untangler:
     triangles, one vertex at a time, to the nearest position where all of that vertex's
     triangles keep ``margin`` of their rest area; where no such position exists the
     crowded neighbourhood is first spread out (each vertex towards the centre of its
-    star's kernel). Fixed vertices (the handles) never move and vertices away from folds
-    are returned bit for bit. Runs in Rust with the GIL released.
+    star's kernel). Folds these moves leave (a star collapsed onto its handles, whose
+    neighbours are folded too) are re-placed jointly with two rings around them, by the
+    foldover-free energy of Garanzha et al. 2021 within three quarters of each vertex's
+    longest rest edge of where the deformer put it. Fixed vertices (the handles) never
+    move and vertices away from folds are returned bit for bit. Runs in Rust with the GIL
+    released.
 
     Parameters
     ----------

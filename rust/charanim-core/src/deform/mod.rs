@@ -44,6 +44,7 @@
 //! triangle `[usize; 3]` of vertex indices (either orientation) and a target triangle
 //! `[[f64; 2]; 3]` in the triangle's vertex order.
 
+mod foldfree;
 mod precompute;
 mod solve;
 pub(crate) mod sparse;

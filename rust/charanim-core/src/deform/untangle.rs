@@ -30,10 +30,21 @@
 //! mended locally, or left and counted, never traded for spikes or flaps sticking out
 //! of the outline.
 //!
+//! 3. **Region solve.** Where a whole star has collapsed onto its handles (a shoulder
+//!    when the arm points at the camera), every vertex of a folded triangle has folded
+//!    neighbours and the moves above get stuck. The folds the sweeps leave, with two
+//!    rings of free vertices around them, are then re-placed jointly, one connected
+//!    region at a time, by the foldover-free energy of Garanzha et al. 2021
+//!    ([`super::foldfree`]), each vertex held inside the frame's bounding box and
+//!    within three quarters of its longest rest edge (scaled, per axis) of where the
+//!    deformer put it. A region's result is kept only if it leaves fewer folds; frames
+//!    the sweeps mend never get here.
+//!
 //! Fixed vertices (the handles) never move; triangles that are folded with all three
 //! corners fixed cannot be repaired and are counted in [`UntangleStats::remaining`].
 //! Vertices away from folded triangles are untouched, bit for bit.
 
+use super::foldfree::RegionProblem;
 use crate::error::{CoreError, Result};
 
 /// Tuning of [`Untangler`]; the defaults suit the character meshes of charanim.
@@ -76,6 +87,7 @@ pub struct UntangleStats {
 /// Fold repair for one rest mesh and set of fixed vertices; build once, apply per frame.
 #[derive(Debug, Clone)]
 pub struct Untangler {
+    rest: Vec<[f64; 2]>,
     triangles: Vec<[usize; 3]>,
     /// +1 or −1: the sign of each rest triangle's signed area.
     orient: Vec<f64>,
@@ -119,6 +131,17 @@ const MAX_RING: usize = 1;
 /// seam triangles fold behind the trunk (the fidelity benchmark's jump from the side:
 /// silhouette IoU 0.842 raw, 0.785 repaired; 0.5 and rings of one: 0.840).
 const BUDGET: f64 = 0.5;
+
+/// The fallback's region: the free corners of the folds the local moves left, and this
+/// many rings of neighbours around them.
+const REGION_RINGS: usize = 2;
+
+/// How far the fallback may move a vertex from where the deformer put it, in the units of
+/// [`BUDGET`]. With 0.5 it left one fold each on the skier photo's zombie walk (frame 91,
+/// its left shoulder) and dance (frame 416, its left hip: the free vertices pile up
+/// against their boxes around two handles 0.6 px apart); 0.6 left one invisible one,
+/// 0.75 none, and sooner (fewer, shorter solves).
+const REGION_BUDGET: f64 = 0.75;
 
 fn det3(m: [[f64; 3]; 3]) -> f64 {
     m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
@@ -281,6 +304,7 @@ impl Untangler {
             })
             .collect();
         Ok(Self {
+            rest: rest.to_vec(),
             triangles: triangles.to_vec(),
             orient,
             rest_area2,
@@ -510,7 +534,8 @@ impl Untangler {
             area += (self.orient[t] * area2([verts[tri[0]], verts[tri[1]], verts[tri[2]]])).abs();
             rest_area += self.rest_area2[t];
         }
-        let budget = BUDGET * (area / rest_area.max(1e-300)).sqrt().max(1e-3);
+        let scale = (area / rest_area.max(1e-300)).sqrt().max(1e-3);
+        let budget = BUDGET * scale;
         let origin = verts.to_vec();
         let mut frame = [[f64::INFINITY; 2], [f64::NEG_INFINITY; 2]];
         for p in verts.iter() {
@@ -623,8 +648,178 @@ impl Untangler {
                 stuck_ring = stuck;
             }
         }
+        if !folded.is_empty() {
+            stats.moves +=
+                self.repair_regions(verts, &folded, &origin, &frame, REGION_BUDGET * scale);
+            folded = self.folded(verts);
+        }
         stats.remaining = folded.len();
         Ok(stats)
+    }
+
+    /// The fallback for folds the local moves leave (a star whose neighbours are folded
+    /// too has no room for any one vertex): each connected region of free vertices around
+    /// them is re-placed jointly by the foldover-free energy of [`RegionProblem`], within
+    /// `budget` of each vertex's longest rest edge (per axis) of where the deformer put it
+    /// and inside the frame's bounding box. A region's new positions are kept only when
+    /// they leave fewer of its triangles folded. Returns the number of vertices moved.
+    fn repair_regions(
+        &self,
+        verts: &mut [[f64; 2]],
+        folded: &[usize],
+        origin: &[[f64; 2]],
+        frame: &[[f64; 2]; 2],
+        budget: f64,
+    ) -> usize {
+        let n = self.fixed.len();
+        let neighbours = |v: usize| &self.vv[self.vv_start[v]..self.vv_start[v + 1]];
+        // The region: free corners of the folds and the free vertices of the rings around
+        // them (rings are counted through handles too).
+        let mut seen = vec![false; n];
+        let mut frontier: Vec<usize> = Vec::new();
+        for &t in folded {
+            for &v in &self.triangles[t] {
+                if !seen[v] && !self.fixed[v] {
+                    seen[v] = true;
+                    frontier.push(v);
+                }
+            }
+        }
+        if frontier.is_empty() {
+            return 0;
+        }
+        let mut all = frontier.clone();
+        for _ in 0..REGION_RINGS {
+            let mut next = Vec::new();
+            for &v in &frontier {
+                for &u in neighbours(v) {
+                    if !seen[u] {
+                        seen[u] = true;
+                        next.push(u);
+                    }
+                }
+            }
+            all.extend_from_slice(&next);
+            frontier = next;
+        }
+        let mut in_region = vec![false; n];
+        for &v in &all {
+            in_region[v] = !self.fixed[v];
+        }
+        // Connected pieces, solved one by one.
+        let mut var = vec![usize::MAX; n];
+        let mut moved = 0;
+        for &root in &all {
+            if !in_region[root] || var[root] != usize::MAX {
+                continue;
+            }
+            let mut piece = vec![root];
+            var[root] = 0;
+            let mut k = 0;
+            while k < piece.len() {
+                let v = piece[k];
+                k += 1;
+                for &u in neighbours(v) {
+                    if in_region[u] && var[u] == usize::MAX {
+                        var[u] = piece.len();
+                        piece.push(u);
+                    }
+                }
+            }
+            moved += self.repair_piece(verts, &piece, &var, origin, frame, budget);
+        }
+        moved
+    }
+
+    /// [`Untangler::repair_regions`] on one connected piece (`var[v]` is `v`'s index in
+    /// `piece`). Tries a few starts and area weights, keeps the best.
+    fn repair_piece(
+        &self,
+        verts: &mut [[f64; 2]],
+        piece: &[usize],
+        var: &[usize],
+        origin: &[[f64; 2]],
+        frame: &[[f64; 2]; 2],
+        budget: f64,
+    ) -> usize {
+        let mut tris: Vec<usize> = piece.iter().flat_map(|&v| self.incident(v)).collect();
+        tris.sort_unstable();
+        tris.dedup();
+        let count = |p: &[[f64; 2]]| {
+            tris.iter()
+                .filter(|&&t| self.ratio(p, t) <= self.opts.trigger)
+                .count()
+        };
+        let mut best = count(verts);
+        if best == 0 {
+            return 0;
+        }
+        let boxes: Vec<([f64; 2], [f64; 2])> = piece
+            .iter()
+            .map(|&v| {
+                let reach = budget * self.rest_reach[v];
+                let o = origin[v];
+                let lo = [
+                    (o[0] - reach).max(frame[0][0]),
+                    (o[1] - reach).max(frame[0][1]),
+                ];
+                let hi = [
+                    (o[0] + reach).min(frame[1][0]),
+                    (o[1] + reach).min(frame[1][1]),
+                ];
+                (lo, [hi[0].max(lo[0]), hi[1].max(lo[1])])
+            })
+            .collect();
+        let var_of =
+            |v: usize| (var[v] != usize::MAX && piece.get(var[v]) == Some(&v)).then_some(var[v]);
+        let current: Vec<[f64; 2]> = piece.iter().map(|&v| verts[v]).collect();
+        let deformed: Vec<[f64; 2]> = piece.iter().map(|&v| origin[v]).collect();
+        let mut chosen: Option<Vec<[f64; 2]>> = None;
+        // From the local moves' result with the shape term alone first (it leaves a
+        // shrunken region small); then from the deformer's own positions, which the local
+        // moves may have pushed into a corner, with the area term too.
+        for (start, lambda) in [
+            (&current, 0.0),
+            (&deformed, 1.0),
+            (&deformed, 0.0),
+            (&current, 1.0),
+        ] {
+            let problem = RegionProblem::new(
+                piece.to_vec(),
+                &boxes,
+                &tris,
+                &self.triangles,
+                &self.rest,
+                &var_of,
+                lambda,
+                self.opts.trigger,
+            );
+            let result = problem.solve(start, verts);
+            // Counted again on the mesh, as the sweeps count.
+            let mut trial = verts.to_vec();
+            for (&v, p) in piece.iter().zip(&result.positions) {
+                trial[v] = *p;
+            }
+            let left = count(&trial);
+            if left < best {
+                best = left;
+                chosen = Some(result.positions);
+                if left == 0 {
+                    break;
+                }
+            }
+        }
+        let Some(positions) = chosen else {
+            return 0;
+        };
+        let mut moved = 0;
+        for (&v, p) in piece.iter().zip(positions) {
+            if verts[v] != p {
+                verts[v] = p;
+                moved += 1;
+            }
+        }
+        moved
     }
 
     /// [`Untangler::apply`] on `F` frames of `V` points each, flattened.
