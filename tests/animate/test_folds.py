@@ -4,7 +4,7 @@ and driven by three real clips. A fold is counted against T' (``rest_vertices``,
 texture coordinates the renderer draws with), so a triangle the start shape T_o turned over
 counts in every frame. The raw least-squares solutions do fold triangles where handles
 crowd; :class:`charanim.deform.Untangler` (on by default) mends them locally, and the start
-shape itself is fold-free (:func:`charanim.shapes.foldfree.untangle_region`)."""
+shape itself is fold-free (:func:`charanim.shapes.foldfree.untangle_region`). None is left."""
 
 from __future__ import annotations
 
@@ -55,16 +55,21 @@ def test_real_characters_do_not_fold(character, clip):
     after = (oriented_ratio(meshes.vertices, texture, tris) <= 0)[:, visible]
     # The problem is real: the deformer alone folds triangles on these clips ...
     assert before.sum() > 0
-    # ... and the repair leaves next to none. Measured, visible folded triangle-frames
-    # before -> after: ad_char1 129 -> 0, 2238 -> 0, 1628 -> 0; the skier 112 -> 0,
-    # 2989 -> 41, 5746 -> 11 (left at its shoulder when the zombie walk's arms point at
-    # the camera, and at its hip in the dance: handles crowd within a few pixels and no
-    # move within the budget has room). With the start shape's folds, as before, the
-    # repaired frames kept 126, 780, 1011 and 252, 1612, 2038.
-    assert after.sum() <= max(3, 0.02 * before.sum()), (after.sum(), before.sum())
+    # ... and the repair leaves none. Measured, visible folded triangle-frames before:
+    # ad_char1 126, 2184, 1609; the skier 112, 2989, 5746. Local vertex moves alone left
+    # 0, 0, 0 and 0, 58, 13 (the skier's left shoulder when the zombie walk's arms point
+    # at the camera, its left hip in the dance: stars collapsed to a few pixels around
+    # their handles, where no single vertex has room); the fallback that re-places such a
+    # region jointly mends those. With the start shape's folds, as before, the repaired
+    # frames kept 126, 780, 1011 and 252, 1612, 2038.
+    assert after.sum() == 0, (after.sum(), before.sum())
     assert sum(b for b, _ in anim.fold_stats.values()) >= before.sum()
     # Handles stay exactly on the projected joints; moves stay local: within the documented
-    # budget (half of each vertex's longest rest edge per axis), scaled with the frame.
+    # budget, scaled with the frame. The local moves keep to half of each vertex's longest
+    # rest edge per axis; the fallback, which runs only on a region the local moves left
+    # folded, to three quarters: with half it left one fold in each of the skier's zombie
+    # walk (frame 91) and dance (frame 416), its free vertices piled up against their
+    # limits around two handles 0.6 px apart (tests/deform/test_untangle_skier.py).
     np.testing.assert_allclose(meshes.vertices[:, c.joint_vertex], meshes.joints, atol=1e-6)
     edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
     length = np.linalg.norm(rest[edges[:, 0]] - rest[edges[:, 1]], axis=1)
@@ -74,7 +79,6 @@ def test_real_characters_do_not_fold(character, clip):
     # The frame's scale: the square root of its total (unsigned) area over the rest mesh's.
     raw_area, rest_area = (np.abs(signed_areas(p, tris)).sum(axis=-1) for p in (raw, rest))
     scale = np.sqrt(raw_area / rest_area)[:, None]  # (F, 1)
-    moved = np.linalg.norm(meshes.vertices - raw, axis=-1)  # (F, V)
-    # The budget box is per axis (L-inf): sqrt(2) for the diagonal.
-    bound = np.sqrt(2) * 0.5 * reach * scale
-    assert (moved <= bound + 1e-9).all(), float((moved / bound).max())
+    moved = np.abs(meshes.vertices - raw).max(axis=-1)  # (F, V), per axis (L-inf)
+    bound = 0.75 * reach * scale
+    assert (moved <= bound * (1 + 1e-9)).all(), float((moved / bound).max())
