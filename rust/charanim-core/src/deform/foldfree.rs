@@ -238,10 +238,17 @@ impl RegionProblem {
 
     /// Minimise from `start` (positions of the variables; `verts` holds every other
     /// vertex). Returns the iterate with the fewest folds seen at the end of a round (the
-    /// later on a tie).
+    /// later on a tie); stops early when the folds have not become fewer for a while.
     pub fn solve(&self, start: &[[f64; 2]], verts: &[[f64; 2]]) -> RegionResult {
         const ROUNDS: usize = 30;
         const ITERS: usize = 200;
+        // Garanzha et al.'s least rate of decrease of eps per round.
+        const SIGMA: f64 = 0.1;
+        // Give up after this many rounds without one fold fewer: a start that cannot make
+        // it stays at 1-2 folds for all its rounds; of those that did on the bundled
+        // characters, the slowest spent 10 rounds at one fold (the skier's dance, frame
+        // 416).
+        const STALL: usize = 12;
         let n = 2 * self.vars.len();
         let mut z = self.unmap(start);
         let mut g = vec![0.0; n];
@@ -254,8 +261,9 @@ impl RegionProblem {
             folded: self.count_folded(&x, verts),
             positions: x,
         };
+        let mut stalled = 0;
         for _ in 0..ROUNDS {
-            if best.folded == 0 && dmin > 0.0 && eps <= 1e-10 {
+            if (best.folded == 0 && dmin > 0.0 && eps <= 1e-10) || stalled >= STALL {
                 break;
             }
             lbfgs(|q, g| self.energy(q, verts, eps, g).0, &mut z, ITERS);
@@ -263,6 +271,11 @@ impl RegionProblem {
             dmin = d;
             let x = self.positions(&z);
             let folded = self.count_folded(&x, verts);
+            stalled = if folded < best.folded || folded == 0 {
+                0
+            } else {
+                stalled + 1
+            };
             if folded <= best.folded {
                 best = RegionResult {
                     positions: x,
@@ -270,9 +283,9 @@ impl RegionProblem {
                 };
             }
             let sigma = if e.is_finite() && e_prev > 0.0 {
-                (1.0 - e / e_prev).max(0.1)
+                (1.0 - e / e_prev).max(SIGMA)
             } else {
-                0.1
+                SIGMA
             };
             let mu = (1.0 - sigma) * chi(dmin, eps).0;
             eps = if dmin < mu {
@@ -281,7 +294,7 @@ impl RegionProblem {
                 1e-10
             };
             e_prev = e;
-            if dmin > 0.0 && sigma <= 0.1 + 1e-12 {
+            if dmin > 0.0 && sigma <= SIGMA + 1e-12 {
                 break;
             }
         }

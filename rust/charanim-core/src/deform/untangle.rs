@@ -139,8 +139,8 @@ const REGION_RINGS: usize = 2;
 /// How far the fallback may move a vertex from where the deformer put it, in the units of
 /// [`BUDGET`]. With 0.5 it left one fold each on the skier photo's zombie walk (frame 91,
 /// its left shoulder) and dance (frame 416, its left hip: the free vertices pile up
-/// against their boxes around two handles 0.6 px apart); 0.6 left one invisible one,
-/// 0.75 none, and sooner (fewer, shorter solves).
+/// against their boxes around two handles 0.6 px apart); 0.6 one in the dance (frame
+/// 23), 0.75 none.
 const REGION_BUDGET: f64 = 0.75;
 
 fn det3(m: [[f64; 3]; 3]) -> f64 {
@@ -776,13 +776,16 @@ impl Untangler {
         let deformed: Vec<[f64; 2]> = piece.iter().map(|&v| origin[v]).collect();
         let mut chosen: Option<Vec<[f64; 2]>> = None;
         // From the local moves' result with the shape term alone first (it leaves a
-        // shrunken region small); then from the deformer's own positions, which the local
-        // moves may have pushed into a corner, with the area term too.
+        // shrunken region small, and the outline smooth); then from the deformer's own
+        // positions (the local moves may have pushed vertices against their boxes) and from
+        // the local result with the area term too, which mends more but pushes outline
+        // vertices out. On the bundled characters' 30 stuck regions the first start
+        // mended 25, the second the other 5 but one, the third that one.
         for (start, lambda) in [
             (&current, 0.0),
             (&deformed, 1.0),
-            (&deformed, 0.0),
             (&current, 1.0),
+            (&deformed, 0.0),
         ] {
             let problem = RegionProblem::new(
                 piece.to_vec(),
