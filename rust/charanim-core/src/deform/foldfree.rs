@@ -457,6 +457,73 @@ mod tests {
     }
 
     #[test]
+    fn a_mirrored_interior_is_unfolded_inside_its_boxes() {
+        // A 4 x 4 grid of unit squares, the boundary held; the 3 x 3 interior mirrored
+        // about x = 2 (every triangle touching it turned over) and squeezed to a third.
+        let k = 4;
+        let id = |i: usize, j: usize| j * (k + 1) + i;
+        let mut rest = Vec::new();
+        for j in 0..=k {
+            for i in 0..=k {
+                rest.push([i as f64, j as f64]);
+            }
+        }
+        let mut triangles = Vec::new();
+        for j in 0..k {
+            for i in 0..k {
+                triangles.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                triangles.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        let vars: Vec<usize> = (1..k).flat_map(|j| (1..k).map(move |i| id(i, j))).collect();
+        let mut verts = rest.clone();
+        for &v in &vars {
+            let p = rest[v];
+            verts[v] = [2.0 - (p[0] - 2.0) / 3.0, 2.0 + (p[1] - 2.0) / 3.0];
+        }
+        let index = |v: usize| vars.iter().position(|&u| u == v);
+        let tris: Vec<usize> = (0..triangles.len())
+            .filter(|&t| triangles[t].iter().any(|&v| index(v).is_some()))
+            .collect();
+        let boxes: Vec<([f64; 2], [f64; 2])> = vars
+            .iter()
+            .map(|&v| {
+                let p = verts[v];
+                ([p[0] - 1.2, p[1] - 1.2], [p[0] + 1.2, p[1] + 1.2])
+            })
+            .collect();
+        let start: Vec<[f64; 2]> = vars.iter().map(|&v| verts[v]).collect();
+        let p = RegionProblem::new(
+            vars.clone(),
+            &boxes,
+            &tris,
+            &triangles,
+            &rest,
+            &index,
+            0.0,
+            1e-3,
+        );
+        let before = p.count_folded(&start, &verts);
+        assert!(before >= 8, "{before}");
+        let result = p.solve(&start, &verts);
+        assert_eq!(result.folded, 0);
+        // Checked again by hand: every triangle keeps its rest orientation, and every
+        // vertex stayed strictly inside its box.
+        let mut out = verts.clone();
+        for (&v, q) in vars.iter().zip(&result.positions) {
+            out[v] = *q;
+        }
+        for t in &triangles {
+            let [a, b, c] = t.map(|v| out[v]);
+            let area2 = (b[0] - a[0]) * (c[1] - a[1]) - (c[0] - a[0]) * (b[1] - a[1]);
+            assert!(area2 > 1e-3, "triangle {t:?}: {area2}");
+        }
+        for (q, (lo, hi)) in result.positions.iter().zip(&boxes) {
+            assert!((0..2).all(|i| lo[i] < q[i] && q[i] < hi[i]), "{q:?}");
+        }
+    }
+
+    #[test]
     fn chi_has_no_cancellation_far_below_zero() {
         let (c, _) = chi(-1e6, 1e-4);
         assert!(c > 0.0 && (c - 1e-8 / 4e6).abs() < 1e-20, "{c}");
