@@ -238,8 +238,9 @@ impl RegionProblem {
 
     /// Minimise from `start` (positions of the variables; `verts` holds every other
     /// vertex). Returns the iterate with the fewest folds seen at the end of a round (the
-    /// later on a tie); stops early when the folds have not become fewer for a while.
-    pub fn solve(&self, start: &[[f64; 2]], verts: &[[f64; 2]]) -> RegionResult {
+    /// later on a tie); stops early when the folds have not become fewer for a while, or
+    /// when `work` (triangle evaluations of the energy, counted down) runs out.
+    pub fn solve(&self, start: &[[f64; 2]], verts: &[[f64; 2]], work: &mut usize) -> RegionResult {
         const ROUNDS: usize = 30;
         const ITERS: usize = 200;
         // Garanzha et al.'s least rate of decrease of eps per round.
@@ -262,11 +263,21 @@ impl RegionProblem {
             positions: x,
         };
         let mut stalled = 0;
+        let cost = self.corners.len().max(1);
+        let left = std::cell::Cell::new(*work);
         for _ in 0..ROUNDS {
             if (best.folded == 0 && dmin > 0.0 && eps <= 1e-10) || stalled >= STALL {
                 break;
             }
-            lbfgs(|q, g| self.energy(q, verts, eps, g).0, &mut z, ITERS);
+            if left.get() < cost {
+                break;
+            }
+            let spend = |q: &[f64], g: &mut [f64]| {
+                let l = left.get().checked_sub(cost)?;
+                left.set(l);
+                Some(self.energy(q, verts, eps, g).0)
+            };
+            lbfgs(spend, &mut z, ITERS);
             let (e, d) = self.energy(&z, verts, eps, &mut g);
             dmin = d;
             let x = self.positions(&z);
@@ -298,6 +309,7 @@ impl RegionProblem {
                 break;
             }
         }
+        *work = left.get();
         best
     }
 }
@@ -311,13 +323,15 @@ fn dot(a: &[f64], b: &[f64]) -> f64 {
 }
 
 /// L-BFGS (memory 8) with a backtracking Armijo line search, at most `iters` steps, in
-/// place. `f(x, grad)` returns the value and writes the gradient; a non-finite value
-/// makes the step shorter.
-fn lbfgs(mut f: impl FnMut(&[f64], &mut [f64]) -> f64, x: &mut [f64], iters: usize) {
+/// place. `f(x, grad)` returns the value and writes the gradient, or `None` to stop (`x`
+/// keeps the last accepted step); a non-finite value makes the step shorter.
+fn lbfgs(mut f: impl FnMut(&[f64], &mut [f64]) -> Option<f64>, x: &mut [f64], iters: usize) {
     const M: usize = 8;
     let n = x.len();
     let mut g = vec![0.0; n];
-    let mut fx = f(x, &mut g);
+    let Some(mut fx) = f(x, &mut g) else {
+        return;
+    };
     if !fx.is_finite() {
         return;
     }
@@ -376,7 +390,9 @@ fn lbfgs(mut f: impl FnMut(&[f64], &mut [f64]) -> f64, x: &mut [f64], iters: usi
             for j in 0..n {
                 xn[j] = x[j] + step * d[j];
             }
-            let fxn = f(&xn, &mut gn);
+            let Some(fxn) = f(&xn, &mut gn) else {
+                return;
+            };
             if fxn.is_finite() && fxn <= fx + 1e-4 * step * slope {
                 accepted = true;
                 let s: Vec<f64> = (0..n).map(|j| xn[j] - x[j]).collect();
@@ -505,8 +521,14 @@ mod tests {
         );
         let before = p.count_folded(&start, &verts);
         assert!(before >= 8, "{before}");
-        let result = p.solve(&start, &verts);
+        let mut work = usize::MAX;
+        let result = p.solve(&start, &verts, &mut work);
         assert_eq!(result.folded, 0);
+        // Out of work, it returns where it started.
+        let mut none = 0;
+        let stuck = p.solve(&start, &verts, &mut none);
+        assert_eq!((stuck.folded, none), (before, 0));
+        assert_eq!(stuck.positions, p.positions(&p.unmap(&start)));
         // Checked again by hand: every triangle keeps its rest orientation, and every
         // vertex stayed strictly inside its box.
         let mut out = verts.clone();
@@ -536,7 +558,7 @@ mod tests {
             |q, g| {
                 g[0] = 2.0 * (q[0] - 1.0);
                 g[1] = 20.0 * (q[1] + 0.5);
-                (q[0] - 1.0).powi(2) + 10.0 * (q[1] + 0.5).powi(2)
+                Some((q[0] - 1.0).powi(2) + 10.0 * (q[1] + 0.5).powi(2))
             },
             &mut x,
             100,

@@ -143,6 +143,18 @@ const REGION_RINGS: usize = 2;
 /// 23), 0.75 none.
 const REGION_BUDGET: f64 = 0.75;
 
+/// The fallback's work per frame, in triangle evaluations of its energy (roughly 0.1 ms
+/// per thousand): on the bundled characters' stuck frames (`keep_heading`) it used at
+/// most 0.51 million. Where a front drawing turns sideways and whole limbs fold, it
+/// would otherwise spend up to half a second a frame, mostly on regions it cannot mend.
+const REGION_WORK: usize = 1_000_000;
+
+/// The largest connected region (free vertices) the fallback takes on: those the sweeps
+/// leave on the bundled characters with `keep_heading` have 18-47; the folds of a front
+/// drawing turned sideways (its arms across its body) make regions of 60-200, which it
+/// mended in 1 of 8 tries at 60 ms each.
+const MAX_PIECE: usize = 48;
+
 fn det3(m: [[f64; 3]; 3]) -> f64 {
     m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
         - m[0][1] * (m[1][0] * m[2][2] - m[1][2] * m[2][0])
@@ -649,8 +661,9 @@ impl Untangler {
             }
         }
         if !folded.is_empty() {
-            stats.moves +=
-                self.repair_regions(verts, &folded, &origin, &frame, REGION_BUDGET * scale);
+            let mut work = REGION_WORK;
+            let budget = REGION_BUDGET * scale;
+            stats.moves += self.repair_regions(&mut work, verts, &folded, &origin, &frame, budget);
             folded = self.folded(verts);
         }
         stats.remaining = folded.len();
@@ -659,12 +672,14 @@ impl Untangler {
 
     /// The fallback for folds the local moves leave (a star whose neighbours are folded
     /// too has no room for any one vertex): each connected region of free vertices around
-    /// them is re-placed jointly by the foldover-free energy of [`RegionProblem`], within
+    /// them (of at most [`MAX_PIECE`], while `work` lasts; see [`REGION_WORK`]) is
+    /// re-placed jointly by the foldover-free energy of [`RegionProblem`], within
     /// `budget` of each vertex's longest rest edge (per axis) of where the deformer put it
     /// and inside the frame's bounding box. A region's new positions are kept only when
     /// they leave fewer of its triangles folded. Returns the number of vertices moved.
     fn repair_regions(
         &self,
+        work: &mut usize,
         verts: &mut [[f64; 2]],
         folded: &[usize],
         origin: &[[f64; 2]],
@@ -726,15 +741,19 @@ impl Untangler {
                     }
                 }
             }
-            moved += self.repair_piece(verts, &piece, &var, origin, frame, budget);
+            if piece.len() <= MAX_PIECE {
+                moved += self.repair_piece(work, verts, &piece, &var, origin, frame, budget);
+            }
         }
         moved
     }
 
     /// [`Untangler::repair_regions`] on one connected piece (`var[v]` is `v`'s index in
     /// `piece`). Tries a few starts and area weights, keeps the best.
+    #[allow(clippy::too_many_arguments)]
     fn repair_piece(
         &self,
+        work: &mut usize,
         verts: &mut [[f64; 2]],
         piece: &[usize],
         var: &[usize],
@@ -797,7 +816,7 @@ impl Untangler {
                 lambda,
                 self.opts.trigger,
             );
-            let result = problem.solve(start, verts);
+            let result = problem.solve(start, verts, work);
             // Counted again on the mesh, as the sweeps count.
             let mut trial = verts.to_vec();
             for (&v, p) in piece.iter().zip(&result.positions) {
