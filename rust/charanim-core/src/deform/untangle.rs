@@ -132,6 +132,14 @@ const MAX_RING: usize = 1;
 /// silhouette IoU 0.842 raw, 0.785 repaired; 0.5 and rings of one: 0.840).
 const BUDGET: f64 = 0.5;
 
+/// Sweeps in a row that may leave no fewer folds than the best so far before the local
+/// moves give up on a frame (what is left goes to the region solve). A front drawing
+/// turned sideways (ad_char1's zombie walk without `keep_heading`: 22k folded
+/// triangle-frames) spent all 60 sweeps, 6.5 ms a frame, to leave 17k; with 12, 2.5 ms
+/// for 17.4k. With 8 the skier photo's dance kept 6 folded triangle-frames (the region
+/// solve gets other starts); 12 and 16 leave none.
+const PATIENCE: usize = 12;
+
 /// The fallback's region: the free corners of the folds the local moves left, and this
 /// many rings of neighbours around them.
 const REGION_RINGS: usize = 2;
@@ -561,6 +569,7 @@ impl Untangler {
         let mut stuck_ring: Vec<usize> = Vec::new(); // vertices to spread out next sweep
         let mut mark = vec![0usize; n]; // sweep stamp: 1 + sweep when queued
         let mut ring = 0usize;
+        let (mut fewest, mut since_fewest) = (folded.len(), 0usize);
         while !folded.is_empty() && stats.sweeps < self.opts.max_sweeps {
             stats.sweeps += 1;
             let stamp = stats.sweeps;
@@ -658,6 +667,14 @@ impl Untangler {
             if !stuck.is_empty() {
                 ring = (ring + 1).min(MAX_RING);
                 stuck_ring = stuck;
+            }
+            if folded.len() < fewest {
+                (fewest, since_fewest) = (folded.len(), 0);
+            } else {
+                since_fewest += 1;
+                if since_fewest >= PATIENCE {
+                    break; // stuck: what is left goes to the region solve
+                }
             }
         }
         if !folded.is_empty() {
