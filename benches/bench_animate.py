@@ -116,42 +116,59 @@ def render_table(char, motion) -> None:
             )
 
 
-def pipeline_table(char, motion) -> None:
+def pipeline_table(char, motion, runs: int = 5) -> None:
     """The whole pipeline against encoding the same frames alone, in the same run: from RGBA
     frames (what a script holding frames pays) and from the renderer's yuv420p planes (the
-    encoder's own input, the floor)."""
+    encoder's own input, the floor). MP4: 600 frames of the zombie walk (kept heading, in
+    place), so that the rates are the steady ones and not the start-up's (opening the
+    encoder, the first chunk's deformation), in ``runs`` alternating runs, medians; PNG
+    frames: 90 frames of ``motion``, once."""
+    zombie = load_motion(data.motion_path("zombie_walk_fair"))
+    with tempfile.TemporaryDirectory() as tmp:
+        for suffix, clip, n, reps in ((".mp4", zombie, 600, runs), ("/", motion, 90, 1)):
+            anim = animate(
+                char, clip, frames=f"0:{n}", fps="clip", in_place=True, keep_heading=True
+            )
+            _pipeline_rows(anim, suffix, reps, Path(tmp))
+
+
+def _pipeline_rows(anim, suffix: str, reps: int, tmp: Path) -> None:
+    import statistics
+
     from charanim.video import write_video
 
-    n = 90
-    with tempfile.TemporaryDirectory() as tmp:
-        for suffix in (".mp4", "/"):
-            anim = animate(char, motion, frames=f"0:{n}", fps="clip", in_place=True)
-            out = str(Path(tmp) / f"pipe{suffix}")
-            start, cpu = time.perf_counter(), time.process_time()
-            write_video(out, anim, fps=anim.fps)
-            t_pipe = time.perf_counter() - start
-            c_pipe = time.process_time() - cpu
-            alone = {"RGBA": list(anim)}
-            if suffix == ".mp4":
-                alone["yuv420p"] = list(anim.yuv420p_frames())
-            w, h = anim.size
-            kind = "PNG frames" if suffix == "/" else "MP4"
-            for form, frames in alone.items():
-                start, cpu = time.perf_counter(), time.process_time()
-                write_video(
-                    str(Path(tmp) / f"enc{form}{suffix}"),
-                    frames if form == "RGBA" else _Planes(frames, anim.size),
-                    fps=anim.fps,
-                )
-                t_enc = time.perf_counter() - start
-                c_enc = time.process_time() - cpu
-                # CPU time (all threads) too: on a busy machine the wall-clock ratio
-                # measures the other load as much as the pipeline.
-                print(
-                    f"pipeline {kind:>10} {w}x{h}: {n / t_pipe:6.1f} frames/s; encoding the "
-                    f"{form} frames alone {n / t_enc:6.1f} frames/s -> {t_pipe / t_enc:5.2f}x "
-                    f"(CPU {1e3 * c_pipe / n:.2f} vs {1e3 * c_enc / n:.2f} ms a frame)"
-                )
+    alone = {"RGBA": list(anim)}
+    if suffix == ".mp4":
+        alone["yuv420p"] = _Planes(list(anim.yuv420p_frames()), anim.size)
+    times: dict[str, list[tuple[float, float]]] = {"pipe": [], **{k: [] for k in alone}}
+    for _ in range(reps):
+        times["pipe"].append(_timed(write_video, str(tmp / f"pipe{suffix}"), anim, anim.fps))
+        for form, frames in alone.items():
+            out = str(tmp / f"enc{form}{suffix}")
+            times[form].append(_timed(write_video, out, frames, anim.fps))
+    n = len(anim)
+    w, h = anim.size
+    kind = "PNG frames" if suffix == "/" else "MP4"
+
+    def med(key: str, k: int) -> float:
+        return statistics.median(t[k] for t in times[key]) / n
+
+    for form in alone:
+        ratios = [p[0] / e[0] for p, e in zip(times["pipe"], times[form], strict=True)]
+        # CPU time (all threads) too: on a busy machine the wall-clock ratio measures the
+        # other load as much as the pipeline.
+        print(
+            f"pipeline {kind:>10} {w}x{h}, {n} frames x {reps}: {1 / med('pipe', 0):6.1f} "
+            f"frames/s; encoding the {form} frames alone {1 / med(form, 0):6.1f} frames/s -> "
+            f"{statistics.median(ratios):4.2f}x ({min(ratios):.2f}-{max(ratios):.2f}; CPU "
+            f"{1e3 * med('pipe', 1):.2f} vs {1e3 * med(form, 1):.2f} ms a frame)"
+        )
+
+
+def _timed(write_video, out: str, frames, fps: float) -> tuple[float, float]:
+    start, cpu = time.perf_counter(), time.process_time()
+    write_video(out, frames, fps=fps)
+    return time.perf_counter() - start, time.process_time() - cpu
 
 
 class _Planes:
