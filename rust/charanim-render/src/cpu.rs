@@ -410,13 +410,7 @@ mod tests {
     fn edge_clip_matches_the_division_formula() {
         // Random edges from tiny to the largest coordinates, bounds on either side of the
         // span and exactly on it.
-        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed
-        };
+        let mut next = crate::xorshift(0x2545_f491_4f6c_dd1d);
         for k in 0..400_000u32 {
             let scale = 1i64 << (next() % 38);
             let s = (next() % (2 * scale as u64 + 1)) as i64 - scale;

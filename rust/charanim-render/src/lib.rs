@@ -422,6 +422,17 @@ pub(crate) fn covered_block(frame: &Frame<'_>, width: u32, height: u32) -> Optio
     yuv::Rect::around(min, max, width, height)
 }
 
+/// A xorshift64 generator for the unit tests' random inputs (deterministic, no dependency).
+#[cfg(test)]
+pub(crate) fn xorshift(mut seed: u64) -> impl FnMut() -> u64 {
+    move || {
+        seed ^= seed << 13;
+        seed ^= seed >> 7;
+        seed ^= seed << 17;
+        seed
+    }
+}
+
 /// The order in which a layer's triangles are drawn: far to near by depth (stable), or
 /// index order without depth.
 pub fn draw_order(n_triangles: usize, depth: Option<&[f32]>) -> Vec<u32> {

@@ -375,13 +375,8 @@ mod tests {
 
     #[test]
     fn every_grey_and_random_colours_round_to_nearest() {
-        let mut state = 0x2545_f491_4f6c_dd1du64;
-        let mut next = move || {
-            state ^= state << 13;
-            state ^= state >> 7;
-            state ^= state << 17;
-            (state >> 24) as u8
-        };
+        let mut rng = crate::xorshift(0x2545_f491_4f6c_dd1d);
+        let mut next = move || (rng() >> 24) as u8;
         let mut pixels: Vec<[u8; 3]> = (0..=255u8).map(|v| [v, v, v]).collect();
         pixels.extend((0..4000).map(|_| [next(), next(), next()]));
         for rgb in pixels {
@@ -441,13 +436,8 @@ mod tests {
     #[test]
     fn luma_rows_are_the_scalar_formula_byte_for_byte() {
         // Every length up to a few SIMD widths (the tails), random pixels and the extremes.
-        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed as u8
-        };
+        let mut rng = crate::xorshift(0x2545_f491_4f6c_dd1d);
+        let mut next = move || rng() as u8;
         let offset = (16 << SHIFT) + (1i32 << (SHIFT - 1));
         for n in 0..40 {
             let mut src: Vec<u8> = (0..4 * n).map(|_| next()).collect();
@@ -464,13 +454,8 @@ mod tests {
 
     #[test]
     fn chroma_rows_are_the_scalar_formula_byte_for_byte() {
-        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
-        let mut next = move || {
-            seed ^= seed << 13;
-            seed ^= seed >> 7;
-            seed ^= seed << 17;
-            seed as u8
-        };
+        let mut rng = crate::xorshift(0x9e37_79b9_7f4a_7c15);
+        let mut next = move || rng() as u8;
         let offset = (128 << C_SHIFT) + (1 << (C_SHIFT - 1));
         for blocks in 0..24 {
             let mut top: Vec<u8> = (0..8 * blocks).map(|_| next()).collect();

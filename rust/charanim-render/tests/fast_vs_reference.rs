@@ -8,8 +8,10 @@ use charanim_render::cpu::CpuRenderer;
 use charanim_render::fast::FastRenderer;
 use charanim_render::scene::{pattern_texture, GridMesh};
 use charanim_render::yuv::rgba_to_yuv420p;
-use charanim_render::{Background, Frame, Image, Layer};
-use common::{full_quad, layer, solid};
+use charanim_render::{Background, Frame, Image};
+use common::{
+    full_quad, layer, layered_frames, layered_grids, moving_grid, sequence_frames, solid, Soup,
+};
 
 /// Per-channel tolerance of the premultiplied frames.
 const TOLERANCE: u8 = 1;
@@ -97,31 +99,8 @@ fn deformed_layers_with_depth_agree() {
         pattern_texture(64, 64, true),
         pattern_texture(50, 70, false),
     ];
-    let meshes: Vec<(GridMesh, GridMesh)> = (0..3)
-        .map(|k| {
-            let phase = k as f32 * 0.9;
-            (
-                GridMesh::new(12, 10, 64, 64, [20.0, 10.0, 290.0, 220.0], 14.0, phase),
-                GridMesh::new(7, 9, 50, 70, [90.3, 40.7, 200.1, 235.2], 25.0, -phase),
-            )
-        })
-        .collect();
-    let frames: Vec<Frame<'_>> = meshes
-        .iter()
-        .map(|(a, b)| Frame {
-            layers: vec![
-                Layer {
-                    depth: Some(&a.depth),
-                    ..layer(0, &a.positions, &a.uvs, &a.triangles)
-                },
-                Layer {
-                    depth: Some(&b.depth),
-                    ..layer(1, &b.positions, &b.uvs, &b.triangles)
-                },
-                layer(0, &b.positions, &b.uvs, &b.triangles),
-            ],
-        })
-        .collect();
+    let meshes = layered_grids();
+    let frames = layered_frames(&meshes);
     let bg = Background::Color([20, 40, 60, 255]);
     agree("layers", w, h, textures, bg, &frames);
 }
@@ -174,34 +153,8 @@ fn magnified_minified_and_clamped_textures_agree() {
 #[test]
 fn a_soup_of_random_translucent_triangles_agrees() {
     let (w, h) = (256, 192);
-    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-    let mut next = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f32 / (1u64 << 53) as f32
-    };
-    let n = 600;
-    let mut positions = Vec::with_capacity(3 * n);
-    let mut uvs = Vec::with_capacity(3 * n);
-    for _ in 0..n {
-        let (cx, cy) = (next() * 300.0 - 20.0, next() * 230.0 - 20.0);
-        let size = 2.0 + next() * 40.0;
-        for _ in 0..3 {
-            positions.push([cx + (next() - 0.5) * size, cy + (next() - 0.5) * size]);
-            uvs.push([next() * 63.0, next() * 63.0]);
-        }
-    }
-    let triangles: Vec<[u32; 3]> = (0..n as u32)
-        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
-        .collect();
-    let depth: Vec<f32> = (0..n).map(|_| (next() * 10.0).floor()).collect();
-    let f = Frame {
-        layers: vec![Layer {
-            depth: Some(&depth),
-            ..layer(0, &positions, &uvs, &triangles)
-        }],
-    };
+    let soup = Soup::new();
+    let f = soup.frame();
     let tex = vec![pattern_texture(64, 64, true)];
     agree(
         "soup",
@@ -219,37 +172,8 @@ fn a_moving_sequence_agrees_frame_by_frame() {
     // each frame must still be what the reference draws from scratch, as the mesh moves,
     // leaves the frame, comes back and vanishes, over every kind of background.
     let (w, h) = (330, 240);
-    let shifts: [Option<(f32, f32)>; 8] = [
-        Some((0.0, 0.0)),
-        Some((60.0, 25.0)),
-        Some((-200.0, 0.0)),
-        Some((900.0, 0.0)),
-        Some((10.5, -100.0)),
-        None,
-        Some((-5.0, 3.0)),
-        Some((0.0, 0.0)),
-    ];
-    let mesh = GridMesh::new(12, 10, 64, 64, [20.0, 10.0, 300.0, 220.0], 14.0, 0.7);
-    let moved: Vec<Vec<[f32; 2]>> = shifts
-        .iter()
-        .map(|s| {
-            let (dx, dy) = s.unwrap_or((0.0, 0.0));
-            mesh.positions
-                .iter()
-                .map(|p| [p[0] + dx, p[1] + dy])
-                .collect()
-        })
-        .collect();
-    let frames: Vec<Frame<'_>> = shifts
-        .iter()
-        .zip(&moved)
-        .map(|(s, pos)| Frame {
-            layers: match s {
-                Some(_) => vec![layer(0, pos, &mesh.uvs, &mesh.triangles)],
-                None => vec![layer(0, &[], &[], &[])],
-            },
-        })
-        .collect();
+    let (mesh, moved) = moving_grid();
+    let frames = sequence_frames(&mesh, &moved);
     for bg in [
         Background::Transparent,
         Background::Color([10, 200, 30, 255]),

@@ -10,8 +10,8 @@ mod common;
 use charanim_render::cpu::CpuRenderer;
 use charanim_render::gpu::GpuRenderer;
 use charanim_render::scene::{pattern_texture, GridMesh};
-use charanim_render::{Background, Frame, Image, Layer};
-use common::{full_quad, layer, solid};
+use charanim_render::{Background, Frame, Image};
+use common::{full_quad, layer, layered_frames, layered_grids, solid, Soup};
 
 /// Per-channel tolerance.
 const TOLERANCE: u8 = 2;
@@ -100,32 +100,8 @@ fn deformed_layers_with_depth_agree() {
         pattern_texture(64, 64, true),
         pattern_texture(50, 70, false),
     ];
-    let meshes: Vec<(GridMesh, GridMesh)> = (0..3)
-        .map(|k| {
-            let phase = k as f32 * 0.9;
-            (
-                GridMesh::new(12, 10, 64, 64, [20.0, 10.0, 290.0, 220.0], 14.0, phase),
-                GridMesh::new(7, 9, 50, 70, [90.3, 40.7, 200.1, 235.2], 25.0, -phase),
-            )
-        })
-        .collect();
-    let frames: Vec<Frame<'_>> = meshes
-        .iter()
-        .map(|(a, b)| Frame {
-            layers: vec![
-                Layer {
-                    depth: Some(&a.depth),
-                    ..layer(0, &a.positions, &a.uvs, &a.triangles)
-                },
-                Layer {
-                    depth: Some(&b.depth),
-                    ..layer(1, &b.positions, &b.uvs, &b.triangles)
-                },
-                // The first texture again, in front, without depth.
-                layer(0, &b.positions, &b.uvs, &b.triangles),
-            ],
-        })
-        .collect();
+    let meshes = layered_grids();
+    let frames = layered_frames(&meshes);
     agree(
         "layers",
         w,
@@ -191,34 +167,8 @@ fn a_soup_of_random_translucent_triangles_agrees() {
     // Random sub-pixel vertices, both windings, slivers, overlaps and off-screen parts:
     // the rasterisation rules themselves are compared here.
     let (w, h) = (256, 192);
-    let mut seed = 0x2545_f491_4f6c_dd1d_u64;
-    let mut next = move || {
-        seed ^= seed << 13;
-        seed ^= seed >> 7;
-        seed ^= seed << 17;
-        (seed >> 11) as f32 / (1u64 << 53) as f32
-    };
-    let n = 600;
-    let mut positions = Vec::with_capacity(3 * n);
-    let mut uvs = Vec::with_capacity(3 * n);
-    for _ in 0..n {
-        let (cx, cy) = (next() * 300.0 - 20.0, next() * 230.0 - 20.0);
-        let size = 2.0 + next() * 40.0;
-        for _ in 0..3 {
-            positions.push([cx + (next() - 0.5) * size, cy + (next() - 0.5) * size]);
-            uvs.push([next() * 63.0, next() * 63.0]);
-        }
-    }
-    let triangles: Vec<[u32; 3]> = (0..n as u32)
-        .map(|t| [3 * t, 3 * t + 1, 3 * t + 2])
-        .collect();
-    let depth: Vec<f32> = (0..n).map(|_| (next() * 10.0).floor()).collect();
-    let f = Frame {
-        layers: vec![Layer {
-            depth: Some(&depth),
-            ..layer(0, &positions, &uvs, &triangles)
-        }],
-    };
+    let soup = Soup::new();
+    let f = soup.frame();
     agree(
         "soup",
         w,

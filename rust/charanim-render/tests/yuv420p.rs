@@ -7,7 +7,7 @@ mod common;
 use charanim_render::scene::{pattern_texture, GridMesh};
 use charanim_render::yuv::{rgba_to_yuv420p, yuv420p_len};
 use charanim_render::{Backend, Background, Frame, Layer, Renderer};
-use common::layer;
+use common::{layer, moving_grid, sequence_frames};
 
 fn renderers(w: u32, h: u32) -> Vec<Renderer> {
     let bg = Background::Image(pattern_texture(w, h, false));
@@ -71,37 +71,8 @@ fn a_sequence_of_frames_matches_whole_frame_conversion() {
     // converted, as the mesh moves, leaves the frame, comes back and vanishes. The planes
     // come from one renderer that draws nothing else; the RGBA frames from another.
     let (w, h) = (330, 240);
-    let shifts: [Option<(f32, f32)>; 8] = [
-        Some((0.0, 0.0)),
-        Some((60.0, 25.0)),
-        Some((-200.0, 0.0)), // partly off the left edge
-        Some((900.0, 0.0)),  // entirely off the frame
-        Some((10.5, -100.0)),
-        None, // no triangles at all
-        Some((-5.0, 3.0)),
-        Some((0.0, 0.0)),
-    ];
-    let mesh = GridMesh::new(12, 10, 64, 64, [20.0, 10.0, 300.0, 220.0], 14.0, 0.7);
-    let moved: Vec<Vec<[f32; 2]>> = shifts
-        .iter()
-        .map(|s| {
-            let (dx, dy) = s.unwrap_or((0.0, 0.0));
-            mesh.positions
-                .iter()
-                .map(|p| [p[0] + dx, p[1] + dy])
-                .collect()
-        })
-        .collect();
-    let frames: Vec<Frame<'_>> = shifts
-        .iter()
-        .zip(&moved)
-        .map(|(s, pos)| Frame {
-            layers: match s {
-                Some(_) => vec![layer(0, pos, &mesh.uvs, &mesh.triangles)],
-                None => vec![layer(0, &[], &[], &[])],
-            },
-        })
-        .collect();
+    let (mesh, moved) = moving_grid();
+    let frames = sequence_frames(&mesh, &moved);
     for (mut planes_r, mut rgba_r) in renderers(w, h).into_iter().zip(renderers(w, h)) {
         let mut got = Vec::new();
         for (k, frame) in frames.iter().enumerate() {
