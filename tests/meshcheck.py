@@ -84,3 +84,25 @@ def grid(
         (i.ravel() == 0) | (j.ravel() == 0) | (i.ravel() == k) | (j.ravel() == k)
     )
     return v, tris, boundary
+
+
+def pushed_grid(
+    seed: int,
+) -> tuple[NDArray[np.float64], NDArray[np.int64], NDArray[np.int64], NDArray[np.float64]]:
+    """The fold-repair tests' case: a jittered 12 x 12 :func:`grid` with three interior
+    vertices pushed by up to 1.6 (uniform, from ``seed``) across their neighbours.
+
+    Returns
+    -------
+    rest, triangles, boundary
+        As :func:`grid` returns them.
+    pushed : ((k + 1)^2, 2) float array
+        ``rest`` with the three vertices moved.
+    """
+    rng = np.random.default_rng(seed)
+    rest, tris, fixed = grid(12, jitter=0.15, seed=seed)
+    mesh = rest.copy()
+    interior = np.setdiff1d(np.arange(len(rest)), fixed)
+    moved = rng.choice(interior, 3, replace=False)
+    mesh[moved] += rng.uniform(-1.6, 1.6, (3, 2))
+    return rest, tris, fixed, mesh

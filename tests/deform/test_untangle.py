@@ -9,7 +9,7 @@ import pytest
 
 from charanim.deform import Untangler
 from charanim.errors import GeometryError, InputError
-from meshcheck import grid, oriented_ratio
+from meshcheck import grid, oriented_ratio, pushed_grid
 
 
 def test_fold_free_frames_come_back_unchanged():
@@ -25,12 +25,7 @@ def test_pushed_vertices_are_mended_locally(seed):
     """Push a few interior vertices across their neighbours: afterwards every triangle has
     the rest orientation, the fixed vertices have not moved, and vertices two rings or more
     away from a fold are bit for bit where they were."""
-    rng = np.random.default_rng(seed)
-    rest, tris, fixed = grid(12, jitter=0.15, seed=seed)
-    frame = rest.copy()
-    interior = np.setdiff1d(np.arange(len(rest)), fixed)
-    pushed = rng.choice(interior, 3, replace=False)
-    frame[pushed] += rng.uniform(-1.6, 1.6, (3, 2))
+    rest, tris, fixed, frame = pushed_grid(seed)
     r0 = oriented_ratio(frame, rest, tris)
     assert (r0 <= 0).any()
     out, stats = Untangler(rest, tris, fixed).apply(frame)

@@ -10,7 +10,7 @@ import pytest
 from charanim.deform import Deformer
 from charanim.errors import InputError
 from charanim.shapes.foldfree import folded, untangle_region
-from meshcheck import grid, oriented_ratio
+from meshcheck import grid, oriented_ratio, pushed_grid
 
 
 def rings_around(tris, seeds, rings):
@@ -31,12 +31,7 @@ def test_a_fold_free_mesh_comes_back_unchanged():
 
 @pytest.mark.parametrize("seed", range(4))
 def test_pushed_vertices_are_unfolded_locally(seed):
-    rng = np.random.default_rng(seed)
-    rest, tris, fixed = grid(12, jitter=0.15, seed=seed)
-    mesh = rest.copy()
-    interior = np.setdiff1d(np.arange(len(rest)), fixed)
-    pushed = rng.choice(interior, 3, replace=False)
-    mesh[pushed] += rng.uniform(-1.6, 1.6, (3, 2))
+    rest, tris, fixed, mesh = pushed_grid(seed)
     bad = oriented_ratio(mesh, rest, tris) <= 0
     assert bad.any()
     np.testing.assert_array_equal(folded(mesh, rest, tris), bad)
