@@ -10,8 +10,8 @@
 
 use crate::yuv::{check_yuv420p_size, rgba_to_yuv420p};
 use crate::{
-    check_frame, check_setup, draw_order, premultiplied_color, unpremultiply_in_place, Background,
-    Frame, Image, Result, SUBPIXEL,
+    check_frame, check_setup, draw_order, premultiplied_background, unpremultiply_in_place,
+    Background, Frame, Image, Result, SUBPIXEL,
 };
 
 /// A texture with premultiplied alpha, kept as floats-to-be: bytes, row-major RGBA.
@@ -42,12 +42,7 @@ impl CpuRenderer {
         background: Background,
     ) -> Result<Self> {
         check_setup(width, height, &textures, &background)?;
-        let n = width as usize * height as usize * 4;
-        let base = match &background {
-            Background::Transparent => vec![0; n],
-            Background::Color(c) => premultiplied_color(*c).repeat(n / 4),
-            Background::Image(img) => img.premultiplied(),
-        };
+        let base = premultiplied_background(width, height, &background);
         let textures = textures
             .iter()
             .map(|t| Texture {

@@ -15,7 +15,7 @@
 use crate::cpu::{for_each_span, Span};
 use crate::yuv::{check_yuv420p_size, convert_block, copy_block, rgba_to_yuv420p, Rect};
 use crate::{
-    check_frame, check_setup, covered_block, draw_order, premultiplied_color,
+    check_frame, check_setup, covered_block, draw_order, premultiplied_background,
     unpremultiply_in_place, Background, Frame, Image, Result,
 };
 
@@ -77,12 +77,7 @@ impl FastRenderer {
         background: Background,
     ) -> Result<Self> {
         check_setup(width, height, &textures, &background)?;
-        let n = width as usize * height as usize;
-        let base = match &background {
-            Background::Transparent => vec![0; n],
-            Background::Color(c) => vec![u32::from_le_bytes(premultiplied_color(*c)); n],
-            Background::Image(img) => pack(&img.premultiplied()),
-        };
+        let base = pack(&premultiplied_background(width, height, &background));
         let opaque = base.iter().all(|p| p >> 24 == 255);
         let textures = textures
             .iter()

@@ -99,7 +99,8 @@ impl GpuRenderer {
         Self::on_adapter(request_adapter()?, width, height, textures, background)
     }
 
-    /// A wgpu renderer on `adapter` (see [`GpuRenderer::new`]).
+    /// A wgpu renderer on `adapter` (see [`GpuRenderer::new`]); the caller has checked the
+    /// setup with `check_setup`.
     pub(crate) fn on_adapter(
         adapter: wgpu::Adapter,
         width: u32,
@@ -107,7 +108,6 @@ impl GpuRenderer {
         textures: &[Image],
         background: &Background,
     ) -> Result<Self> {
-        check_setup(width, height, textures, background)?;
         // A device with the adapter's own size limits (a headless renderer may be asked for
         // frames or textures beyond WebGPU's defaults).
         let info = adapter.get_info();

@@ -473,6 +473,20 @@ pub fn unpremultiply_in_place(rgba: &mut [u8]) {
     }
 }
 
+/// The premultiplied `width x height` RGBA frame every CPU frame starts from.
+pub(crate) fn premultiplied_background(
+    width: u32,
+    height: u32,
+    background: &Background,
+) -> Vec<u8> {
+    let n = width as usize * height as usize;
+    match background {
+        Background::Transparent => vec![0; 4 * n],
+        Background::Color(c) => premultiplied_color(*c).repeat(n),
+        Background::Image(img) => img.premultiplied(),
+    }
+}
+
 /// A straight-alpha colour premultiplied, as the backends clear to it.
 pub(crate) fn premultiplied_color(c: [u8; 4]) -> [u8; 4] {
     let p = premultiply(&c);
