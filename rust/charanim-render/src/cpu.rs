@@ -8,6 +8,8 @@
 //! affine in the column), so no pixel outside the triangle is visited and the top-left rule is
 //! exact. Texture coordinates are affine planes evaluated incrementally along the span.
 
+use std::ops::Range;
+
 use crate::yuv::{check_yuv420p_size, rgba_to_yuv420p};
 use crate::{
     check_frame, check_setup, draw_order, premultiplied_background, unpremultiply_in_place,
@@ -230,7 +232,7 @@ impl Plane {
 
 fn draw_triangle(target: &mut Target<'_>, tex: &Texture, p: [[f32; 2]; 3], uv: [[f32; 2]; 3]) {
     let width = target.width as usize;
-    for_each_span(target.width, target.height, p, uv, |s| {
+    for_each_span(target.width, 0..target.height, p, uv, |s| {
         let (mut u, mut w) = (s.u, s.v);
         let start = (s.row * width + s.col0) * 4;
         let end = (s.row * width + s.col1) * 4;
@@ -263,12 +265,14 @@ pub(crate) struct Span {
     pub dv: f64,
 }
 
-/// The covered spans of one triangle in a `width x height` frame, top row first, with the
-/// conventions of the crate docs (1/256-pixel snapping, pixel centres, top-left rule, uv
-/// interpolated over the unsnapped vertices). Degenerate and off-frame triangles have none.
+/// The covered spans of one triangle in a frame `width` pixels wide, on the frame's `rows`
+/// (all of them, or a band), top row first, with the conventions of the crate docs
+/// (1/256-pixel snapping, pixel centres, top-left rule, uv interpolated over the unsnapped
+/// vertices). Degenerate and off-frame triangles have none. The spans on any row are the
+/// same whichever band it is drawn in (the edge functions are exact integers).
 pub(crate) fn for_each_span(
     width: i64,
-    height: i64,
+    rows: Range<i64>,
     p: [[f32; 2]; 3],
     uv: [[f32; 2]; 3],
     mut f: impl FnMut(Span),
@@ -292,8 +296,8 @@ pub(crate) fn for_each_span(
     let max_y = v.iter().map(|q| q.y).max().unwrap_or(0);
     let col0 = (min_x + SUBPIXEL - 1).div_euclid(SUBPIXEL).max(0);
     let col1 = max_x.div_euclid(SUBPIXEL).min(width - 1);
-    let row0 = (min_y + SUBPIXEL - 1).div_euclid(SUBPIXEL).max(0);
-    let row1 = max_y.div_euclid(SUBPIXEL).min(height - 1);
+    let row0 = (min_y + SUBPIXEL - 1).div_euclid(SUBPIXEL).max(rows.start);
+    let row1 = max_y.div_euclid(SUBPIXEL).min(rows.end - 1);
     if col0 > col1 || row0 > row1 {
         return;
     }

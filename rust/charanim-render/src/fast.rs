@@ -12,6 +12,8 @@
 //! background, and for yuv420p only the block this frame covers is converted (the
 //! background's planes are made once), so a frame costs about what its layers cover.
 
+use std::ops::Range;
+
 use crate::cpu::{for_each_span, Span};
 use crate::yuv::{check_yuv420p_size, convert_block, copy_block, rgba_to_yuv420p, Rect};
 use crate::{
@@ -52,7 +54,16 @@ pub struct FastRenderer {
     planes: Option<(Vec<u8>, Vec<u8>)>,
     /// The block of the last frame's planes that may differ from the background's.
     planes_dirty: Option<Rect>,
+    /// Most threads a frame is drawn with (bands of rows).
+    threads: usize,
 }
+
+/// Most bands a frame is cut into: the cores a video's frames are drawn with beside their
+/// encoder.
+pub const MAX_THREADS: usize = 4;
+/// Covered pixels per band: a smaller block is drawn with fewer threads (a thread costs
+/// some 20 µs to start, about what drawing 3k pixels does).
+const BAND_PIXELS: usize = 16 * 1024;
 
 fn pack(rgba: &[u8]) -> Vec<u32> {
     rgba.chunks_exact(4)
@@ -97,6 +108,7 @@ impl FastRenderer {
             dirty: None,
             planes: None,
             planes_dirty: None,
+            threads: std::thread::available_parallelism().map_or(1, |n| n.get().min(MAX_THREADS)),
         })
     }
 
@@ -108,6 +120,12 @@ impl FastRenderer {
     /// Output height in pixels.
     pub fn height(&self) -> u32 {
         self.height
+    }
+
+    /// Draw frames with at most `threads` threads (at least 1; the default is the machine's
+    /// cores, at most [`MAX_THREADS`]). The pixels do not depend on it.
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.clamp(1, MAX_THREADS);
     }
 
     /// Draw one frame; returns `height * width * 4` bytes of straight-alpha RGBA.
@@ -163,39 +181,81 @@ impl FastRenderer {
 
     /// Draw one frame into `self.frame` (premultiplied); returns the even-aligned block that
     /// may differ from the background.
+    ///
+    /// A frame that covers enough pixels is drawn in bands of rows, one thread each (up to
+    /// [`FastRenderer::threads`]): every band walks all triangles in draw order but shades
+    /// only its own rows, so the pixels are the same as drawn by one thread.
     fn draw(&mut self, frame: &Frame<'_>) -> Result<Option<Rect>> {
         check_frame(frame, self.textures.len())?;
-        let (w, h) = (self.width, self.height);
-        if let Some(last) = self.dirty.take() {
-            let width = w as usize;
-            for row in last.y0 as usize..last.y1 as usize {
-                let (a, b) = (
-                    row * width + last.x0 as usize,
-                    row * width + last.x1 as usize,
-                );
-                self.frame[a..b].copy_from_slice(&self.base[a..b]);
-            }
-        }
+        let (w, h) = (self.width as usize, self.height as usize);
+        let last = self.dirty.take();
         // Even-aligned, so that it also serves as the yuv420p block.
-        let covered = covered_block(frame, w, h);
+        let covered = covered_block(frame, self.width, self.height);
         self.dirty = covered;
-        if covered.is_none() {
-            return Ok(None);
-        }
-        for layer in &frame.layers {
-            let tex = &self.textures[layer.texture];
-            for t in draw_order(layer.triangles.len(), layer.depth) {
-                let tri = layer.triangles[t as usize];
-                let p = tri.map(|i| layer.positions[i as usize]);
-                let uv = tri.map(|i| layer.uvs[i as usize]);
-                let frame_px = &mut self.frame;
-                for_each_span(w as i64, h as i64, p, uv, |s| {
-                    shade_span(frame_px, w as usize, tex, s);
-                });
+        let orders: Vec<Vec<u32>> = frame
+            .layers
+            .iter()
+            .map(|l| draw_order(l.triangles.len(), l.depth))
+            .collect();
+        let cuts = band_cuts(covered, h, self.threads);
+        let (textures, base) = (&self.textures, &self.base);
+        let draw_band = |rows: Range<usize>, px: &mut [u32]| {
+            if let Some(last) = last {
+                let (x0, x1) = (last.x0 as usize, last.x1 as usize);
+                for row in rows.start.max(last.y0 as usize)..rows.end.min(last.y1 as usize) {
+                    let at = (row - rows.start) * w;
+                    px[at + x0..at + x1].copy_from_slice(&base[row * w + x0..row * w + x1]);
+                }
             }
+            if covered.is_none() {
+                return;
+            }
+            let band = rows.start as i64..rows.end as i64;
+            for (layer, order) in frame.layers.iter().zip(&orders) {
+                let tex = &textures[layer.texture];
+                for &t in order {
+                    let tri = layer.triangles[t as usize];
+                    let p = tri.map(|i| layer.positions[i as usize]);
+                    let uv = tri.map(|i| layer.uvs[i as usize]);
+                    for_each_span(w as i64, band.clone(), p, uv, |s| {
+                        shade_span(px, rows.start, w, tex, s);
+                    });
+                }
+            }
+        };
+        let mut bands = Vec::with_capacity(cuts.len() - 1);
+        let mut rest = self.frame.as_mut_slice();
+        for pair in cuts.windows(2) {
+            let (band, tail) = rest.split_at_mut((pair[1] - pair[0]) * w);
+            bands.push((pair[0]..pair[1], band));
+            rest = tail;
         }
+        let first = bands.remove(0);
+        std::thread::scope(|scope| {
+            for (rows, px) in bands {
+                scope.spawn(|| draw_band(rows, px));
+            }
+            draw_band(first.0, first.1);
+        });
         Ok(covered)
     }
+}
+
+/// The rows at which a frame is cut into bands, `[0, ..., height]`: the `covered` block's
+/// rows in up to `threads` equal parts of about [`BAND_PIXELS`] pixels or more (at even
+/// rows), the rows above and below going to the first and last band.
+fn band_cuts(covered: Option<Rect>, height: usize, threads: usize) -> Vec<usize> {
+    let mut cuts = vec![0];
+    if let Some(b) = covered {
+        let area = b.width() as usize * b.height() as usize;
+        let n = threads.min(area.div_ceil(BAND_PIXELS)).max(1);
+        let (y0, rows) = (b.y0 as usize, b.height() as usize);
+        let inner = |&c: &usize| c > y0 && c < (y0 + rows).min(height);
+        cuts.extend((1..n).map(|k| (y0 + k * rows / n) & !1).filter(inner));
+        cuts.dedup();
+    }
+    cuts.push(height);
+    cuts
 }
 
 /// The four channels of a texel or pixel, `[r, g, b, a]`.
@@ -288,9 +348,10 @@ use shade_sse2 as shade;
 #[cfg(not(all(target_arch = "x86_64", target_feature = "sse2")))]
 use shade_scalar as shade;
 
-/// Shade one span: bilinear samples in fixed point composited "over" the frame.
+/// Shade one span: bilinear samples in fixed point composited "over" the frame;
+/// `band` holds the frame's rows from `first_row` on.
 #[inline]
-fn shade_span(frame: &mut [u32], width: usize, tex: &Texture, s: Span) {
+fn shade_span(band: &mut [u32], first_row: usize, width: usize, tex: &Texture, s: Span) {
     let scale = (1u64 << UV_BITS) as f64;
     // The reference samples at f32 texture coordinates; the 32.32 steps (truncated, which
     // needs no libm call) stay within 2^-20 texel of them over any span a frame can hold.
@@ -299,7 +360,8 @@ fn shade_span(frame: &mut [u32], width: usize, tex: &Texture, s: Span) {
     let (du, dv) = ((s.du * scale) as i64, (s.dv * scale) as i64);
     let (tw, th) = (tex.width, tex.height);
     let stride = tw as usize;
-    let row = &mut frame[s.row * width + s.col0..s.row * width + s.col1];
+    let at = (s.row - first_row) * width;
+    let row = &mut band[at + s.col0..at + s.col1];
     let n = row.len() as i64;
     // Where every sample's four texels lie inside the texture (u and v are affine along the
     // span, so checking both ends suffices), no clamping is needed.
@@ -388,5 +450,22 @@ mod tests {
             }
         }
         assert!(worst <= 1, "channels differ by {worst}");
+    }
+
+    #[test]
+    fn bands_cut_the_covered_rows_evenly_at_even_rows() {
+        let block = |x0, y0, x1, y1| Some(Rect { x0, y0, x1, y1 });
+        // 200 x 300 = 60k pixels: four bands of 75 rows, cut at even rows.
+        assert_eq!(
+            band_cuts(block(0, 100, 200, 400), 480, 4),
+            [0, 174, 250, 324, 480]
+        );
+        assert_eq!(band_cuts(block(0, 100, 200, 400), 480, 2), [0, 250, 480]);
+        // Small blocks and one thread: one band; nothing covered: one band.
+        assert_eq!(band_cuts(block(0, 0, 100, 100), 480, 4), [0, 480]);
+        assert_eq!(band_cuts(block(0, 100, 200, 400), 480, 1), [0, 480]);
+        assert_eq!(band_cuts(None, 480, 4), [0, 480]);
+        // A block of two rows cannot be cut.
+        assert_eq!(band_cuts(block(0, 10, 20000, 12), 480, 4), [0, 480]);
     }
 }

@@ -194,3 +194,57 @@ fn a_moving_sequence_agrees_frame_by_frame() {
         }
     }
 }
+
+#[test]
+fn bands_draw_what_one_thread_draws() {
+    // A frame drawn in bands of rows by several threads is the one drawn by one thread, byte
+    // for byte (frame and planes), for overlapping translucent layers and a moving sequence.
+    let (mesh, moved) = moving_grid();
+    let sequence = sequence_frames(&mesh, &moved);
+    let meshes = layered_grids();
+    let layered = layered_frames(&meshes);
+    type Scene<'a> = (&'a str, u32, u32, Vec<Image>, &'a [Frame<'a>]);
+    let scenes: [Scene<'_>; 2] = [
+        (
+            "sequence",
+            330,
+            240,
+            vec![pattern_texture(64, 64, true)],
+            &sequence,
+        ),
+        (
+            "layers",
+            256,
+            192,
+            vec![
+                pattern_texture(64, 64, true),
+                pattern_texture(50, 70, false),
+            ],
+            &layered,
+        ),
+    ];
+    for (name, w, h, textures, frames) in scenes {
+        let bg = Background::Image(pattern_texture(w, h, true));
+        let mut one = FastRenderer::new(w, h, textures.clone(), bg.clone()).unwrap();
+        one.set_threads(1);
+        for threads in [2, 3, 4] {
+            let mut many = FastRenderer::new(w, h, textures.clone(), bg.clone()).unwrap();
+            many.set_threads(threads);
+            let (mut a, mut b) = (Vec::new(), Vec::new());
+            for (k, frame) in frames.iter().enumerate() {
+                let want = one.render_premultiplied(frame).unwrap();
+                let got = many.render_premultiplied(frame).unwrap();
+                assert!(
+                    got == want,
+                    "{name}, {threads} threads, frame {k}: pixels differ"
+                );
+                one.render_yuv420p(frame, &mut a).unwrap();
+                many.render_yuv420p(frame, &mut b).unwrap();
+                assert!(
+                    a == b,
+                    "{name}, {threads} threads, frame {k}: planes differ"
+                );
+            }
+        }
+    }
+}
