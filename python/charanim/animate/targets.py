@@ -61,6 +61,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
 from charanim.errors import InputError
@@ -293,6 +294,22 @@ class TargetBuilder:
                 k, verts, W[verts, k], (V - o) @ L / length**2, (flat - o) @ L / length**2
             )
             self._lifts.append(lift)
+        # The lifts side by side, one entry per (bone, vertex) pair, and the sparse (V, E)
+        # matrix of their weights that sums each vertex's entries (in bone order, as the
+        # weights are): a pose is carried with a few whole-array operations.
+        self._entry_bone = np.concatenate(
+            [np.full(len(b.vertices), b.bone) for b in self._lifts] or [np.zeros(0, np.int64)]
+        )
+        self._entry_local = np.concatenate([b.local for b in self._lifts] or [np.zeros((0, 3))])
+        self._entry_flat = np.concatenate([b.flat for b in self._lifts] or [np.zeros((0, 3))])
+        entry_vertex = np.concatenate([b.vertices for b in self._lifts] or [np.zeros(0, np.int64)])
+        self._entry_sum = scipy.sparse.csr_array(
+            (
+                np.concatenate([b.weights for b in self._lifts] or [np.zeros(0)]),
+                (entry_vertex, np.arange(len(entry_vertex))),
+            ),
+            shape=(self.n_vertices, len(entry_vertex)),
+        )
 
     def lift(self, poses: ArrayLike, *, flat: bool = False) -> F64:
         """3D positions of every vertex carried to each pose, ``V_t = Σ_b w_b (L_t V_o + X_i,t)``.
@@ -312,13 +329,13 @@ class TargetBuilder:
         if X.ndim != 3 or X.shape[1:] != (len(JOINTS), 3):
             raise InputError(f"poses must have shape (F, {len(JOINTS)}, 3), got {X.shape}")
         frames, origins = bone_frames(X, self.C, self.R, self._lengths(X))
-        out = np.zeros((len(X), self.n_vertices, 3))
-        for lift in self._lifts:
-            local = lift.flat if flat else lift.local
-            carried = np.einsum("fij,nj->fni", frames[:, lift.bone], local)
-            carried += origins[:, lift.bone, None, :]
-            out[:, lift.vertices] += lift.weights[:, None] * carried
-        return out
+        local = self._entry_flat if flat else self._entry_local
+        bone = self._entry_bone
+        # L_t V_o + X_i,t per entry, (E, F, 3).
+        carried = np.einsum("feij,ej->efi", frames[:, bone], local)
+        carried += origins[:, bone].transpose(1, 0, 2)
+        out = self._entry_sum @ carried.reshape(len(bone), -1)  # (V, F * 3)
+        return np.ascontiguousarray(out.reshape(self.n_vertices, len(X), 3).transpose(1, 0, 2))
 
     def _lengths(self, X: F64) -> F64:
         """``(F, B)`` frame scales: the start pose's bone lengths times the pose's overall
