@@ -286,28 +286,29 @@ class Animation:
 
     def draw(self, vertices: F64, vertex_depth: F64) -> NDArray[np.uint8]:
         """Draw one frame from its ``(V, 2)`` picture-pixel vertices and ``(V,)`` depths."""
-        return self._draw_with("render", vertices, vertex_depth)
+        return next(self._draw_chunk("render", vertices[None], vertex_depth[None]))
 
-    def _draw_with(self, method: str, vertices: F64, vertex_depth: F64) -> NDArray[np.uint8]:
+    def _draw_chunk(
+        self, method: str, vertices: F64, vertex_depth: F64
+    ) -> Iterator[NDArray[np.uint8]]:
+        """Draw ``(F, V, 2)`` vertices with ``(F, V)`` depths, frame by frame, with the
+        renderer's ``method``; what the frames share (output positions, the layers' triangle
+        depths and order) is worked out for all of them at once."""
         if self._renderer is None:
             self._renderer = self._make_renderer()
+        render = getattr(self._renderer, method)
         pos = np.ascontiguousarray((vertices + 0.5) * self.scale - 0.5, dtype=np.float32)
-        tri_depth = self._order.triangle_depth(vertex_depth[None])[0]
-        order = self._order.layer_order(vertex_depth[None])[0]
-        layers = []
-        for k in order:
-            idx = self._order.layer_triangles[k]
-            layers.append(
-                (
-                    int(k),
-                    pos,
-                    self._uvs,
-                    self._layer_tris[k],
-                    np.ascontiguousarray(tri_depth[idx], dtype=np.float32),
-                )
+        tri_depth = self._order.triangle_depth(vertex_depth)
+        layer_depth = [
+            np.ascontiguousarray(tri_depth[:, idx], dtype=np.float32)
+            for idx in self._order.layer_triangles
+        ]
+        orders = self._order.layer_order(vertex_depth).tolist()
+        for f, order in enumerate(orders):
+            # (texture, ...) tuples: layer k samples texture k, drawn in this frame's order.
+            yield render(
+                [(k, pos[f], self._uvs, self._layer_tris[k], layer_depth[k][f]) for k in order]
             )
-        # (texture, ...) tuples: layer k samples texture k, drawn in this frame's depth order.
-        return getattr(self._renderer, method)(layers)
 
     def _chunks_ahead(self) -> Iterator[tuple[F64, F64]]:
         # The next chunk is deformed in a worker thread while this one is drawn.
@@ -315,9 +316,7 @@ class Animation:
 
     def __iter__(self) -> Iterator[NDArray[np.uint8]]:
         for vertices, lifted in self._chunks_ahead():
-            z = self._builder.depth(lifted)
-            for f in range(len(vertices)):
-                yield self.draw(vertices[f], z[f])
+            yield from self._draw_chunk("render", vertices, self._builder.depth(lifted))
 
     def yuv420p_frames(self) -> Iterator[NDArray[np.uint8]]:
         """The frames as the video encoders take them: planar YUV 4:2:0, BT.709 limited range.
@@ -342,9 +341,7 @@ class Animation:
         if w % 2 or h % 2:
             raise InputError(f"yuv420p frames need an even width and height, not {w}x{h}")
         for vertices, lifted in self._chunks_ahead():
-            z = self._builder.depth(lifted)
-            for f in range(len(vertices)):
-                yield self._draw_with("render_yuv420p", vertices[f], z[f])
+            yield from self._draw_chunk("render_yuv420p", vertices, self._builder.depth(lifted))
 
     def __repr__(self) -> str:
         w, h = self.size

@@ -59,7 +59,8 @@ class DepthOrder:
     def layer_depth(self, vertex_depth: ArrayLike) -> F64:
         """``(F, V)`` vertex depths -> ``(F, L)`` layer depths (mean over each layer's vertices)."""
         z = np.asarray(vertex_depth, dtype=np.float64)
-        return z @ self._average.T
+        # einsum, not matmul: BLAS would start (and spin) its threads for a tiny product.
+        return np.einsum("fv,lv->fl", z, self._average)
 
     def layer_order(self, vertex_depth: ArrayLike) -> NDArray[np.int64]:
         """``(F, V)`` vertex depths -> ``(F, L)`` layer indices, farthest first.

@@ -352,7 +352,7 @@ class TargetBuilder:
 
     def depth(self, points: ArrayLike) -> F64:
         """Camera-space depth ``(R (X - C))_z`` of ``(..., 3)`` world points."""
-        return (np.asarray(points, dtype=np.float64) - self.C) @ self.R[2]
+        return np.einsum("...j,j->...", np.asarray(points, dtype=np.float64) - self.C, self.R[2])
 
     def targets(self, poses: ArrayLike, triangles: ArrayLike) -> F64:
         """The target triangles ``f'`` of every pose.
