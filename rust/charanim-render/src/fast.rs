@@ -7,8 +7,8 @@
 //! have 8), and on x86-64 one pixel's four channels are filtered side by side in SSE2
 //! (two multiply-adds of interleaved texel pairs) and blended "over" the frame with one
 //! rounding, as the reference does; elsewhere the same integer arithmetic runs channel by
-//! channel. Texels that are all transparent are skipped and opaque samples replace the
-//! frame's pixel. Between frames only the block the last frame drew is put back from the
+//! channel. Opaque samples replace the frame's pixel without a blend (transparent ones
+//! leave it as it is, exactly, so they take no test of their own). Between frames only the block the last frame drew is put back from the
 //! background, and for yuv420p only the block this frame covers is converted (the
 //! background's planes are made once), so a frame costs about what its layers cover.
 
@@ -383,10 +383,9 @@ fn shade_span(band: &mut [u32], first_row: usize, width: usize, tex: &Texture, s
             u += du;
             v += dv;
             let q = &tex.texels[at..at + stride + 2];
-            let t = [q[0], q[1], q[stride], q[stride + 1]];
-            if (t[0] | t[1] | t[2] | t[3]) != 0 {
-                *dst = shade(*dst, t, fx, fy);
-            }
+            // No test for transparent texels: they blend to the frame's pixel unchanged, and
+            // the branch, mispredicted where a span crosses a silhouette, cost more (7 %).
+            *dst = shade(*dst, [q[0], q[1], q[stride], q[stride + 1]], fx, fy);
         }
     } else {
         for dst in row {
@@ -405,9 +404,7 @@ fn shade_span(band: &mut [u32], first_row: usize, width: usize, tex: &Texture, s
                 tex.texels[y1 + x0],
                 tex.texels[y1 + x1],
             ];
-            if (t[0] | t[1] | t[2] | t[3]) != 0 {
-                *dst = shade(*dst, t, fx, fy);
-            }
+            *dst = shade(*dst, t, fx, fy);
         }
     }
 }
@@ -467,5 +464,20 @@ mod tests {
         assert_eq!(band_cuts(None, 480, 4), [0, 480]);
         // A block of two rows cannot be cut.
         assert_eq!(band_cuts(block(0, 10, 20000, 12), 480, 4), [0, 480]);
+    }
+
+    /// A transparent sample leaves the frame's pixel exactly as it is, in both kernels (the
+    /// span loop has no test of its own for transparent texels).
+    #[test]
+    fn transparent_texels_leave_the_frame_as_it_is() {
+        let mut next = crate::xorshift(0x51_7cc1_b727_220a);
+        for _ in 0..100_000 {
+            let dst = next() as u32;
+            let r = next();
+            let (fx, fy) = ((r as u32) & (ONE - 1), ((r >> 32) as u32) & (ONE - 1));
+            assert_eq!(shade_scalar(dst, [0; 4], fx, fy), dst);
+            #[cfg(all(target_arch = "x86_64", target_feature = "sse2"))]
+            assert_eq!(shade_sse2(dst, [0; 4], fx, fy), dst);
+        }
     }
 }
