@@ -15,10 +15,10 @@
 use std::ops::Range;
 
 use crate::cpu::{for_each_span, Span};
-use crate::yuv::{check_yuv420p_size, convert_block, copy_block, rgba_to_yuv420p, Rect};
+use crate::yuv::{check_yuv420p_size, rgba_to_yuv420p, split_rows, PlaneRows, Rect};
 use crate::{
     check_frame, check_setup, covered_block, draw_order, premultiplied_background,
-    unpremultiply_in_place, Background, Frame, Image, Result,
+    unpremultiply_in_place, Background, CoreError, Frame, Image, Result,
 };
 
 /// Bits of the bilinear weights.
@@ -130,7 +130,7 @@ impl FastRenderer {
 
     /// Draw one frame; returns `height * width * 4` bytes of straight-alpha RGBA.
     pub fn render(&mut self, frame: &Frame<'_>) -> Result<Vec<u8>> {
-        self.draw(frame)?;
+        self.draw(frame, false)?;
         let mut out = unpack(&self.frame);
         if !self.opaque {
             unpremultiply_in_place(&mut out);
@@ -140,7 +140,7 @@ impl FastRenderer {
 
     /// Draw one frame and return it premultiplied, `height * width * 4` bytes of RGBA.
     pub fn render_premultiplied(&mut self, frame: &Frame<'_>) -> Result<Vec<u8>> {
-        self.draw(frame)?;
+        self.draw(frame, false)?;
         Ok(unpack(&self.frame))
     }
 
@@ -148,44 +148,29 @@ impl FastRenderer {
     /// block the layers cover is converted, the rest is the background's planes.
     pub fn render_yuv420p(&mut self, frame: &Frame<'_>, out: &mut Vec<u8>) -> Result<()> {
         check_yuv420p_size(self.width, self.height)?;
-        let (w, h) = (self.width, self.height);
-        let covered = self.draw(frame)?;
-        let (base, planes) = match self.planes.take() {
-            Some(p) => p,
-            None => {
-                let mut base = Vec::new();
-                rgba_to_yuv420p(&unpack(&self.base), w, h, w as usize * 4, &mut base)?;
-                self.planes_dirty = None;
-                (base.clone(), base)
-            }
-        };
-        let mut planes = planes;
-        if let Some(last) = self.planes_dirty {
-            copy_block(&base, &mut planes, w, h, last)?;
+        if self.planes.is_none() {
+            let (w, h) = (self.width, self.height);
+            let mut base = Vec::new();
+            rgba_to_yuv420p(&unpack(&self.base), w, h, w as usize * 4, &mut base)?;
+            self.planes = Some((base.clone(), base));
+            self.planes_dirty = None;
         }
-        if let Some(block) = covered {
-            #[cfg(target_endian = "little")]
-            let rgba: &[u8] = bytemuck::cast_slice(&self.frame);
-            #[cfg(not(target_endian = "little"))]
-            let rgba = &unpack(&self.frame);
-            // The block's pixels start at its top-left corner, in rows of the whole frame.
-            let first = (block.y0 as usize * w as usize + block.x0 as usize) * 4;
-            convert_block(&rgba[first..], w as usize * 4, &mut planes, w, h, block)?;
-        }
+        let covered = self.draw(frame, true)?;
         self.planes_dirty = covered;
         out.clear();
-        out.extend_from_slice(&planes);
-        self.planes = Some((base, planes));
+        out.extend_from_slice(self.planes.as_ref().map_or(&[][..], |p| &p.1));
         Ok(())
     }
 
-    /// Draw one frame into `self.frame` (premultiplied); returns the even-aligned block that
-    /// may differ from the background.
+    /// Draw one frame into `self.frame` (premultiplied), and with `yuv` into the planes too
+    /// (`self.planes`, made by the caller); returns the even-aligned block that may differ
+    /// from the background.
     ///
     /// A frame that covers enough pixels is drawn in bands of rows, one thread each (up to
     /// [`FastRenderer::threads`]): every band walks all triangles in draw order but shades
-    /// only its own rows, so the pixels are the same as drawn by one thread.
-    fn draw(&mut self, frame: &Frame<'_>) -> Result<Option<Rect>> {
+    /// only its own rows, so the pixels are the same as drawn by one thread; each band then
+    /// converts its own rows to yuv420p while they are still in its core's cache.
+    fn draw(&mut self, frame: &Frame<'_>, yuv: bool) -> Result<Option<Rect>> {
         check_frame(frame, self.textures.len())?;
         let (w, h) = (self.width as usize, self.height as usize);
         let last = self.dirty.take();
@@ -199,7 +184,16 @@ impl FastRenderer {
             .collect();
         let cuts = band_cuts(covered, h, self.threads);
         let (textures, base) = (&self.textures, &self.base);
-        let draw_band = |rows: Range<usize>, px: &mut [u32]| {
+        let planes_last = self.planes_dirty;
+        let (base_planes, mut plane_bands): (&[u8], Vec<Option<PlaneRows<'_>>>) =
+            match (yuv, &mut self.planes) {
+                (true, Some((base_planes, planes))) => {
+                    let bands = split_rows(planes, self.width, self.height, &cuts)?;
+                    (base_planes, bands.into_iter().map(Some).collect())
+                }
+                _ => (&[], (1..cuts.len()).map(|_| None).collect()),
+            };
+        let draw_band = |rows: Range<usize>, px: &mut [u32], planes: Option<PlaneRows<'_>>| {
             if let Some(last) = last {
                 let (x0, x1) = (last.x0 as usize, last.x1 as usize);
                 for row in rows.start.max(last.y0 as usize)..rows.end.min(last.y1 as usize) {
@@ -207,36 +201,57 @@ impl FastRenderer {
                     px[at + x0..at + x1].copy_from_slice(&base[row * w + x0..row * w + x1]);
                 }
             }
-            if covered.is_none() {
-                return;
-            }
-            let band = rows.start as i64..rows.end as i64;
-            for (layer, order) in frame.layers.iter().zip(&orders) {
-                let tex = &textures[layer.texture];
-                for &t in order {
-                    let tri = layer.triangles[t as usize];
-                    let p = tri.map(|i| layer.positions[i as usize]);
-                    let uv = tri.map(|i| layer.uvs[i as usize]);
-                    for_each_span(w as i64, band.clone(), p, uv, |s| {
-                        shade_span(px, rows.start, w, tex, s);
-                    });
+            if covered.is_some() {
+                let band = rows.start as i64..rows.end as i64;
+                for (layer, order) in frame.layers.iter().zip(&orders) {
+                    let tex = &textures[layer.texture];
+                    for &t in order {
+                        let tri = layer.triangles[t as usize];
+                        let p = tri.map(|i| layer.positions[i as usize]);
+                        let uv = tri.map(|i| layer.uvs[i as usize]);
+                        for_each_span(w as i64, band.clone(), p, uv, |s| {
+                            shade_span(px, rows.start, w, tex, s);
+                        });
+                    }
                 }
             }
+            let Some(mut planes) = planes else {
+                return Ok(());
+            };
+            if let Some(block) = planes_last.and_then(|b| planes.clip(b)) {
+                planes.copy_from(base_planes, block)?;
+            }
+            if let Some(block) = covered.and_then(|b| planes.clip(b)) {
+                #[cfg(target_endian = "little")]
+                let rgba: &[u8] = bytemuck::cast_slice(px);
+                #[cfg(not(target_endian = "little"))]
+                let rgba = &unpack(px);
+                // The block's pixels start at its top-left corner, in rows of the band.
+                let first = ((block.y0 as usize - rows.start) * w + block.x0 as usize) * 4;
+                planes.convert(&rgba[first..], w * 4, block)?;
+            }
+            Ok(())
         };
         let mut bands = Vec::with_capacity(cuts.len() - 1);
         let mut rest = self.frame.as_mut_slice();
-        for pair in cuts.windows(2) {
+        for (pair, planes) in cuts.windows(2).zip(plane_bands.drain(..)) {
             let (band, tail) = rest.split_at_mut((pair[1] - pair[0]) * w);
-            bands.push((pair[0]..pair[1], band));
+            bands.push((pair[0]..pair[1], band, planes));
             rest = tail;
         }
-        let first = bands.remove(0);
+        let (rows, px, planes) = bands.remove(0);
         std::thread::scope(|scope| {
-            for (rows, px) in bands {
-                scope.spawn(|| draw_band(rows, px));
-            }
-            draw_band(first.0, first.1);
-        });
+            let others: Vec<_> = bands
+                .into_iter()
+                .map(|(rows, px, planes)| scope.spawn(|| draw_band(rows, px, planes)))
+                .collect();
+            draw_band(rows, px, planes)?;
+            others.into_iter().try_for_each(|t| {
+                t.join().unwrap_or_else(|_| {
+                    Err(CoreError::Numerical("a drawing thread panicked".into()))
+                })
+            })
+        })?;
         Ok(covered)
     }
 }

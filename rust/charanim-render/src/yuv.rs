@@ -165,39 +165,160 @@ pub fn convert_block(
     block: Rect,
 ) -> Result<()> {
     check_block(planes, width, height, block)?;
-    let (bw, bh) = (block.width() as usize, block.height() as usize);
-    if stride < bw * 4 || rgba.len() < stride * (bh - 1) + bw * 4 {
-        return Err(CoreError::InvalidInput(format!(
-            "{} bytes with a row stride of {stride} cannot hold {bw}x{bh} RGBA pixels",
-            rgba.len()
-        )));
-    }
-    let (w, h) = (width as usize, height as usize);
-    let (x0, y0) = (block.x0 as usize, block.y0 as usize);
-    let (luma, chroma) = planes.split_at_mut(w * h);
-    let (cb, cr) = chroma.split_at_mut(w * h / 4);
-    let cw = w / 2;
-    let y_offset = (16 << SHIFT) + (1i32 << (SHIFT - 1));
-    let c_offset = (128 << C_SHIFT) + (1 << (C_SHIFT - 1));
-    // Luma, row by row.
-    for y in 0..bh {
-        let src = &rgba[y * stride..][..bw * 4];
-        let dst = &mut luma[(y0 + y) * w + x0..][..bw];
-        luma_row(src, dst, y_offset);
-    }
-    // Chroma, two rows at a time: the sums of each 2x2 block.
-    for by in 0..bh / 2 {
-        let top = &rgba[2 * by * stride..][..bw * 4];
-        let bottom = &rgba[(2 * by + 1) * stride..][..bw * 4];
-        let at = (y0 / 2 + by) * cw + x0 / 2;
-        let cb_row = &mut cb[at..][..bw / 2];
-        let cr_row = &mut cr[at..][..bw / 2];
-        chroma_row(top, bottom, cb_row, cr_row, c_offset);
-    }
-    Ok(())
+    let mut rows = split_rows(planes, width, height, &[0, height as usize])?;
+    rows[0].convert(rgba, stride, block)
 }
 
-/// Chroma fixed point: two more fractional bits than [`SHIFT`], from the sum of four pixels.
+/// Rows `[first, first + n)` (`first` and `n` even) of a yuv420p frame's three planes,
+/// borrowed apart from the other rows (see [`split_rows`]), so that bands of a frame can be
+/// converted by different threads.
+pub struct PlaneRows<'a> {
+    first: usize,
+    rows: usize,
+    width: usize,
+    height: usize,
+    luma: &'a mut [u8],
+    cb: &'a mut [u8],
+    cr: &'a mut [u8],
+}
+
+/// Split a `width x height` yuv420p frame's `planes` into bands of rows at `cuts`
+/// (`[0, ..., height]`, increasing, even).
+pub fn split_rows<'a>(
+    planes: &'a mut [u8],
+    width: u32,
+    height: u32,
+    cuts: &[usize],
+) -> Result<Vec<PlaneRows<'a>>> {
+    check_yuv420p_size(width, height)?;
+    let (w, h) = (width as usize, height as usize);
+    let even = cuts.iter().all(|c| c % 2 == 0);
+    let increasing = cuts.windows(2).all(|p| p[0] < p[1]);
+    if planes.len() != yuv420p_len(width, height)
+        || !even
+        || !increasing
+        || cuts.first() != Some(&0)
+        || cuts.last() != Some(&h)
+    {
+        return Err(CoreError::InvalidInput(format!(
+            "cannot cut a {width}x{height} yuv420p frame of {} bytes at rows {cuts:?}",
+            planes.len()
+        )));
+    }
+    let (mut luma, chroma) = planes.split_at_mut(w * h);
+    let (mut cb, mut cr) = chroma.split_at_mut(w * h / 4);
+    let mut bands = Vec::with_capacity(cuts.len() - 1);
+    for pair in cuts.windows(2) {
+        let rows = pair[1] - pair[0];
+        let (l, rest_l) = luma.split_at_mut(rows * w);
+        let (b, rest_b) = cb.split_at_mut(rows / 2 * (w / 2));
+        let (r, rest_r) = cr.split_at_mut(rows / 2 * (w / 2));
+        (luma, cb, cr) = (rest_l, rest_b, rest_r);
+        bands.push(PlaneRows {
+            first: pair[0],
+            rows,
+            width: w,
+            height: h,
+            luma: l,
+            cb: b,
+            cr: r,
+        });
+    }
+    Ok(bands)
+}
+
+impl PlaneRows<'_> {
+    /// The rows of `block` within this band, or `None`.
+    pub fn clip(&self, block: Rect) -> Option<Rect> {
+        let (y0, y1) = (
+            (block.y0 as usize).max(self.first),
+            (block.y1 as usize).min(self.first + self.rows),
+        );
+        (y0 < y1).then_some(Rect {
+            y0: y0 as u32,
+            y1: y1 as u32,
+            ..block
+        })
+    }
+
+    fn check(&self, block: Rect) -> Result<()> {
+        let inside = block.y0 as usize >= self.first
+            && block.y1 as usize <= self.first + self.rows
+            && block.x1 as usize <= self.width;
+        let even = [block.x0, block.y0, block.x1, block.y1]
+            .iter()
+            .all(|v| v.is_multiple_of(2));
+        if !inside || !even || block.x0 >= block.x1 || block.y0 >= block.y1 {
+            return Err(CoreError::InvalidInput(format!(
+                "{block:?} is not an even-aligned block of rows {}..{} of a {}-pixel-wide frame",
+                self.first,
+                self.first + self.rows,
+                self.width
+            )));
+        }
+        Ok(())
+    }
+
+    /// Convert `block.width() x block.height()` premultiplied RGBA8 pixels (rows of
+    /// `stride` bytes, from the block's top-left pixel) into `block`, which must lie in
+    /// these rows.
+    pub fn convert(&mut self, rgba: &[u8], stride: usize, block: Rect) -> Result<()> {
+        self.check(block)?;
+        let (bw, bh) = (block.width() as usize, block.height() as usize);
+        if stride < bw * 4 || rgba.len() < stride * (bh - 1) + bw * 4 {
+            return Err(CoreError::InvalidInput(format!(
+                "{} bytes with a row stride of {stride} cannot hold {bw}x{bh} RGBA pixels",
+                rgba.len()
+            )));
+        }
+        let w = self.width;
+        let (x0, y0) = (block.x0 as usize, block.y0 as usize - self.first);
+        let cw = w / 2;
+        let y_offset = (16 << SHIFT) + (1i32 << (SHIFT - 1));
+        let c_offset = (128 << C_SHIFT) + (1 << (C_SHIFT - 1));
+        for y in 0..bh {
+            let src = &rgba[y * stride..][..bw * 4];
+            let dst = &mut self.luma[(y0 + y) * w + x0..][..bw];
+            luma_row(src, dst, y_offset);
+        }
+        for by in 0..bh / 2 {
+            let top = &rgba[2 * by * stride..][..bw * 4];
+            let bottom = &rgba[(2 * by + 1) * stride..][..bw * 4];
+            let at = (y0 / 2 + by) * cw + x0 / 2;
+            let cb_row = &mut self.cb[at..][..bw / 2];
+            let cr_row = &mut self.cr[at..][..bw / 2];
+            chroma_row(top, bottom, cb_row, cr_row, c_offset);
+        }
+        Ok(())
+    }
+
+    /// Copy `block` (in these rows) from `from`, a whole yuv420p frame of the same size.
+    pub fn copy_from(&mut self, from: &[u8], block: Rect) -> Result<()> {
+        self.check(block)?;
+        let (w, h) = (self.width, self.height);
+        if from.len() != w * h * 3 / 2 {
+            return Err(CoreError::InvalidInput(format!(
+                "{} bytes are not a {w}x{h} yuv420p frame",
+                from.len()
+            )));
+        }
+        let (x0, bw) = (block.x0 as usize, block.width() as usize);
+        for y in block.y0 as usize..block.y1 as usize {
+            let at = (y - self.first) * w + x0;
+            self.luma[at..at + bw].copy_from_slice(&from[y * w + x0..][..bw]);
+        }
+        let cw = w / 2;
+        for (plane, to) in [&mut *self.cb, &mut *self.cr].into_iter().enumerate() {
+            let base = w * h + plane * (w * h / 4);
+            for y in block.y0 as usize / 2..block.y1 as usize / 2 {
+                let at = (y - self.first / 2) * cw + x0 / 2;
+                to[at..at + bw / 2].copy_from_slice(&from[base + y * cw + x0 / 2..][..bw / 2]);
+            }
+        }
+        Ok(())
+    }
+}
+
 const C_SHIFT: u32 = SHIFT + 2;
 
 /// One row of 2x2 blocks: `top` and `bottom` pixel rows (premultiplied RGBA), one `Cb, Cr`
@@ -322,21 +443,8 @@ use luma_scalar as luma_row;
 pub fn copy_block(from: &[u8], to: &mut [u8], width: u32, height: u32, block: Rect) -> Result<()> {
     check_block(from, width, height, block)?;
     check_block(to, width, height, block)?;
-    let (w, h) = (width as usize, height as usize);
-    let (x0, bw) = (block.x0 as usize, block.width() as usize);
-    for y in block.y0 as usize..block.y1 as usize {
-        let at = y * w + x0;
-        to[at..at + bw].copy_from_slice(&from[at..at + bw]);
-    }
-    let cw = w / 2;
-    for plane in 0..2 {
-        let base = w * h + plane * (w * h / 4);
-        for y in block.y0 as usize / 2..block.y1 as usize / 2 {
-            let at = base + y * cw + x0 / 2;
-            to[at..at + bw / 2].copy_from_slice(&from[at..at + bw / 2]);
-        }
-    }
-    Ok(())
+    let mut rows = split_rows(to, width, height, &[0, height as usize])?;
+    rows[0].copy_from(from, block)
 }
 
 #[cfg(test)]
