@@ -619,7 +619,6 @@ class _AVWriter(_VideoWriter):
         self._av = av
         self._container: Any = None
         self._stream: Any = None
-        self._planar_frame: Any = None
         super().__init__(path, **kw)
 
     def _open(self, w: int, h: int) -> None:
@@ -673,21 +672,9 @@ class _AVWriter(_VideoWriter):
         )
 
     def _write_planes(self, planes: np.ndarray) -> None:
-        # One frame, reused: the encoders copy what they are sent before encode() returns
-        # (and make_writable() copies the buffers should one still hold them), which spares
-        # an allocation and PyAV's row-by-row copy per frame (0.24 -> 0.02 ms at 508x602).
-        h, w = self._shape[:2]  # type: ignore[index]
-        vf = self._planar_frame
-        if vf is None:
-            vf = self._planar_frame = self._av.VideoFrame(w, h, "yuv420p")
-        vf.make_writable()
-        flat = planes.reshape(-1)
-        start = 0
-        for plane in vf.planes:
-            n = plane.width * plane.height
-            rows = np.frombuffer(plane, np.uint8).reshape(plane.height, plane.line_size)
-            rows[:, : plane.width] = flat[start : start + n].reshape(plane.height, plane.width)
-            start += n
+        # The frame wraps the planes as they are (no copy): the encoders copy what they are
+        # sent before encode() returns, and the frame keeps the array alive until then.
+        vf = self._av.VideoFrame.from_numpy_buffer(planes, format="yuv420p")
         vf.colorspace = vf.color_primaries = vf.color_trc = 1  # BT.709, as the stream says
         vf.color_range = 1  # MPEG (tv)
         vf.pts = self.n_frames
