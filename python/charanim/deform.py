@@ -256,8 +256,8 @@ class Untangler:
     crowded neighbourhood is first spread out (each vertex towards the centre of its
     star's kernel). Folds these moves leave (a star collapsed onto its handles, whose
     neighbours are folded too) are re-placed jointly with two rings around them, by the
-    foldover-free energy of Garanzha et al. 2021 within three quarters of each vertex's
-    longest rest edge of where the deformer put it (regions of up to 48 free vertices, a
+    foldover-free energy of Garanzha et al. 2021 within 0.85 of each vertex's
+    longest rest edge of where the deformer put it (regions of up to 56 free vertices, a
     bounded amount of work per frame: folds of whole limbs, as where a front drawing turns
     sideways, are left and counted). Fixed vertices (the handles) never
     move and vertices away from folds are returned bit for bit. Runs in Rust with the GIL

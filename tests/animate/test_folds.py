@@ -67,9 +67,10 @@ def test_real_characters_do_not_fold(character, clip):
     # Handles stay exactly on the projected joints; moves stay local: within the documented
     # budget, scaled with the frame. The local moves keep to half of each vertex's longest
     # rest edge per axis; the fallback, which runs only on a region the local moves left
-    # folded, to three quarters: with half it left one fold in each of the skier's zombie
-    # walk (frame 91) and dance (frame 416), its free vertices piled up against their
-    # limits around two handles 0.6 px apart (tests/deform/test_untangle_skier.py).
+    # folded, to 0.85: with half it left one fold in each of the skier's zombie walk
+    # (frame 91) and dance (frame 416), its free vertices piled up against their limits
+    # around two handles 0.6 px apart (tests/deform/test_untangle_skier.py); with 0.75
+    # rounding noise left some (below).
     np.testing.assert_allclose(meshes.vertices[:, c.joint_vertex], meshes.joints, atol=1e-6)
     edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
     length = np.linalg.norm(rest[edges[:, 0]] - rest[edges[:, 1]], axis=1)
@@ -80,5 +81,25 @@ def test_real_characters_do_not_fold(character, clip):
     raw_area, rest_area = (np.abs(signed_areas(p, tris)).sum(axis=-1) for p in (raw, rest))
     scale = np.sqrt(raw_area / rest_area)[:, None]  # (F, 1)
     moved = np.abs(meshes.vertices - raw).max(axis=-1)  # (F, V), per axis (L-inf)
-    bound = 0.75 * reach * scale
+    bound = 0.85 * reach * scale
     assert (moved <= bound * (1 + 1e-9)).all(), float((moved / bound).max())
+
+
+@pytest.mark.parametrize("noise", [1e-12, -1e-12, 3e-12, 1e-11])
+def test_no_folds_is_not_luck(character, noise):
+    """The repair leaves no fold on the poses scaled by 1 + noise, a change of the size of
+    rounding (a matmul against an einsum in the projection moves the targets by as much):
+    with the fallback's earlier limits (moves within 0.75 of a rest edge, regions of 48
+    vertices) these left 3, 15, 18 and 3 folded triangle-frames over the two characters
+    and three clips, one region of 49-56 vertices on the skier's zombie walk among them."""
+    c = character
+    rest, tris = np.asarray(c.start_vertices), np.asarray(c.triangles)
+    visible = np.abs(signed_areas(rest, tris)) >= 0.05
+    left = {}
+    for clip in CLIPS:
+        motion = load_motion(data.motion_path(clip))
+        anim = animate(c, motion, frames="::2", fps="clip", in_place=True, keep_heading=True)
+        anim.poses = anim.poses * (1.0 + noise)
+        vertices = anim.meshes().vertices
+        left[clip] = int((oriented_ratio(vertices, c.rest_vertices, tris) <= 0)[:, visible].sum())
+    assert sum(left.values()) == 0, left

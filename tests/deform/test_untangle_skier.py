@@ -62,7 +62,7 @@ def test_stuck_folds_are_mended(skier, i):
     assert stats[0] == (before <= 1e-3).sum() and stats[1] == 0
     # The handles have not moved, bit for bit.
     np.testing.assert_array_equal(out[handles], raw[handles])
-    # Moves stay within three quarters of each vertex's longest rest edge per axis,
+    # Moves stay within 0.85 of each vertex's longest rest edge per axis,
     # scaled with the frame (the fallback's budget; the local moves keep to half).
     edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
     length = np.linalg.norm(rest[edges[:, 0]] - rest[edges[:, 1]], axis=1)
@@ -70,7 +70,7 @@ def test_stuck_folds_are_mended(skier, i):
     np.maximum.at(reach, edges[:, 0], length)
     np.maximum.at(reach, edges[:, 1], length)
     scale = np.sqrt(np.abs(signed_areas(raw, tris)).sum() / np.abs(signed_areas(rest, tris)).sum())
-    assert (np.abs(out - raw).max(axis=1) <= 0.75 * reach * scale * (1 + 1e-12)).all()
+    assert (np.abs(out - raw).max(axis=1) <= 0.85 * reach * scale * (1 + 1e-12)).all()
     # Vertices more than three rings from the deformer's folds are where it put them
     # (the local moves stay within a ring of the folds, the fallback two rings further).
     folded_v = np.zeros(len(rest), dtype=bool)

@@ -36,7 +36,7 @@
 //!    rings of free vertices around them, are then re-placed jointly, one connected
 //!    region at a time, by the foldover-free energy of Garanzha et al. 2021
 //!    ([`super::foldfree`]), each vertex held inside the frame's bounding box and
-//!    within three quarters of its longest rest edge (scaled, per axis) of where the
+//!    within 0.85 of its longest rest edge (scaled, per axis) of where the
 //!    deformer put it. A region's result is kept only if it leaves fewer folds; frames
 //!    the sweeps mend never get here.
 //!
@@ -148,8 +148,10 @@ const REGION_RINGS: usize = 2;
 /// [`BUDGET`]. With 0.5 it left one fold each on the skier photo's zombie walk (frame 91,
 /// its left shoulder) and dance (frame 416, its left hip: the free vertices pile up
 /// against their boxes around two handles 0.6 px apart); 0.6 one in the dance (frame
-/// 23), 0.75 none.
-const REGION_BUDGET: f64 = 0.75;
+/// 23), 0.75 none, but only just: with the poses scaled by 1 +- 1e-12 (rounding noise)
+/// 0.75 and 48-vertex regions left 1-18 folded triangle-frames over the bundled
+/// characters and clips, 0.85 with 56 none (`tests/animate/test_folds.py`).
+const REGION_BUDGET: f64 = 0.85;
 
 /// The fallback's work per frame, in triangle evaluations of its energy (roughly 0.1 ms
 /// per thousand): on the bundled characters' stuck frames (`keep_heading`) it used at
@@ -158,10 +160,12 @@ const REGION_BUDGET: f64 = 0.75;
 const REGION_WORK: usize = 1_000_000;
 
 /// The largest connected region (free vertices) the fallback takes on: those the sweeps
-/// leave on the bundled characters with `keep_heading` have 18-47; the folds of a front
-/// drawing turned sideways (its arms across its body) make regions of 60-200, which it
-/// mended in 1 of 8 tries at 60 ms each.
-const MAX_PIECE: usize = 48;
+/// leave on the bundled characters with `keep_heading` have 18-47, and up to 56 where
+/// rounding noise moves a frame (see [`REGION_BUDGET`]); the folds of a front drawing
+/// turned sideways (its arms across its body) make regions of 60-200, which it mended in
+/// 1 of 8 tries at 60 ms each (with 96 that case takes 22 ms a frame instead of 2.8; with
+/// 56 the same 2.8).
+const MAX_PIECE: usize = 56;
 
 fn det3(m: [[f64; 3]; 3]) -> f64 {
     m[0][0] * (m[1][1] * m[2][2] - m[1][2] * m[2][1])
