@@ -116,7 +116,7 @@ def render_table(char, motion) -> None:
             )
 
 
-def pipeline_table(char, motion, runs: int = 5) -> None:
+def pipeline_table(char, motion, runs: int = 9) -> None:
     """The whole pipeline against encoding the same frames alone, in the same run: from RGBA
     frames (what a script holding frames pays) and from the renderer's yuv420p planes (the
     encoder's own input, the floor). MP4: 600 frames of the zombie walk (kept heading, in
@@ -390,8 +390,11 @@ def main(argv: list[str] | None = None) -> None:
     char = _character(name, motion)
     print(f"{name}: prepared in {time.perf_counter() - start:.1f} s")
     deform_table(char, motion)
-    render_table(char, motion)
+    # The pipeline before the render table: after the render table the pipeline took more
+    # CPU a frame in the same process (two pairs of runs: 1.79x and 1.83x against 1.66x
+    # and 1.68x without it), though lavapipe's threads are gone by then.
     pipeline_table(char, motion)
+    render_table(char, motion)
 
 
 if __name__ == "__main__":
