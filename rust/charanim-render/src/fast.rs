@@ -8,9 +8,11 @@
 //! (two multiply-adds of interleaved texel pairs) and blended "over" the frame with one
 //! rounding, as the reference does; elsewhere the same integer arithmetic runs channel by
 //! channel. Opaque samples replace the frame's pixel without a blend (transparent ones
-//! leave it as it is, exactly, so they take no test of their own). Between frames only the block the last frame drew is put back from the
-//! background, and for yuv420p only the block this frame covers is converted (the
-//! background's planes are made once), so a frame costs about what its layers cover.
+//! leave it as it is, exactly, so they take no test of their own). A frame is drawn in
+//! bands of rows, one thread each, that convert their own rows to yuv420p too. Between
+//! frames only the block the last frame drew is put back from the background, and for
+//! yuv420p only the block this frame covers is converted (the background's planes are
+//! made once), so a frame costs about what its layers cover.
 
 use std::ops::Range;
 
@@ -58,12 +60,13 @@ pub struct FastRenderer {
     threads: usize,
 }
 
-/// Most bands a frame is cut into: the cores a video's frames are drawn with beside their
-/// encoder.
+/// Most bands a frame is cut into.
 pub const MAX_THREADS: usize = 4;
-/// Covered pixels per band: a smaller block is drawn with fewer threads (a thread costs
-/// some 20 µs to start, about what drawing 3k pixels does).
-const BAND_PIXELS: usize = 16 * 1024;
+/// Covered pixels per band: a smaller block is drawn with fewer threads. Bands buy wall
+/// time, not CPU: starting and joining a thread costs some 0.1 ms of CPU (kernel time,
+/// measured on ad_char1's frames), what drawing ~20k pixels does, and two bands of a
+/// 508x602 frame took ~10 % more CPU than one thread for 0.65x its wall time.
+const BAND_PIXELS: usize = 32 * 1024;
 
 fn pack(rgba: &[u8]) -> Vec<u32> {
     rgba.chunks_exact(4)
@@ -467,15 +470,17 @@ mod tests {
     #[test]
     fn bands_cut_the_covered_rows_evenly_at_even_rows() {
         let block = |x0, y0, x1, y1| Some(Rect { x0, y0, x1, y1 });
-        // 200 x 300 = 60k pixels: four bands of 75 rows, cut at even rows.
+        // 400 x 300 = 120k pixels: four bands of 75 rows, cut at even rows.
         assert_eq!(
-            band_cuts(block(0, 100, 200, 400), 480, 4),
+            band_cuts(block(0, 100, 400, 400), 480, 4),
             [0, 174, 250, 324, 480]
         );
-        assert_eq!(band_cuts(block(0, 100, 200, 400), 480, 2), [0, 250, 480]);
+        assert_eq!(band_cuts(block(0, 100, 400, 400), 480, 2), [0, 250, 480]);
+        // 200 x 300 = 60k pixels: two bands.
+        assert_eq!(band_cuts(block(0, 100, 200, 400), 480, 4), [0, 250, 480]);
         // Small blocks and one thread: one band; nothing covered: one band.
         assert_eq!(band_cuts(block(0, 0, 100, 100), 480, 4), [0, 480]);
-        assert_eq!(band_cuts(block(0, 100, 200, 400), 480, 1), [0, 480]);
+        assert_eq!(band_cuts(block(0, 100, 400, 400), 480, 1), [0, 480]);
         assert_eq!(band_cuts(None, 480, 4), [0, 480]);
         // A block of two rows cannot be cut.
         assert_eq!(band_cuts(block(0, 10, 20000, 12), 480, 4), [0, 480]);

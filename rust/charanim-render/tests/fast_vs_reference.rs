@@ -198,7 +198,8 @@ fn a_moving_sequence_agrees_frame_by_frame() {
 #[test]
 fn bands_draw_what_one_thread_draws() {
     // A frame drawn in bands of rows by several threads is the one drawn by one thread, byte
-    // for byte (frame and planes), for overlapping translucent layers and a moving sequence.
+    // for byte (frame and planes), for overlapping translucent layers and a moving sequence
+    // (both cover some 60k pixels: two bands).
     let (mesh, moved) = moving_grid();
     let sequence = sequence_frames(&mesh, &moved);
     let meshes = layered_grids();
@@ -214,8 +215,8 @@ fn bands_draw_what_one_thread_draws() {
         ),
         (
             "layers",
-            256,
-            192,
+            320,
+            240,
             vec![
                 pattern_texture(64, 64, true),
                 pattern_texture(50, 70, false),
