@@ -265,7 +265,7 @@ class TargetBuilder:
         focal = float(self.K[0, 0])
         depth_joint = (X_o - self.C) @ self.R[2]  # (J,)
 
-        self._lifts: list[_BoneLift] = []
+        lifts: list[_BoneLift] = []
         for k in range(len(BONES)):
             verts = np.flatnonzero(W[:, k] > 0)
             if verts.size == 0:
@@ -293,19 +293,19 @@ class TargetBuilder:
             lift = _BoneLift(
                 k, verts, W[verts, k], (V - o) @ L / length**2, (flat - o) @ L / length**2
             )
-            self._lifts.append(lift)
+            lifts.append(lift)
         # The lifts side by side, one entry per (bone, vertex) pair, and the sparse (V, E)
         # matrix of their weights that sums each vertex's entries (in bone order, as the
         # weights are): a pose is carried with a few whole-array operations.
         self._entry_bone = np.concatenate(
-            [np.full(len(b.vertices), b.bone) for b in self._lifts] or [np.zeros(0, np.int64)]
+            [np.full(len(b.vertices), b.bone) for b in lifts] or [np.zeros(0, np.int64)]
         )
-        self._entry_local = np.concatenate([b.local for b in self._lifts] or [np.zeros((0, 3))])
-        self._entry_flat = np.concatenate([b.flat for b in self._lifts] or [np.zeros((0, 3))])
-        entry_vertex = np.concatenate([b.vertices for b in self._lifts] or [np.zeros(0, np.int64)])
+        self._entry_local = np.concatenate([b.local for b in lifts] or [np.zeros((0, 3))])
+        self._entry_flat = np.concatenate([b.flat for b in lifts] or [np.zeros((0, 3))])
+        entry_vertex = np.concatenate([b.vertices for b in lifts] or [np.zeros(0, np.int64)])
         self._entry_sum = scipy.sparse.csr_array(
             (
-                np.concatenate([b.weights for b in self._lifts] or [np.zeros(0)]),
+                np.concatenate([b.weights for b in lifts] or [np.zeros(0)]),
                 (entry_vertex, np.arange(len(entry_vertex))),
             ),
             shape=(self.n_vertices, len(entry_vertex)),
