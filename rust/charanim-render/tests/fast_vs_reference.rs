@@ -10,7 +10,8 @@ use charanim_render::scene::{pattern_texture, GridMesh};
 use charanim_render::yuv::rgba_to_yuv420p;
 use charanim_render::{Background, Frame, Image};
 use common::{
-    full_quad, layer, layered_frames, layered_grids, moving_grid, sequence_frames, solid, Soup,
+    background_scenes, full_quad, layer, layered_frames, layered_grids, layered_setup, moving_grid,
+    scaled_scene, sequence_frames, solid, Scene, Soup,
 };
 
 /// Per-channel tolerance of the premultiplied frames.
@@ -26,6 +27,12 @@ fn diff(a: &[u8], b: &[u8]) -> (u8, usize) {
         .max()
         .unwrap_or(0);
     (max, a.iter().zip(b).filter(|(x, y)| x != y).count())
+}
+
+/// [`agree`] on a scene's frame.
+fn agree_scene(s: &Scene) {
+    let (textures, bg) = (s.textures.clone(), s.background.clone());
+    agree(&s.name, s.width, s.height, textures, bg, &[s.frame()]);
 }
 
 /// Render `frames` in order on both, checking each against the reference.
@@ -94,60 +101,19 @@ fn coverage_is_the_reference_one_exactly() {
 
 #[test]
 fn deformed_layers_with_depth_agree() {
-    let (w, h) = (320, 240);
-    let textures = vec![
-        pattern_texture(64, 64, true),
-        pattern_texture(50, 70, false),
-    ];
+    let (textures, bg) = layered_setup();
     let meshes = layered_grids();
-    let frames = layered_frames(&meshes);
-    let bg = Background::Color([20, 40, 60, 255]);
-    agree("layers", w, h, textures, bg, &frames);
+    agree("layers", 320, 240, textures, bg, &layered_frames(&meshes));
 }
 
 #[test]
 fn backgrounds_agree() {
-    let (w, h) = (97, 61);
-    let mesh = GridMesh::new(6, 5, 32, 32, [-10.0, 5.5, 90.0, 70.0], 6.0, 0.4);
-    let f = Frame {
-        layers: vec![layer(0, &mesh.positions, &mesh.uvs, &mesh.triangles)],
-    };
-    for bg in [
-        Background::Transparent,
-        Background::Color([200, 100, 50, 255]),
-        Background::Color([200, 100, 50, 90]),
-        Background::Image(pattern_texture(w, h, true)),
-    ] {
-        let name = format!("{bg:?}").chars().take(20).collect::<String>();
-        let tex = vec![pattern_texture(32, 32, true)];
-        agree(&name, w, h, tex, bg, std::slice::from_ref(&f));
-    }
+    background_scenes().iter().for_each(agree_scene);
 }
 
 #[test]
 fn magnified_minified_and_clamped_textures_agree() {
-    // A 4x3 texture blown up, a 512x512 one shrunk, and uvs far outside a texture
-    // (clamp-to-edge), including negative ones.
-    let (w, h) = (200, 150);
-    let big = GridMesh::new(3, 3, 4, 3, [0.0, 0.0, 199.0, 149.0], 0.0, 0.0);
-    let small = GridMesh::new(3, 3, 512, 512, [30.0, 20.0, 90.0, 80.0], 2.0, 0.0);
-    let mut outside = GridMesh::new(4, 4, 16, 16, [100.0, 60.0, 190.0, 140.0], 3.0, 0.5);
-    for uv in &mut outside.uvs {
-        *uv = [uv[0] * 3.0 - 20.0, uv[1] * 2.5 - 13.7];
-    }
-    let f = Frame {
-        layers: vec![
-            layer(0, &big.positions, &big.uvs, &big.triangles),
-            layer(1, &small.positions, &small.uvs, &small.triangles),
-            layer(2, &outside.positions, &outside.uvs, &outside.triangles),
-        ],
-    };
-    let textures = vec![
-        pattern_texture(4, 3, false),
-        pattern_texture(512, 512, true),
-        pattern_texture(16, 16, true),
-    ];
-    agree("scaled", w, h, textures, Background::Transparent, &[f]);
+    agree_scene(&scaled_scene(true));
 }
 
 #[test]

@@ -9,9 +9,12 @@ mod common;
 
 use charanim_render::cpu::CpuRenderer;
 use charanim_render::gpu::GpuRenderer;
-use charanim_render::scene::{pattern_texture, GridMesh};
+use charanim_render::scene::pattern_texture;
 use charanim_render::{Background, Frame, Image};
-use common::{full_quad, layer, layered_frames, layered_grids, solid, Soup};
+use common::{
+    background_scenes, full_quad, layer, layered_frames, layered_grids, layered_setup,
+    scaled_scene, solid, Scene, Soup,
+};
 
 /// Per-channel tolerance.
 const TOLERANCE: u8 = 2;
@@ -58,6 +61,12 @@ fn diff(a: &[u8], b: &[u8]) -> Diff {
     }
 }
 
+/// [`agree`] on a scene's frame.
+fn agree_scene(s: &Scene) {
+    let (textures, bg) = (s.textures.clone(), s.background.clone());
+    agree(&s.name, s.width, s.height, textures, bg, &[s.frame()]);
+}
+
 /// Render `frames` both ways and check that they agree.
 fn agree(name: &str, w: u32, h: u32, textures: Vec<Image>, bg: Background, frames: &[Frame<'_>]) {
     let Some(mut g) = gpu(w, h, &textures, &bg) else {
@@ -95,71 +104,19 @@ fn full_screen_quad_is_the_texture_on_both() {
 
 #[test]
 fn deformed_layers_with_depth_agree() {
-    let (w, h) = (320, 240);
-    let textures = vec![
-        pattern_texture(64, 64, true),
-        pattern_texture(50, 70, false),
-    ];
+    let (textures, bg) = layered_setup();
     let meshes = layered_grids();
-    let frames = layered_frames(&meshes);
-    agree(
-        "layers",
-        w,
-        h,
-        textures,
-        Background::Color([20, 40, 60, 255]),
-        &frames,
-    );
+    agree("layers", 320, 240, textures, bg, &layered_frames(&meshes));
 }
 
 #[test]
 fn backgrounds_agree() {
-    let (w, h) = (97, 61);
-    let mesh = GridMesh::new(6, 5, 32, 32, [-10.0, 5.5, 90.0, 70.0], 6.0, 0.4);
-    let f = Frame {
-        layers: vec![layer(0, &mesh.positions, &mesh.uvs, &mesh.triangles)],
-    };
-    let tex = || vec![pattern_texture(32, 32, true)];
-    for bg in [
-        Background::Transparent,
-        Background::Color([200, 100, 50, 255]),
-        Background::Color([200, 100, 50, 90]),
-        Background::Image(pattern_texture(w, h, true)),
-    ] {
-        agree(
-            &format!("{bg:?}").chars().take(20).collect::<String>(),
-            w,
-            h,
-            tex(),
-            bg,
-            std::slice::from_ref(&f),
-        );
-    }
+    background_scenes().iter().for_each(agree_scene);
 }
 
 #[test]
 fn magnified_and_minified_textures_agree() {
-    // A 4x3 texture blown up (bilinear weights everywhere) and a 512x512 one shrunk.
-    let (w, h) = (200, 150);
-    let big = GridMesh::new(3, 3, 4, 3, [0.0, 0.0, 199.0, 149.0], 0.0, 0.0);
-    let small = GridMesh::new(3, 3, 512, 512, [30.0, 20.0, 90.0, 80.0], 2.0, 0.0);
-    let f = Frame {
-        layers: vec![
-            layer(0, &big.positions, &big.uvs, &big.triangles),
-            layer(1, &small.positions, &small.uvs, &small.triangles),
-        ],
-    };
-    agree(
-        "scaled",
-        w,
-        h,
-        vec![
-            pattern_texture(4, 3, false),
-            pattern_texture(512, 512, true),
-        ],
-        Background::Transparent,
-        &[f],
-    );
+    agree_scene(&scaled_scene(false));
 }
 
 #[test]

@@ -1,8 +1,8 @@
 //! Helpers shared by the integration tests.
 #![allow(dead_code)]
 
-use charanim_render::scene::GridMesh;
-use charanim_render::{Frame, Image, Layer};
+use charanim_render::scene::{pattern_texture, GridMesh};
+use charanim_render::{Background, Frame, Image, Layer};
 
 /// A `w x h` texture of one straight-alpha colour.
 pub fn solid(w: u32, h: u32, rgba: [u8; 4]) -> Image {
@@ -176,4 +176,106 @@ pub fn sequence_frames<'a>(
             },
         })
         .collect()
+}
+
+/// A one-frame scene that both backend comparisons draw: the output size, the textures, the
+/// background and one grid mesh a layer (layer `k` samples texture `k`).
+pub struct Scene {
+    /// Names the scene in messages.
+    pub name: String,
+    /// Output width in pixels.
+    pub width: u32,
+    /// Output height in pixels.
+    pub height: u32,
+    /// One per mesh.
+    pub textures: Vec<Image>,
+    /// Laid down first.
+    pub background: Background,
+    /// Drawn in order, without depth.
+    pub meshes: Vec<GridMesh>,
+}
+
+impl Scene {
+    /// Its frame.
+    pub fn frame(&self) -> Frame<'_> {
+        Frame {
+            layers: self
+                .meshes
+                .iter()
+                .enumerate()
+                .map(|(k, m)| layer(k, &m.positions, &m.uvs, &m.triangles))
+                .collect(),
+        }
+    }
+}
+
+/// One deformed grid (partly off the left edge) over each kind of background: none, an
+/// opaque colour, a translucent colour and a picture, in a 97x61 frame.
+pub fn background_scenes() -> Vec<Scene> {
+    let (width, height) = (97, 61);
+    [
+        Background::Transparent,
+        Background::Color([200, 100, 50, 255]),
+        Background::Color([200, 100, 50, 90]),
+        Background::Image(pattern_texture(width, height, true)),
+    ]
+    .into_iter()
+    .map(|background| Scene {
+        name: format!("{background:?}").chars().take(20).collect(),
+        width,
+        height,
+        textures: vec![pattern_texture(32, 32, true)],
+        background,
+        meshes: vec![GridMesh::new(
+            6,
+            5,
+            32,
+            32,
+            [-10.0, 5.5, 90.0, 70.0],
+            6.0,
+            0.4,
+        )],
+    })
+    .collect()
+}
+
+/// A 4x3 texture blown up over a 200x150 frame (bilinear weights everywhere) and a 512x512
+/// one shrunk; with `clamped`, also uvs far outside a third texture, negative ones included
+/// (clamp-to-edge).
+pub fn scaled_scene(clamped: bool) -> Scene {
+    let mut meshes = vec![
+        GridMesh::new(3, 3, 4, 3, [0.0, 0.0, 199.0, 149.0], 0.0, 0.0),
+        GridMesh::new(3, 3, 512, 512, [30.0, 20.0, 90.0, 80.0], 2.0, 0.0),
+    ];
+    let mut textures = vec![
+        pattern_texture(4, 3, false),
+        pattern_texture(512, 512, true),
+    ];
+    if clamped {
+        let mut outside = GridMesh::new(4, 4, 16, 16, [100.0, 60.0, 190.0, 140.0], 3.0, 0.5);
+        for uv in &mut outside.uvs {
+            *uv = [uv[0] * 3.0 - 20.0, uv[1] * 2.5 - 13.7];
+        }
+        meshes.push(outside);
+        textures.push(pattern_texture(16, 16, true));
+    }
+    Scene {
+        name: "scaled".into(),
+        width: 200,
+        height: 150,
+        textures,
+        background: Background::Transparent,
+        meshes,
+    }
+}
+
+/// The textures of [`layered_grids`] (64² and 50x70) and its background.
+pub fn layered_setup() -> (Vec<Image>, Background) {
+    (
+        vec![
+            pattern_texture(64, 64, true),
+            pattern_texture(50, 70, false),
+        ],
+        Background::Color([20, 40, 60, 255]),
+    )
 }
