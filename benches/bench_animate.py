@@ -23,6 +23,7 @@ targets the guard kept (inflated / flat / rest triangle), the area ratio against
 
 from __future__ import annotations
 
+import os
 import sys
 import tempfile
 import time
@@ -153,15 +154,24 @@ def _pipeline_rows(anim, suffix: str, reps: int, tmp: Path) -> None:
     def med(key: str, k: int) -> float:
         return statistics.median(t[k] for t in times[key]) / n
 
+    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
     for form in alone:
         ratios = [p[0] / e[0] for p, e in zip(times["pipe"], times[form], strict=True)]
+        # The best the pipeline could do with the CPU it spends: all cores busy all the time
+        # (and never faster than the encoder alone).
+        bound = max(med("pipe", 1) / (cores or 1), med(form, 0)) / med(form, 0)
+        # What 1.5x leaves the rest (deformation, drawing, hand-offs) on these cores, at most.
+        rest = med("pipe", 1) - med(form, 1)
+        budget = 1.5 * med(form, 0) * (cores or 1) - med(form, 1)
         # CPU time (all threads) too: on a busy machine the wall-clock ratio measures the
         # other load as much as the pipeline.
         print(
             f"pipeline {kind:>10} {w}x{h}, {n} frames x {reps}: {1 / med('pipe', 0):6.1f} "
             f"frames/s; encoding the {form} frames alone {1 / med(form, 0):6.1f} frames/s -> "
             f"{statistics.median(ratios):4.2f}x ({min(ratios):.2f}-{max(ratios):.2f}; CPU "
-            f"{1e3 * med('pipe', 1):.2f} vs {1e3 * med(form, 1):.2f} ms a frame)"
+            f"{1e3 * med('pipe', 1):.2f} vs {1e3 * med(form, 1):.2f} ms a frame; that CPU on "
+            f"{cores} cores allows no better than {bound:4.2f}x; the rest takes "
+            f"{1e3 * rest:.2f} ms of CPU a frame, 1.5x would leave it {1e3 * budget:.2f})"
         )
 
 
