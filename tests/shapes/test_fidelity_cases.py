@@ -142,3 +142,91 @@ def test_a_fit_that_folds_is_refused_with_a_clear_error():
     assert flipped_triangles(d, tmpl.mesh.triangles).size
     with pytest.raises(GeometryError, match=r"template 'side': fitted to the joints, \d+ tri"):
         snap_shape(tmpl, d, joints, sil)
+
+
+class _Camera:
+    """What :func:`~charanim.shapes.fit.toe_offsets` uses of a camera fit: ``project``."""
+
+    def __init__(self, P):
+        self.P = P
+
+    def project(self, X):
+        from charanim.camera import project
+
+        return project(self.P, X)
+
+
+def test_toes_point_where_the_figure_faces():
+    from shape_pictures import camera_matrix
+
+    from charanim.shapes.fit import TOE_REACH, toe_offsets
+
+    # A figure facing +Z, its left at +X and up +Y (as CMU's clips stand): the toes are
+    # TOE_REACH of the leg (0.45 + 0.45) in front of the ankles, whichever way it is seen.
+    pose = np.zeros((len(JOINTS), 3))
+    for side, x in (("l", 0.1), ("r", -0.1)):
+        pose[INDEX[f"{side}_hip"]] = (x, 0.95, 0.0)
+        pose[INDEX[f"{side}_knee"]] = (x, 0.5, 0.0)
+        pose[INDEX[f"{side}_ankle"]] = (x, 0.05, 0.0)
+    pose[INDEX["pelvis"]] = (0.0, 0.95, 0.0)
+    pose[INDEX["neck"]] = (0.0, 1.5, 0.0)
+    for yaw in (0.0, 45.0, 90.0, 180.0):
+        cam = _Camera(camera_matrix(yaw)[3])
+        toes = toe_offsets(cam, pose)
+        for side in ("l", "r"):
+            ankle = pose[INDEX[f"{side}_ankle"]]
+            toe = ankle + np.array([0.0, 0.0, TOE_REACH * 0.9])
+            want = cam.project(toe) - cam.project(ankle)
+            np.testing.assert_allclose(toes[f"{side}_ankle"], want, atol=1e-9)
+    # Seen from its left side (the camera on +X, looking towards -X, +Z on the picture's
+    # left) the toes point left and stay level.
+    side = toe_offsets(_Camera(camera_matrix(90.0)[3]), pose)["l_ankle"]
+    assert side[0] < -20 and abs(side[1]) < 0.2 * abs(side[0])
+
+
+#: Feet seen from the side point forward, away from the shin's line: the template's outline
+#: takes them in (``toes`` of build_template). Measured when written, the share of the start
+#: frame's true silhouette that is feet and not covered by T' (and T''s IoU with the mask):
+#: the wave from the side 1.2 % (0.949), without the toes 9.5 % (0.872); the walk at 45°
+#: 0.6 % (0.946), without 4.7 % (0.908).
+FEET_CASES = {
+    "wave_side": _case("wave_hello_fair", yaw_deg=90.0),
+    "walk_45": _case("walk_cmu131_01", yaw_deg=45.0),
+}
+FEET_MISSED = 0.025
+
+
+@pytest.mark.parametrize("name", list(FEET_CASES))
+def test_feet_seen_from_the_side_are_in_the_shape(name):
+    from charanim.fidelity.metrics import missed_by_group
+
+    case = FEET_CASES[name]
+    motion, scene, joints = _scene(case)
+    w, h = case.view.size
+    placed = Joints2D(
+        w, h, {n: (float(x), float(y)) for n, (x, y) in zip(JOINTS, joints, strict=True)}
+    )
+    fit = fit_camera(placed, motion, (w, h))
+    pose = np.asarray(motion.positions[fit.start_frame], dtype=np.float64)
+    shape = fit_shape(
+        scene.picture, complete_joints(placed, fit.reprojected), fit, pose, mask=scene.mask
+    )
+    assert shape.template != "front"
+    cover = rasterize_triangles(shape.rest_vertices, shape.triangles, scene.mask.shape)
+    missed = missed_by_group(cover[None], scene.labels[:1], scene.part_names)
+    assert missed["feet"][0] < FEET_MISSED, missed["feet"]
+
+
+def test_toes_the_silhouette_lacks_are_left_out():
+    from charanim.shapes.fit import supported_toes
+
+    joints = np.zeros((len(JOINTS), 2))
+    joints[INDEX["l_ankle"]] = (50.0, 50.0)
+    joints[INDEX["r_ankle"]] = (50.0, 80.0)
+    sil = np.zeros((100, 100), np.float32)
+    sil[45:55, 40:90] = 1.0  # a foot in front (+x) of the left ankle only
+    toes = {"l_ankle": np.array([30.0, 0.0]), "r_ankle": np.array([30.0, 0.0])}
+    kept = supported_toes(toes, joints, sil)
+    assert list(kept) == ["l_ankle"]
+    np.testing.assert_array_equal(kept["l_ankle"], toes["l_ankle"])
+    assert supported_toes({"l_ankle": np.array([-30.0, 0.0])}, joints, sil) == {}

@@ -179,3 +179,22 @@ def test_boundary_loop_of_a_square():
     loop = boundary_loop(t, len(v))
     assert sorted(loop.tolist()) == [0, 1, 2, 3]
     assert np.roll(loop, -int(np.argmax(loop == 0))).tolist() == [0, 1, 2, 3]
+
+
+@pytest.mark.parametrize("name", ["half", "side"])
+def test_toes_add_a_foot_towards_them(name):
+    sk = skeleton(VIEWS[name])
+    h = float(np.ptp(sk[:, 1]))
+    toes = {"l_ankle": np.array([-0.12 * h, 0.0]), "r_ankle": np.array([-0.12 * h, 0.0])}
+    tips = np.round(np.stack([sk[INDEX[k]] + 0.85 * v for k, v in toes.items()])).astype(int)
+
+    def covers(t) -> np.ndarray:
+        cover = rasterize_triangles(t.mesh.vertices, t.mesh.triangles, (700, 700))
+        return cover[tips[:, 1], tips[:, 0]]
+
+    plain, footed = build_template(name, sk), build_template(name, sk, toes=toes)
+    assert not covers(plain).any()
+    assert covers(footed).all()
+    # The rest of the template is the same: the same layers, joints still vertices.
+    assert footed.mesh.layer_names == plain.mesh.layer_names
+    np.testing.assert_allclose(footed.mesh.vertices[footed.joint_vertex], footed.skeleton)

@@ -933,7 +933,60 @@ def unfold(vertices: F64, triangles: I64, handles: I64, rest: F64, rounds: int =
     return v
 
 
-def _build_and_fit(choice, candidates, joints, widths=None) -> tuple[Template, F64, str]:
+#: The toe tip's distance in front of the ankle, as a fraction of the leg (hip to ankle):
+#: a foot is ~0.15 of the stature and the leg ~0.47, the ankle a quarter of the way from
+#: the heel.
+TOE_REACH = 0.24
+
+
+def toe_offsets(fit: CameraFit, start_pose: ArrayLike) -> dict[str, F64]:
+    """Where each toe tip lies from its ankle in the picture, pixels: ``{"l_ankle": (2,),
+    "r_ankle": (2,)}`` (see ``toes`` of :func:`~charanim.shapes.templates.build_template`).
+
+    The skeleton has no toes: the foot is taken to point straight forward from the ankle,
+    along ``(left hip - right hip) x (neck - pelvis)`` of the 3D start pose, :data:`TOE_REACH`
+    of the leg long, and both ends are projected with the fitted camera.
+    """
+    X = np.asarray(start_pose, dtype=np.float64)
+    j = {n: X[INDEX[n]] for n in ("l_hip", "r_hip", "neck", "pelvis")}
+    forward = np.cross(j["l_hip"] - j["r_hip"], j["neck"] - j["pelvis"])
+    forward = forward / max(float(np.linalg.norm(forward)), 1e-12)
+    out = {}
+    for side in ("l", "r"):
+        hip, knee, ankle = (X[INDEX[f"{side}_{n}"]] for n in ("hip", "knee", "ankle"))
+        leg = float(np.linalg.norm(knee - hip) + np.linalg.norm(ankle - knee))
+        ends = fit.project(np.stack([ankle, ankle + TOE_REACH * leg * forward]))
+        out[f"{side}_ankle"] = ends[1] - ends[0]
+    return out
+
+
+#: A toe is kept where at least this share of its foot's axis lies on the silhouette.
+TOE_SUPPORT = 0.7
+
+
+def supported_toes(toes: dict[str, F64], joints: F64, silhouette: ArrayLike) -> dict[str, F64]:
+    """The toes of :func:`toe_offsets` that the silhouette bears out.
+
+    A foot's axis from a quarter to two thirds of the way to the toe tip (16 samples; the
+    tip itself lies lower than the ankle and may miss) must lie on the silhouette (> 0.5)
+    for at least :data:`TOE_SUPPORT` of its samples, else the toe is left out and that foot
+    is the plain disc beyond the ankle (a raised or turned foot, a wrong start pose).
+    """
+    sil = np.asarray(silhouette)
+    h, w = sil.shape[:2]
+    out = {}
+    for name, offset in toes.items():
+        pts = joints[INDEX[name]] + np.linspace(0.25, 2 / 3, 16)[:, None] * offset
+        xy = np.round(pts).astype(np.int64)
+        ok = (xy[:, 0] >= 0) & (xy[:, 0] < w) & (xy[:, 1] >= 0) & (xy[:, 1] < h)
+        on = np.zeros(len(pts), dtype=bool)
+        on[ok] = sil[xy[ok, 1], xy[ok, 0]] > 0.5
+        if on.mean() >= TOE_SUPPORT:
+            out[name] = offset
+    return out
+
+
+def _build_and_fit(choice, candidates, joints, widths=None, toes=None) -> tuple[Template, F64, str]:
     """The first candidate skeleton whose template fits the joints without folding."""
     best = None
     last_error: Exception | None = None
@@ -946,7 +999,7 @@ def _build_and_fit(choice, candidates, joints, widths=None) -> tuple[Template, F
     for label, skeleton in candidates:
         try:
             tmpl = build_template(
-                choice.template, skeleton, foremost=choice.foremost, widths=widths
+                choice.template, skeleton, foremost=choice.foremost, widths=widths, toes=toes
             )
             fitted = fit_template(tmpl, joints)
         except (GeometryError, NumericalError) as exc:
@@ -1036,7 +1089,14 @@ def fit_shape(
     r_min = min(radii["forearm"], radii["upper_arm"], radii["shin"], radii["thigh"])
     j2 = uncross_bones(j2, layer_bones(choice.template, choice.foremost), r_min)
     candidates = [("start_pose", fit.project(X)), ("joints", j2)]
-    tmpl, fitted, built_on = _build_and_fit(choice, candidates, j2, widths)
+    # From the side or half-profile the feet point forward, away from the shins' line.
+    # (Where the silhouette has them: without one yet, after the segmentation.)
+    toes = toe_offsets(fit, X) if choice.template != "front" else None
+    if toes is not None and sil is not None:
+        toes = supported_toes(toes, j2, sil)
+    tmpl, fitted, built_on = _build_and_fit(
+        choice, candidates, j2, widths, None if sil is None else toes
+    )
     mesh = tmpl.mesh
     seeds = _bones_mask(j2, (hgt, wid), max(1, round(0.01 * h)))
     if sil is None:
@@ -1049,7 +1109,10 @@ def fit_shape(
             sil_b = inside
         sil = sil_b.astype(np.float32)
         # Rebuild the template with the proportions of the segmented character.
-        tmpl, fitted, built_on = _build_and_fit(choice, candidates, j2, measure_widths(sil, j2))
+        toes = None if toes is None else supported_toes(toes, j2, sil)
+        tmpl, fitted, built_on = _build_and_fit(
+            choice, candidates, j2, measure_widths(sil, j2), toes
+        )
         mesh = tmpl.mesh
     else:
         cleaned = clean_silhouette(sil, seeds)

@@ -86,6 +86,10 @@ PART_RADIUS: Final[dict[str, float]] = {
     "foot": 0.045,
 }
 
+#: A foot seen from the side or half-profile (see ``toes`` of :func:`build_template`): a
+#: capsule from the ankle towards the toe tip, this fraction of ``foot``'s radius thick.
+FOOT_THICKNESS: Final[float] = 0.8
+
 #: Layer names and bones per template, front to back; ``{s}`` is the side nearer the
 #: camera (``l`` or ``r``), ``{b}`` the other one. The near shoulder and hip bones belong to
 #: the body, the far ones to the back limbs (in a side view both hips project onto the
@@ -363,8 +367,15 @@ def _capsule_mask(img: NDArray[np.uint8], a: F64, b: F64, r: float) -> None:
         cv2.circle(img, (int(p[0]), int(p[1])), max(1, round(r * 16)), 255, -1, cv2.LINE_8, 4)
 
 
-def _layer_outline(skeleton: F64, bones: list[int], radii: dict[str, float], spacing: float) -> F64:
-    """The traced, resampled outline ``(N, 2)`` of the union of a layer's parts."""
+def _layer_outline(
+    skeleton: F64,
+    bones: list[int],
+    radii: dict[str, float],
+    spacing: float,
+    toes: dict[str, F64] | None = None,
+) -> F64:
+    """The traced, resampled outline ``(N, 2)`` of the union of a layer's parts; ``toes``
+    (see :func:`build_template`) adds a foot from each ankle it names."""
     h = figure_height(skeleton)
     scale = _RASTER / h
     pad = 0.3 * h
@@ -413,6 +424,10 @@ def _layer_outline(skeleton: F64, bones: list[int], radii: dict[str, float], spa
             d = e - a
             d = d / max(float(np.linalg.norm(d)), 1e-9)
             _capsule_mask(img, e, e + d * radii[part] * scale, radii[part] * scale)
+            toe = None if toes is None else toes.get(c)
+            if toe is not None and part == "foot":
+                r = FOOT_THICKNESS * radii["foot"] * scale
+                _capsule_mask(img, e, e + np.asarray(toe, np.float64) * scale, r)
     contours, _ = cv2.findContours(img, cv2.RETR_EXTERNAL, cv2.CHAIN_APPROX_NONE)
     if not contours:
         raise GeometryError("template layer is empty (the skeleton is degenerate)")
@@ -568,6 +583,7 @@ def build_template(
     spacing: float | None = None,
     bone_spacing: float | None = None,
     widths: dict[str, float] | None = None,
+    toes: dict[str, F64] | None = None,
 ) -> Template:
     """Build the shape template ``name`` around a 2D skeleton (paper §6, Fig. 3).
 
@@ -590,6 +606,12 @@ def build_template(
         Spacing of the extra constraint vertices along bones (default 1.2 forearm radii).
     widths : dict of str to float, optional
         Part radii as fractions of the figure height (see :func:`part_radii`).
+    toes : dict of str to (2,) float array, optional
+        ``{"l_ankle": offset, "r_ankle": offset}``: where each toe tip lies from its ankle,
+        in pixels (see :func:`charanim.shapes.fit.toe_offsets`). The 16-joint skeleton has
+        no toe, so without it a foot is a disc just beyond the ankle, which covers a foot
+        seen from the front; from the side a foot points forward, and the outline takes a
+        capsule from the ankle to the toe as well.
 
     Returns
     -------
@@ -651,7 +673,7 @@ def build_template(
     for li, (lname, bones) in enumerate(layers):
         # A layer-specific sub-pixel shift: outlines traced on one raster would otherwise
         # share corners by accident (only the stitch points are meant to be shared).
-        outline = _layer_outline(sk, bones, radii, spacing) + 1e-3 * (li + 1)
+        outline = _layer_outline(sk, bones, radii, spacing, toes) + 1e-3 * (li + 1)
         outline = densify_ring(outline, _OUTLINE_STEP * spacing)
         joints = sorted({INDEX[BONES[b][0]] for b in bones} | {INDEX[BONES[b][1]] for b in bones})
         mine = np.flatnonzero(np.isin(bv_bone_a, bones))
