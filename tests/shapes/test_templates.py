@@ -198,3 +198,6 @@ def test_toes_add_a_foot_towards_them(name):
     # The rest of the template is the same: the same layers, joints still vertices.
     assert footed.mesh.layer_names == plain.mesh.layer_names
     np.testing.assert_allclose(footed.mesh.vertices[footed.joint_vertex], footed.skeleton)
+    for bad in ({"l_ankle": np.array([np.nan, 0.0])}, {"l_knee": np.zeros(2)}, {"r_ankle": 3.0}):
+        with pytest.raises(InputError, match="toes"):
+            build_template(name, sk, toes=bad)

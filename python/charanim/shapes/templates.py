@@ -620,7 +620,8 @@ def build_template(
     Raises
     ------
     InputError
-        Unknown template or side, a skeleton not of shape (16, 2) or not finite.
+        Unknown template or side, a skeleton not of shape (16, 2) or not finite, toes that
+        are not finite offsets of the ankles.
     GeometryError
         Bones of one layer cross, or the parts cannot be triangulated.
     """
@@ -628,6 +629,13 @@ def build_template(
     sk = np.asarray(skeleton, dtype=np.float64)
     if sk.shape != (len(JOINTS), 2) or not np.isfinite(sk).all():
         raise InputError(f"skeleton must be a finite ({len(JOINTS)}, 2) array, got {sk.shape}")
+    if toes is not None:
+        toes = {k: np.asarray(v, dtype=np.float64) for k, v in toes.items()}
+        bad = [k for k, v in toes.items() if k not in ("l_ankle", "r_ankle") or v.shape != (2,)]
+        if bad or not all(np.isfinite(v).all() for v in toes.values()):
+            raise InputError(
+                f"toes must map 'l_ankle' and 'r_ankle' to finite (2,) offsets, got {toes!r}"
+            )
     radii = part_radii(sk, widths)
     r_min = min(radii["forearm"], radii["upper_arm"], radii["shin"], radii["thigh"])
     sk = uncross_bones(regularise(sk, 0.4 * r_min), layers, r_min)
