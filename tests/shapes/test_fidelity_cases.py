@@ -61,9 +61,9 @@ def _scene(case: Case):
     return motion, scene, joints
 
 
-@pytest.fixture(scope="module", params=list(CASES), ids=list(CASES))
-def fitted(request):
-    case, template = CASES[request.param]
+def _fit(case: Case):
+    """The case's scene, its joints and the shape ``fit_shape`` makes of them (the camera
+    fitted as ``charanim prepare`` fits it)."""
     motion, scene, joints = _scene(case)
     w, h = case.view.size
     placed = Joints2D(
@@ -72,7 +72,13 @@ def fitted(request):
     fit = fit_camera(placed, motion, (w, h))
     pose = np.asarray(motion.positions[fit.start_frame], dtype=np.float64)
     full = complete_joints(placed, fit.reprojected)
-    shape = fit_shape(scene.picture, full, fit, pose, mask=scene.mask)
+    return scene, joints, fit_shape(scene.picture, full, fit, pose, mask=scene.mask)
+
+
+@pytest.fixture(scope="module", params=list(CASES), ids=list(CASES))
+def fitted(request):
+    case, template = CASES[request.param]
+    scene, joints, shape = _fit(case)
     return template, scene, joints, shape
 
 
@@ -200,17 +206,7 @@ FEET_MISSED = 0.025
 def test_feet_seen_from_the_side_are_in_the_shape(name):
     from charanim.fidelity.metrics import missed_by_group
 
-    case = FEET_CASES[name]
-    motion, scene, joints = _scene(case)
-    w, h = case.view.size
-    placed = Joints2D(
-        w, h, {n: (float(x), float(y)) for n, (x, y) in zip(JOINTS, joints, strict=True)}
-    )
-    fit = fit_camera(placed, motion, (w, h))
-    pose = np.asarray(motion.positions[fit.start_frame], dtype=np.float64)
-    shape = fit_shape(
-        scene.picture, complete_joints(placed, fit.reprojected), fit, pose, mask=scene.mask
-    )
+    scene, _, shape = _fit(FEET_CASES[name])
     assert shape.template != "front"
     cover = rasterize_triangles(shape.rest_vertices, shape.triangles, scene.mask.shape)
     missed = missed_by_group(cover[None], scene.labels[:1], scene.part_names)
