@@ -154,15 +154,16 @@ def _pipeline_rows(anim, suffix: str, reps: int, tmp: Path) -> None:
     def med(key: str, k: int) -> float:
         return statistics.median(t[k] for t in times[key]) / n
 
-    cores = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count()
+    affinity = getattr(os, "sched_getaffinity", None)
+    cores = len(affinity(0)) if affinity else os.cpu_count() or 1
     for form in alone:
         ratios = [p[0] / e[0] for p, e in zip(times["pipe"], times[form], strict=True)]
         # The best the pipeline could do with the CPU it spends: all cores busy all the time
         # (and never faster than the encoder alone).
-        bound = max(med("pipe", 1) / (cores or 1), med(form, 0)) / med(form, 0)
+        bound = max(med("pipe", 1) / cores, med(form, 0)) / med(form, 0)
         # What 1.5x leaves the rest (deformation, drawing, hand-offs) on these cores, at most.
         rest = med("pipe", 1) - med(form, 1)
-        budget = 1.5 * med(form, 0) * (cores or 1) - med(form, 1)
+        budget = 1.5 * med(form, 0) * cores - med(form, 1)
         # CPU time (all threads) too: on a busy machine the wall-clock ratio measures the
         # other load as much as the pipeline.
         print(
