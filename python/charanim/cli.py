@@ -13,42 +13,11 @@ import dataclasses
 import json
 import sys
 from collections.abc import Sequence
-from pathlib import Path
 
 from charanim import data
 from charanim.errors import CharanimError, InputError
+from charanim.inputs import joints_path, motion_path, picture_path
 from charanim.skeleton import ALL_JOINTS
-
-
-def _picture_arg(value: str) -> Path:
-    p = Path(value)
-    if p.exists() or value not in data.characters():
-        return p
-    return data.character_picture(value)
-
-
-def _motion_arg(value: str) -> Path:
-    p = Path(value)
-    if p.exists() or value.removesuffix(".bvh") not in data.motions():
-        return p
-    return data.motion_path(value)
-
-
-def _joints_for(picture_arg: str, joints: str | None) -> Path:
-    if joints is not None:
-        return Path(joints)
-    if picture_arg in data.characters() and not Path(picture_arg).exists():
-        return data.character_joints(picture_arg)
-    picture = Path(picture_arg)
-    candidates = [picture.with_suffix(".joints.json"), picture.parent / "joints.json"]
-    for guess in candidates:
-        if guess.is_file():
-            return guess
-    raise InputError(
-        f"no joints given for {picture_arg}: pass --joints FILE (charanim.joints/1 JSON, an "
-        "AnimatedDrawings char_cfg.yaml or COCO keypoints), or put them in "
-        f"{candidates[0].name} or joints.json beside the picture"
-    )
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
@@ -57,9 +26,9 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     from charanim.joints import read_joints
     from charanim.motion import load_motion
 
-    picture = _picture_arg(args.picture)
+    picture = picture_path(args.picture)
     width, height = image_size(picture)
-    joints = read_joints(_joints_for(args.picture, args.joints))
+    joints = read_joints(joints_path(args.picture, args.joints))
     if (joints.width, joints.height) != (width, height):
         raise InputError(
             f"the joints were placed on a {joints.width}x{joints.height} picture but {picture} "
@@ -70,7 +39,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         if unknown:
             raise InputError(f"--inactive: unknown joint(s) {', '.join(unknown)}")
         joints = dataclasses.replace(joints, inactive=joints.inactive | frozenset(args.inactive))
-    motion = load_motion(_motion_arg(args.motion), up_axis=args.up_axis, mapping=args.mapping)
+    motion = load_motion(motion_path(args.motion), up_axis=args.up_axis, mapping=args.mapping)
     fit = fit_camera(
         joints,
         motion,

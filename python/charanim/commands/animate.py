@@ -42,11 +42,11 @@ def _is_frame_folder(path: str) -> bool:
 
 
 def _load_motion(args: argparse.Namespace) -> Any:
-    from charanim.cli import _motion_arg
+    from charanim.inputs import motion_path
     from charanim.motion import load_motion
 
     return load_motion(
-        _motion_arg(args.motion),
+        motion_path(args.motion),
         up_axis=getattr(args, "up_axis", None),
         mapping=getattr(args, "mapping", None),
     )
@@ -73,7 +73,7 @@ def _show_progress(quiet: bool) -> bool:
 def _character(args: argparse.Namespace, motion: Any) -> Any:
     """A saved character folder, an AnimatedDrawings folder, or a picture (+ joints)."""
     from charanim.character import is_character_folder, load_character
-    from charanim.cli import _joints_for, _picture_arg
+    from charanim.inputs import joints_path, picture_path
 
     arg = args.character
     path = Path(arg)
@@ -93,7 +93,7 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
             f"{arg} is a folder but neither a saved character (manifest.json) nor an "
             "AnimatedDrawings folder (texture.png, mask.png, char_cfg.yaml)"
         )
-    picture = _picture_arg(arg)
+    picture = picture_path(arg)
     if not picture.is_file():
         raise InputError(f"no character or picture at {arg}")
     from charanim.joints import read_joints
@@ -102,7 +102,7 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
     if mask is None and arg in data.characters() and not path.exists():
         guess = data.character_dir(arg) / "mask.png"
         mask = guess if guess.is_file() else None
-    joints = read_joints(_joints_for(arg, args.joints))
+    joints = read_joints(joints_path(arg, args.joints))
     return _prepare(picture, joints, motion, mask, args.quiet)
 
 

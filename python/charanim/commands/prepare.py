@@ -63,8 +63,8 @@ def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> Prepar
     """
     from charanim import data
     from charanim.adimport import is_ad_folder, read_ad_folder
-    from charanim.cli import _joints_for, _picture_arg
     from charanim.image import image_size
+    from charanim.inputs import joints_path, picture_path
     from charanim.joints import read_joints
 
     path = Path(picture)
@@ -82,11 +82,11 @@ def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> Prepar
             mask=ad.mask if mask is None else Path(mask),
             source="animated-drawings",
         )
-    picture_path = _picture_arg(picture)
+    picture_path = picture_path(picture)
     image_size(picture_path)  # a missing or broken picture is reported before the joints
     return PrepareInputs(
         picture=picture_path,
-        joints=read_joints(_joints_for(picture, joints)),
+        joints=read_joints(joints_path(picture, joints)),
         mask=None if mask is None else Path(mask),
         source="bundled" if picture_path != path else "picture",
     )
@@ -95,13 +95,13 @@ def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> Prepar
 def run(args: argparse.Namespace) -> int:
     """Carry out ``charanim prepare`` (see the module's docstring); returns the exit status."""
     from charanim.character import check_save_target, save_character
-    from charanim.cli import _motion_arg
+    from charanim.inputs import motion_path
     from charanim.motion import load_motion
     from charanim.prepare import prepare_character
 
     inputs = resolve_inputs(args.picture, args.joints, args.mask)
     check_save_target(args.output, overwrite=args.overwrite)
-    motion = load_motion(_motion_arg(args.motion))
+    motion = load_motion(motion_path(args.motion))
     # The pipeline's warnings (a camera fit that did not converge, swapped sides) read as
     # the command's own.
     handler = logging.StreamHandler(sys.stderr)
@@ -199,9 +199,3 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
 
 
 __all__ = ["PrepareInputs", "add_parser", "resolve_inputs", "run", "summary", "timings_table"]
-
-
-if __name__ == "__main__":  # pragma: no cover
-    from charanim.cli import main
-
-    sys.exit(main(["prepare", *sys.argv[1:]]))

@@ -555,9 +555,9 @@ def open_session(
     InputError
         A missing picture, clip or mask, or an unusable joints path.
     """
-    from charanim.cli import _picture_arg
+    from charanim.inputs import picture_path
 
-    picture = _picture_arg(picture_arg)
+    picture = picture_path(picture_arg)
     if not picture.is_file():
         raise InputError(f"{picture_arg}: no such picture (nor a bundled character's name)")
     paths = resolve_joints_paths(picture_arg, picture, joints, cwd)

@@ -1,0 +1,57 @@
+"""What the user names on the command line or in a script, resolved to files.
+
+Every file argument of charanim also takes the name of a bundled clip or character
+(``charanim data`` lists them), so ``charanim fit ad_char1 --motion zombie_walk_fair`` works
+anywhere. The CLI commands, the editor and the Python API resolve their inputs here, below
+all of them, so that none imports another to share these rules.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+from charanim import data
+from charanim.errors import InputError
+
+__all__ = ["joints_path", "motion_path", "picture_path"]
+
+
+def picture_path(value: str | Path) -> Path:
+    """A picture's path, or the picture of the bundled character named ``value``."""
+    p = Path(value)
+    if p.exists() or str(value) not in data.characters():
+        return p
+    return data.character_picture(str(value))
+
+
+def motion_path(value: str | Path) -> Path:
+    """A BVH clip's path, or the bundled clip named ``value`` (with or without ``.bvh``)."""
+    p = Path(value)
+    if p.exists() or str(value).removesuffix(".bvh") not in data.motions():
+        return p
+    return data.motion_path(str(value))
+
+
+def joints_path(picture_arg: str | Path, joints: str | Path | None) -> Path:
+    """The joints file of a picture: ``joints`` when given, else the bundled character's, else
+    ``NAME.joints.json`` or ``joints.json`` beside the picture.
+
+    Raises
+    ------
+    InputError
+        When none is given and none is found.
+    """
+    if joints is not None:
+        return Path(joints)
+    if str(picture_arg) in data.characters() and not Path(picture_arg).exists():
+        return data.character_joints(str(picture_arg))
+    picture = Path(picture_arg)
+    candidates = [picture.with_suffix(".joints.json"), picture.parent / "joints.json"]
+    for guess in candidates:
+        if guess.is_file():
+            return guess
+    raise InputError(
+        f"no joints given for {picture_arg}: pass --joints FILE (charanim.joints/1 JSON, an "
+        "AnimatedDrawings char_cfg.yaml or COCO keypoints), or put them in "
+        f"{candidates[0].name} or joints.json beside the picture"
+    )
