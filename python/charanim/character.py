@@ -29,7 +29,10 @@ character re-animates in seconds.
 
 from __future__ import annotations
 
+import contextlib
+import functools
 import json
+import logging
 import math
 import os
 import re
@@ -43,7 +46,7 @@ from typing import Any, Final
 
 import numpy as np
 
-from charanim._fs import swap_in_folder
+from charanim._fs import swap_in_folder, sweep_partials
 from charanim.errors import InputError
 from charanim.skeleton import BONES, JOINTS
 
@@ -65,6 +68,8 @@ MAX_MESH_BYTES: Final[int] = 1 << 30
 
 #: Tolerance on the rows of ``vertex_bone_weights`` summing to 1.
 WEIGHT_TOLERANCE: Final[float] = 1e-6
+
+_log = logging.getLogger(__name__)
 
 _J = len(JOINTS)
 _B = len(BONES)
@@ -478,6 +483,38 @@ def _check_scalars(
 # -- the folder ----------------------------------------------------------------------------
 
 
+#: Names a saved character's files may have: what :func:`save_character` writes.
+OWN_NAMES: Final = re.compile(r"manifest\.json|mesh\.npz|background\.png|layer_[0-9]+\.png")
+
+
+def character_files(folder: str | os.PathLike[str]) -> list[Path]:
+    """The files a saved character is made of: ``manifest.json`` and the files it names
+    (or, when it cannot be read, every file whose name :func:`save_character` writes).
+
+    Nothing is validated (:func:`load_character` does that); this is what a run reading
+    the character must not write over, and what replacing it may remove.
+
+    Returns
+    -------
+    list of Path
+        Existing files directly inside ``folder``.
+    """
+    folder = Path(folder)
+    names = {MANIFEST}
+    try:
+        with open(folder / MANIFEST, encoding="utf-8") as f:
+            doc = json.loads(f.read(MAX_MANIFEST_BYTES + 1))
+        named = [doc.get("mesh"), doc.get("background")]
+        named += [layer.get("texture") for layer in doc.get("layers", [])]
+        names.update(n for n in named if isinstance(n, str) and n and "/" not in n)
+        names.discard(".")
+        names.discard("..")
+    except (OSError, UnicodeDecodeError, ValueError, AttributeError, TypeError):
+        with contextlib.suppress(OSError):
+            names.update(e.name for e in os.scandir(folder) if OWN_NAMES.fullmatch(e.name))
+    return sorted(folder / n for n in names if (folder / n).is_file())
+
+
 def is_character_folder(folder: str | os.PathLike[str]) -> bool:
     """Whether ``folder`` holds a charanim character (a ``manifest.json`` whose ``format``
     starts with ``charanim.character/``); nothing else is checked."""
@@ -530,7 +567,9 @@ def save_character(
     folder : path-like
         The character folder to create. Its parent must exist.
     overwrite : bool
-        Replace a character already saved at ``folder``. An empty folder is always
+        Replace a character already saved at ``folder``. Only the old character's own
+        files (:func:`character_files`) are replaced: anything else the folder holds (the
+        user's notes, renders) is kept, moved into the new folder. An empty folder is always
         replaced; anything else that is not a charanim character folder never is.
 
     Returns
@@ -550,13 +589,17 @@ def save_character(
     folder = Path(folder)
     existing, old_is_character = _check_target(folder, overwrite)
     parent = folder.absolute().parent
-    tmp = Path(tempfile.mkdtemp(dir=parent, prefix=f".{folder.name}.", suffix=".tmp"))
+    sweep_partials(parent / folder.name)  # what a killed save to this folder left behind
+    tmp = Path(
+        tempfile.mkdtemp(dir=parent, prefix=f".{folder.name}.partial-{os.getpid()}.", suffix=".tmp")
+    )
     try:
         os.chmod(tmp, 0o755)
         _write_folder(c, tmp)
-        if existing:
-            # Only a character folder is removed whole; anything else must be empty.
-            swap_in_folder(tmp, folder, shutil.rmtree if old_is_character else Path.rmdir)
+        if existing and old_is_character:
+            swap_in_folder(tmp, folder, functools.partial(_discard_character, new=folder))
+        elif existing:
+            swap_in_folder(tmp, folder, Path.rmdir)  # an empty folder
         else:
             os.rename(tmp, folder)
     except BaseException:
@@ -594,12 +637,54 @@ def _check_target(folder: Path, overwrite: bool) -> tuple[bool, bool]:
                 f"{folder}: a character is already saved there (pass overwrite=True, or "
                 "--overwrite, to replace it)"
             )
+        if old_is_character:
+            _check_kept_files(folder)
         if not old_is_character and any(folder.iterdir()):
             raise InputError(
                 f"{folder}: exists and is not a charanim character folder; refusing to "
                 "replace it (choose another output folder)"
             )
     return existing, old_is_character
+
+
+def _kept_files(folder: Path) -> list[Path]:
+    """What a character folder holds beside the character's own files."""
+    own = {p.name for p in character_files(folder)}
+    return sorted(p for p in folder.iterdir() if p.name not in own)
+
+
+def _check_kept_files(folder: Path) -> None:
+    for path in _kept_files(folder):
+        if OWN_NAMES.fullmatch(path.name):
+            raise InputError(
+                f"{path}: the saved character does not use it, but a new one may be saved "
+                "under that name; move it out of the folder before replacing the character"
+            )
+
+
+def _discard_character(old: Path, new: Path) -> None:
+    """Move what the user kept in the old character folder into the new one, then remove
+    the old character's own files."""
+    kept = _kept_files(old)
+    for path in kept:
+        target = new / path.name
+        if target.exists() or target.is_symlink():
+            break  # cannot happen after _check_kept_files; never replace anything
+        try:
+            os.rename(path, target)
+        except OSError:
+            break
+    leftover = _kept_files(old)
+    if leftover:
+        # Nothing of the user's is removed: the old folder stays, hidden, beside the new one.
+        _log.warning(
+            "could not move %s into %s; the previous character folder is kept at %s",
+            ", ".join(p.name for p in leftover),
+            new,
+            old,
+        )
+        return
+    shutil.rmtree(old, ignore_errors=True)
 
 
 def _write_folder(c: Character, out: Path) -> None:
@@ -848,6 +933,7 @@ __all__ = [
     "MESH_FILE",
     "TEMPLATES",
     "Character",
+    "character_files",
     "check_save_target",
     "is_character_folder",
     "load_character",

@@ -39,6 +39,7 @@ from typing import IO
 
 import numpy as np
 
+from charanim._fs import partial_name, sweep_partials
 from charanim.errors import InputError
 
 #: The ``format`` string of the files :func:`export_rig` writes.
@@ -196,7 +197,8 @@ def export_rig(
         },
     }
 
-    tmp = p.with_name(f".{p.name}.partial-{os.getpid()}")
+    sweep_partials(p)  # what a killed run of this output left behind
+    tmp = partial_name(p)
     n_frames = 0
     joint_names: tuple[str, ...] = ()
     try:

@@ -33,9 +33,10 @@ Nothing half-written ever sits under the final name. Each writer writes to a hid
 temporary next to the output (``.clip.partial-<pid>.mp4``, ``.frames.partial-<pid>/``)
 and renames it into place only when :meth:`FrameWriter.close` succeeds with at least one
 frame. Any exception, ``KeyboardInterrupt`` included, removes the temporary and leaves a
-file that was already at the final name untouched. A PNG folder replaces an existing
-folder only if that folder holds nothing but charanim frames; a folder with any other
-file is refused, never emptied.
+file that was already at the final name untouched; the temporaries of a run that was
+killed outright (SIGKILL) are removed by the next writer of the same output. A PNG
+folder replaces an existing folder only if that folder holds nothing but charanim frames;
+a folder with any other file is refused, never emptied.
 
 Video is encoded in-process with PyAV, whose wheels bundle FFmpeg with libx264 and
 libvpx-vp9. Where PyAV is missing or built without the encoder, an ``ffmpeg`` executable
@@ -62,7 +63,7 @@ from typing import Any
 import numpy as np
 from PIL import GifImagePlugin, Image
 
-from charanim._fs import swap_in_folder
+from charanim._fs import swap_in_folder, sweep_partials
 from charanim._threads import ahead
 from charanim.errors import CharanimError, InputError
 from charanim.image import write_png
@@ -236,6 +237,7 @@ class _Temp:
         self.final = final
         self.folder = folder
         self.closers: list[Callable[[], object]] = []
+        sweep_partials(final)  # what a killed run of this output left behind
         stem, suffix = (final.name, "") if folder else (final.stem, final.suffix)
         for k in range(1000):
             tag = f"{os.getpid()}" if k == 0 else f"{os.getpid()}-{k}"
