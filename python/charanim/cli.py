@@ -13,6 +13,7 @@ import dataclasses
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from charanim import data
 from charanim.errors import CharanimError, InputError
@@ -28,7 +29,20 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
     picture = picture_path(args.picture)
     width, height = image_size(picture)
-    joints = read_joints(joints_path(args.picture, args.joints))
+    joints_file = joints_path(args.picture, args.joints)
+    if args.overlay:
+        from charanim._fs import Output, refuse_clashes
+
+        refuse_clashes(
+            [Output("--overlay", Path(args.overlay))],
+            [
+                ("the picture", picture),
+                ("the joints file", joints_file),
+                ("the motion", motion_path(args.motion)),
+                ("--mapping", args.mapping),
+            ],
+        )
+    joints = read_joints(joints_file)
     if (joints.width, joints.height) != (width, height):
         raise InputError(
             f"the joints were placed on a {joints.width}x{joints.height} picture but {picture} "

@@ -12,6 +12,7 @@ from typing import Any
 
 from charanim import data
 from charanim.edit import EditServer, EditSession
+from charanim.edit.server import TOKEN_HEADER
 
 
 @dataclass
@@ -42,8 +43,12 @@ class Editor:
         raw: bytes | None = None,
         headers: dict[str, str] | None = None,
     ) -> tuple[int, Any, dict[str, str]]:
-        """One request; returns ``(status, parsed JSON or bytes, headers)``."""
-        return http_request(self.port, method, path, body, raw=raw, headers=headers)
+        """One request; returns ``(status, parsed JSON or bytes, headers)``. Requests that
+        change something carry the session's token, as the page's do, unless ``headers``
+        names the token header itself."""
+        sent = {} if method in ("GET", "HEAD") else {TOKEN_HEADER: self.session.token}
+        sent.update(headers or {})
+        return http_request(self.port, method, path, body, raw=raw, headers=sent)
 
     def state(self) -> dict[str, Any]:
         status, doc, _ = self.request("GET", "/api/session")

@@ -387,12 +387,17 @@ def test_another_clip_can_be_offered(editor: Editor, tmp_path):
     state["motion"] = doc["key"]
     status, fit, _ = editor.request("POST", "/api/fit", body=state)
     assert status == 200 and fit["n_frames"] == load_motion(clip).n_frames
-    status, body, _ = editor.request("POST", "/api/motions", body={"path": str(tmp_path / "x")})
-    assert status == 422 and body["error"] == f"{tmp_path / 'x'}: no such clip file"
+    missing = tmp_path / "x.bvh"
+    status, body, _ = editor.request("POST", "/api/motions", body={"path": str(missing)})
+    assert status == 422 and body["error"] == f"{missing}: no such clip file"
     bad = tmp_path / "bad.bvh"
     bad.write_text("HIERARCHY\nnonsense\n")
     status, body, _ = editor.request("POST", "/api/motions", body={"path": str(bad)})
-    assert status == 422 and "bad.bvh" in body["error"]
+    assert status == 422
+    assert (
+        body["error"]
+        == "bad.bvh: cannot be read as a BVH clip (line 2); 'charanim fit' on it says why"
+    )
     status, body, _ = editor.request("POST", "/api/motions", body={"file": "x"})
     assert status == 400 and body["error"] == 'send {"path": "CLIP.bvh"}'
 

@@ -8,6 +8,7 @@ sheet and/or a ``charanim.rig/1`` JSON.
 from __future__ import annotations
 
 import argparse
+import contextlib
 import sys
 import time
 from pathlib import Path
@@ -106,6 +107,52 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
     return _prepare(picture, joints, motion, mask, args.quiet)
 
 
+def _inputs(args: argparse.Namespace) -> list[tuple[str, Any]]:
+    """Every file the run reads, named for a message: what no output may write over."""
+    from charanim.adimport import AD_FILES, is_ad_folder
+    from charanim.character import character_files, is_character_folder
+    from charanim.inputs import joints_path, motion_path, picture_path
+
+    found: list[tuple[str, Any]] = [("the motion", motion_path(args.motion))]
+    found.append(("--mapping", getattr(args, "mapping", None)))
+    found.append(("--mask", args.mask))
+    path = Path(args.character)
+    if path.is_dir() and is_character_folder(path):
+        found += [(f"the character's {f.name}", f) for f in character_files(path)]
+    elif path.is_dir() and is_ad_folder(path):
+        found += [(f"the character's {name}", path / name) for name in AD_FILES]
+    else:
+        found.append(("the picture", picture_path(args.character)))
+        with contextlib.suppress(InputError):  # missing joints are reported when read
+            found.append(("the joints file", joints_path(args.character, args.joints)))
+    if args.character in data.characters() and not path.exists():
+        folder = data.character_dir(args.character)
+        found += [(f"the character's {f.name}", f) for f in sorted(folder.glob("*")) if f.is_file()]
+    return found
+
+
+def _outputs(args: argparse.Namespace, anim: Any = None) -> list[Any]:
+    """What the run writes: ``-o`` (a file or a folder of frames), ``--export-rig`` and, once
+    the character is known, the rig's layer textures beside it."""
+    from charanim._fs import Output
+
+    outs = []
+    if args.output is not None:
+        outs.append(Output("-o", Path(args.output), folder=_is_frame_folder(args.output)))
+    if args.export_rig is not None:
+        rig = Path(args.export_rig)
+        outs.append(Output("--export-rig", rig))
+        if anim is not None:
+            outs += [
+                Output("--export-rig's texture", p) for p in _rig_textures(rig, anim.character)
+            ]
+    return outs
+
+
+def _rig_textures(rig: Path, character: Any) -> list[Path]:
+    return [rig.with_name(f"{rig.stem}.{k}_{n}.png") for k, n in enumerate(character.layer_names)]
+
+
 def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> Any:
     from charanim.video import write_video
 
@@ -141,8 +188,7 @@ def _export_rig(path: str, anim: Any) -> Any:
     meshes = anim.meshes()
     out = Path(path)
     textures = []
-    for k, (name, tex) in enumerate(zip(c.layer_names, c.textures, strict=True)):
-        tex_path = out.with_name(f"{out.stem}.{k}_{name}.png")
+    for tex_path, tex in zip(_rig_textures(out, c), c.textures, strict=True):
         write_png(tex_path, tex)
         textures.append(tex_path.name)
     uvs = (np.asarray(c.rest_vertices) + 0.5) / np.array([c.width, c.height], dtype=np.float64)
@@ -182,6 +228,13 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
     if args.size is not None:
         output_size(args.size, 1000, 1000)
 
+    # No output may land on a file the run reads (the picture, the clip, the character's
+    # own files) or on another output: checked before the slow steps, and again with the
+    # rig's textures once the character's layers are known, before anything is written.
+    from charanim._fs import refuse_clashes
+
+    inputs = _inputs(args)
+    refuse_clashes(_outputs(args), inputs)
     motion = _load_motion(args)
     character = character_from(args, motion)
     fps: Any = args.fps
@@ -202,6 +255,7 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         backend=args.backend,
         untangle=not getattr(args, "no_untangle", False),
     )
+    refuse_clashes(_outputs(args, anim), inputs)
     start = time.perf_counter()
     if args.export_rig:
         rig = _export_rig(args.export_rig, anim)

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import re
 import sys
 import time
 from dataclasses import dataclass
@@ -35,12 +36,15 @@ class PrepareInputs:
     mask : Path or None
     source : str
         ``"picture"``, ``"animated-drawings"`` (a character folder) or ``"bundled"``.
+    joints_file : Path or None
+        The file the joints were read from.
     """
 
     picture: Path
     joints: Any
     mask: Path | None
     source: str
+    joints_file: Path | None = None
 
 
 def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> PrepareInputs:
@@ -81,25 +85,38 @@ def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> Prepar
             joints=ad.joints if joints is None else read_joints(joints),
             mask=ad.mask if mask is None else Path(mask),
             source="animated-drawings",
+            joints_file=ad.char_cfg if joints is None else Path(joints),
         )
     picture_path = picture_path(picture)
     image_size(picture_path)  # a missing or broken picture is reported before the joints
+    joints_file = joints_path(picture, joints)
     return PrepareInputs(
         picture=picture_path,
-        joints=read_joints(joints_path(picture, joints)),
+        joints=read_joints(joints_file),
         mask=None if mask is None else Path(mask),
         source="bundled" if picture_path != path else "picture",
+        joints_file=joints_file,
     )
 
 
 def run(args: argparse.Namespace) -> int:
     """Carry out ``charanim prepare`` (see the module's docstring); returns the exit status."""
+    from charanim._fs import refuse_clashes
     from charanim.character import check_save_target, save_character
     from charanim.inputs import motion_path
     from charanim.motion import load_motion
     from charanim.prepare import prepare_character
 
     inputs = resolve_inputs(args.picture, args.joints, args.mask)
+    refuse_clashes(
+        _outputs(args),
+        [
+            ("the picture", inputs.picture),
+            ("the joints file", inputs.joints_file),
+            ("the mask", inputs.mask),
+            ("the motion", motion_path(args.motion)),
+        ],
+    )
     check_save_target(args.output, overwrite=args.overwrite)
     motion = load_motion(motion_path(args.motion))
     # The pipeline's warnings (a camera fit that did not converge, swapped sides) read as
@@ -131,6 +148,23 @@ def run(args: argparse.Namespace) -> int:
     if args.debug:
         print(f"debug pictures written to {args.debug}")
     return 0
+
+
+#: What ``--debug DIR`` writes (:func:`charanim.prepare.write_debug`).
+_DEBUG_NAMES = re.compile(
+    r"(fit|mesh|start_mesh|silhouette|coverage|background|layer_[0-9]+)\.png(\.tmp-[0-9]+)?"
+)
+
+
+def _outputs(args: argparse.Namespace) -> list[Any]:
+    """The folders ``prepare`` writes, each with the names it may replace in it."""
+    from charanim._fs import Output
+    from charanim.character import OWN_NAMES
+
+    outs = [Output("-o", Path(args.output), folder=True, names=OWN_NAMES)]
+    if args.debug:
+        outs.append(Output("--debug", Path(args.debug), folder=True, names=_DEBUG_NAMES))
+    return outs
 
 
 def summary(character: Any, output: str | Path) -> str:

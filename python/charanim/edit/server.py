@@ -18,16 +18,24 @@ the picture, and the latest preview video.
 ==========================  ======  =====================================================
 
 Requests with a body must be ``application/json`` (which also makes a browser ask before a
-foreign page can post to the server) and at most :data:`MAX_BODY` bytes. Errors come back as
-``{"error": message}`` with a 4xx status. When bound to loopback, requests naming another
-host are refused (DNS rebinding).
+foreign page can post to the server) and at most :data:`MAX_BODY` bytes, sent within
+:data:`BODY_TIMEOUT` seconds; numbers that do not fit a float, ``NaN`` and nesting too deep
+to read are refused with a message. Errors come back as ``{"error": message}`` with a 4xx
+status. When bound to loopback, requests naming another host are refused (DNS rebinding).
+
+Every request that changes something (POST, PUT) must carry the session's token
+(:data:`TOKEN_HEADER`), which the page finds in its own ``<meta name="charanim-token">``: a
+page from another site cannot read it, so it cannot save or fit through the user's browser.
+An ``Origin`` header, when a browser sends one, must moreover be this server's own.
 """
 
 from __future__ import annotations
 
 import functools
+import hmac
 import ipaddress
 import json
+import math
 import sys
 import threading
 from collections.abc import Callable
@@ -49,6 +57,17 @@ DRAIN_LIMIT: Final[int] = 4 * 1024 * 1024
 
 #: The default address: loopback only.
 DEFAULT_HOST: Final[str] = "127.0.0.1"
+
+#: Seconds a request body may take to arrive before the connection is closed.
+BODY_TIMEOUT: Final[float] = 10.0
+
+#: Seconds a connection may stay idle (between requests, or sending its headers).
+IDLE_TIMEOUT: Final[float] = 120.0
+
+#: The header that carries the session's token on requests that change something.
+TOKEN_HEADER: Final[str] = "X-Charanim-Token"
+
+_TOKEN_META: Final[bytes] = b'<meta name="charanim-token" content="">'
 
 _STATIC_TYPES: Final[dict[str, str]] = {
     ".html": "text/html; charset=utf-8",
@@ -93,6 +112,52 @@ class HTTPError(Exception):
         self.status = status
 
 
+class _ClientGone(Exception):
+    """The client closed the connection before its request was complete: nobody to answer."""
+
+
+class _BadNumber(ValueError):
+    """A number in a request body that no float holds."""
+
+
+def _finite(text: str) -> float:
+    value = float(text)
+    if not math.isfinite(value):
+        raise _BadNumber(text)
+    return value
+
+
+def _int(text: str) -> int:
+    if len(text.lstrip("-")) > 308:  # beyond any float: no coordinate or angle
+        raise _BadNumber(text)
+    return int(text)
+
+
+def _no_constant(text: str) -> float:
+    raise _BadNumber(text)
+
+
+def _parse_json(raw: bytes) -> Any:
+    """A request body's JSON; an :class:`HTTPError` (400) with a message for anything else."""
+    try:
+        return json.loads(
+            raw.decode("utf-8"), parse_float=_finite, parse_int=_int, parse_constant=_no_constant
+        )
+    except UnicodeDecodeError:
+        raise HTTPError(HTTPStatus.BAD_REQUEST, "the request body is not UTF-8") from None
+    except _BadNumber as exc:
+        shown = str(exc) if len(str(exc)) <= 24 else f"{str(exc)[:20]}..."
+        raise HTTPError(
+            HTTPStatus.BAD_REQUEST, f"the request body holds a number out of range: {shown}"
+        ) from None
+    except json.JSONDecodeError as exc:
+        raise HTTPError(
+            HTTPStatus.BAD_REQUEST, f"the request body is not valid JSON: {exc}"
+        ) from None
+    except RecursionError:
+        raise HTTPError(HTTPStatus.BAD_REQUEST, "the request body is nested too deeply") from None
+
+
 class EditServer(ThreadingHTTPServer):
     """The HTTP server of one editing session.
 
@@ -105,6 +170,10 @@ class EditServer(ThreadingHTTPServer):
         Port (0: a free one; see :attr:`url`).
     log : callable, optional
         Called with one line per request (default: quiet).
+    body_timeout : float
+        Seconds a request body may take to arrive (default :data:`BODY_TIMEOUT`).
+    idle_timeout : float
+        Seconds a connection may stay idle (default :data:`IDLE_TIMEOUT`).
     """
 
     daemon_threads = True
@@ -116,12 +185,30 @@ class EditServer(ThreadingHTTPServer):
         host: str = DEFAULT_HOST,
         port: int = 0,
         log: Callable[[str], None] | None = None,
+        *,
+        body_timeout: float = BODY_TIMEOUT,
+        idle_timeout: float = IDLE_TIMEOUT,
     ) -> None:
         self.session = session
         self.static = static_files()
+        # The page carries the session's token (see the module docstring).
+        meta = _TOKEN_META.replace(b'content=""', f'content="{session.token}"'.encode())
+        for path, (body, kind) in self.static.items():
+            if kind.startswith("text/html"):
+                self.static[path] = (body.replace(_TOKEN_META, meta), kind)
         self.log = log
         self.loopback = is_loopback(host)
+        self.body_timeout = float(body_timeout)
+        self.idle_timeout = float(idle_timeout)
         super().__init__((host, port), EditHandler)
+
+    def handle_error(self, request: Any, client_address: Any) -> None:
+        """A client that goes away mid-request is no error of the server's: only other
+        exceptions are printed (with their traceback, as bugs)."""
+        exc = sys.exc_info()[1]
+        if isinstance(exc, ConnectionError | TimeoutError):
+            return
+        super().handle_error(request, client_address)
 
     @property
     def url(self) -> str:
@@ -153,6 +240,10 @@ class EditHandler(BaseHTTPRequestHandler):
     server_version = "charanim-edit"
 
     # -- plumbing -------------------------------------------------------------------------
+
+    def setup(self) -> None:
+        self.timeout = self.server.idle_timeout
+        super().setup()
 
     def log_message(self, format: str, *args: Any) -> None:
         if self.server.log is not None:
@@ -194,6 +285,41 @@ class EditHandler(BaseHTTPRequestHandler):
                 HTTPStatus.FORBIDDEN, f"this editor answers requests for localhost only, not {host}"
             )
 
+    def _check_token(self) -> None:
+        """Requests that change something come from the page itself (module docstring)."""
+        if self.command in ("GET", "HEAD"):
+            return
+        origin = self.headers.get("Origin")
+        if origin is not None and origin != "null":
+            parts = urlsplit(origin)
+            host = self.headers.get("Host", "")
+            if parts.scheme != "http" or parts.netloc.lower() != host.lower():
+                raise HTTPError(
+                    HTTPStatus.FORBIDDEN,
+                    f"a page from {origin[:100]} may not change this editing session",
+                )
+        token = self.headers.get(TOKEN_HEADER, "")
+        if not hmac.compare_digest(token.encode(), self.server.session.token.encode()):
+            raise HTTPError(
+                HTTPStatus.FORBIDDEN,
+                f"the request has no valid {TOKEN_HEADER}: only the editor's own page may "
+                "change the session (reload it)",
+            )
+
+    def _read(self, n: int) -> bytes:
+        """Up to ``n`` bytes of the body, within the server's body timeout."""
+        self.connection.settimeout(self.server.body_timeout)
+        try:
+            return self.rfile.read(n)
+        except TimeoutError:
+            self.close_connection = True
+            raise HTTPError(
+                HTTPStatus.REQUEST_TIMEOUT,
+                f"the request body did not arrive within {self.server.body_timeout:g} s",
+            ) from None
+        finally:
+            self.connection.settimeout(self.timeout)
+
     def _body(self) -> Any:
         if self.headers.get("Transfer-Encoding"):
             self.close_connection = True
@@ -213,7 +339,7 @@ class EditHandler(BaseHTTPRequestHandler):
             # the answer; a larger one is left unread and the connection closed.
             remaining = length if length <= DRAIN_LIMIT else 0
             while remaining > 0:
-                chunk = self.rfile.read(min(remaining, 65536))
+                chunk = self._read(min(remaining, 65536))
                 if not chunk:
                     break
                 remaining -= len(chunk)
@@ -222,25 +348,30 @@ class EditHandler(BaseHTTPRequestHandler):
                 HTTPStatus.REQUEST_ENTITY_TOO_LARGE,
                 f"the request body is {length} bytes, over the limit of {MAX_BODY}",
             )
-        raw = self.rfile.read(length)
+        raw = self._read(length)
+        self._body_read = True
+        if len(raw) < length:
+            self.close_connection = True
+            raise _ClientGone
         kind = self.headers.get("Content-Type", "").split(";")[0].strip().lower()
         if kind != "application/json":
             raise HTTPError(
                 HTTPStatus.UNSUPPORTED_MEDIA_TYPE,
                 f"the body must be application/json, got {kind or 'no Content-Type'}",
             )
-        try:
-            return json.loads(raw.decode("utf-8"))
-        except UnicodeDecodeError:
-            raise HTTPError(HTTPStatus.BAD_REQUEST, "the request body is not UTF-8") from None
-        except json.JSONDecodeError as exc:
-            raise HTTPError(
-                HTTPStatus.BAD_REQUEST, f"the request body is not valid JSON: {exc}"
-            ) from None
+        return _parse_json(raw)
 
     def _dispatch(self, routes: dict[str, Callable[[], None]]) -> None:
+        self._body_read = self.command in ("GET", "HEAD")
+        try:
+            self._answer(routes)
+        except (_ClientGone, ConnectionError, TimeoutError):
+            self.close_connection = True  # nobody left to answer
+
+    def _answer(self, routes: dict[str, Callable[[], None]]) -> None:
         try:
             self._check_host()
+            self._check_token()
             path = urlsplit(self.path).path
             route = routes.get(path)
             if route is None:
@@ -252,13 +383,15 @@ class EditHandler(BaseHTTPRequestHandler):
                 raise HTTPError(HTTPStatus.NOT_FOUND, f"nothing at {path}")
             route()
         except HTTPError as exc:
+            if not self._body_read:
+                self.close_connection = True  # its unread body must not pass for a request
             self._error(exc.status, str(exc))
         except FileConflict as exc:
             self._error(HTTPStatus.CONFLICT, str(exc))
         except CharanimError as exc:
             self._error(HTTPStatus.UNPROCESSABLE_ENTITY, str(exc))
-        except (BrokenPipeError, ConnectionResetError):
-            self.close_connection = True
+        except (_ClientGone, ConnectionError, TimeoutError):
+            raise
         except Exception as exc:  # a bug: answer it rather than drop the connection
             import traceback
 
@@ -330,4 +463,14 @@ class EditHandler(BaseHTTPRequestHandler):
         self._dispatch({"/api/state": lambda: self._json(HTTPStatus.OK, s.set_state(self._body()))})
 
 
-__all__ = ["DEFAULT_HOST", "MAX_BODY", "EditHandler", "EditServer", "is_loopback", "static_files"]
+__all__ = [
+    "BODY_TIMEOUT",
+    "DEFAULT_HOST",
+    "IDLE_TIMEOUT",
+    "MAX_BODY",
+    "TOKEN_HEADER",
+    "EditHandler",
+    "EditServer",
+    "is_loopback",
+    "static_files",
+]

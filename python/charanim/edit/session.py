@@ -24,6 +24,8 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import re
+import secrets
 import shutil
 import tempfile
 import threading
@@ -35,6 +37,7 @@ from typing import Any, Final
 import numpy as np
 
 from charanim import data
+from charanim._fs import same_file
 from charanim.edit.initial import initial_joints
 from charanim.edit.preview import PreviewJob
 from charanim.errors import CharanimError, InputError
@@ -256,6 +259,17 @@ class EditSession:
         self._stored_fit_order = 0
         self._preview: PreviewJob | None = None
         self._previews = 0
+        #: The folders whose ``.bvh`` files the page may offer: the joints file's and the
+        #: picture's (unless it is bundled).
+        self.folders: list[Path] = [paths.save_to.parent.absolute()]
+        picture_folder = self.picture.parent.resolve()
+        if not picture_folder.is_relative_to(data.CHARACTERS_DIR.resolve()) and (
+            picture_folder != self.folders[0].resolve()
+        ):
+            self.folders.append(self.picture.parent.absolute())
+        #: A random token of this session: the page sends it with every request that
+        #: changes something, which a page from elsewhere cannot read (see the server).
+        self.token = secrets.token_urlsafe(24)
         self._tmp = Path(tempfile.mkdtemp(prefix="charanim-edit-"))
 
     # -- start ----------------------------------------------------------------------------
@@ -326,16 +340,55 @@ class EditSession:
             return self._motions[key]
 
     def add_motion(self, path: str) -> str:
-        """Offer the BVH clip at ``path`` too (it is loaded to check it); returns its key."""
+        """Offer another clip: a bundled clip's name, the ``--motion`` file, or a ``.bvh``
+        file inside one of the session's :attr:`folders`; returns its key.
+
+        Nothing else is opened, so the page cannot make the server read other files, and a
+        clip that cannot be read is reported by its name and line only, never by what it
+        holds (``charanim fit`` shows the details).
+
+        Raises
+        ------
+        InputError
+            A path outside the session's folders, not ``.bvh``, missing, or unreadable.
+        """
         from charanim.motion import load_motion
 
+        name = path.removesuffix(".bvh")
+        with self._motion_lock:
+            if path in self._motion_paths:
+                return path
+            if name in self._motion_paths and name in data.motions():
+                return name
         p = Path(path).expanduser()
-        if not p.is_file():
-            raise InputError(f"{p}: no such clip file")
+        if not p.is_absolute():  # relative to the session's folders
+            p = next((f / p for f in self.folders if (f / p).is_file()), self.folders[0] / p)
+        shown = "the folder" + ("s " if len(self.folders) > 1 else " ")
+        shown += " and ".join(str(f) for f in self.folders)
         key = str(p.resolve())
         with self._motion_lock:
+            if key in self._motion_paths:
+                return key
+        if p.suffix.lower() != ".bvh" or not any(
+            Path(key).is_relative_to(f.resolve()) for f in self.folders
+        ):
+            raise InputError(
+                f"{path}: the editor offers only the bundled clips, the --motion file and .bvh "
+                f"files in {shown}; start charanim edit with --motion FILE for another clip"
+            )
+        if not p.is_file():
+            raise InputError(f"{p}: no such clip file")
+        try:
+            motion = load_motion(p)
+        except CharanimError as exc:
+            line = re.search(r"\bline ([0-9]+)", str(exc))
+            where = f" (line {line[1]})" if line else ""
+            raise InputError(
+                f"{p.name}: cannot be read as a BVH clip{where}; 'charanim fit' on it says why"
+            ) from None
+        with self._motion_lock:
             if key not in self._motions:
-                self._motions[key] = load_motion(p)
+                self._motions[key] = motion
                 self._motion_paths[key] = p
         return key
 
@@ -447,7 +500,7 @@ class EditSession:
         )
         target = self.paths.save_to
         with self._lock:
-            if target.resolve() == self.picture.resolve():
+            if same_file(target, self.picture):
                 raise InputError(f"{target}: refusing to overwrite the picture")
             try:
                 current = target.read_text(encoding="utf-8") if target.exists() else None
@@ -555,6 +608,7 @@ def open_session(
     InputError
         A missing picture, clip or mask, or an unusable joints path.
     """
+    from charanim._fs import Output, refuse_clashes
     from charanim.inputs import picture_path
 
     picture = picture_path(picture_arg)
@@ -580,6 +634,14 @@ def open_session(
     if fov_deg is not None and not 1 <= fov_deg <= 170:
         raise InputError(f"--fov must be 1..170 degrees, got {fov_deg:g}")
     bundled = picture_arg in data.characters() and not Path(picture_arg).exists()
+    refuse_clashes(
+        [Output("the joints file", paths.save_to)],
+        [
+            ("the picture", picture),
+            ("the mask", mask_path),
+            *((f"the clip {key}", path) for key, path in motions.items()),
+        ],
+    )
     session = EditSession(
         picture,
         paths,

@@ -59,8 +59,12 @@
     toast.timer = setTimeout(() => (t.hidden = true), kind === "error" ? 8000 : 3000);
   }
 
+  // The session's token, which the server asks of every request that changes something.
+  const token = document.querySelector('meta[name="charanim-token"]').content;
+
   async function api(method, path, body) {
     const options = { method, headers: {} };
+    if (method !== "GET") options.headers["X-Charanim-Token"] = token;
     if (body !== undefined) {
       options.headers["Content-Type"] = "application/json";
       options.body = JSON.stringify(body);
@@ -774,7 +778,7 @@
     });
     window.addEventListener("pagehide", () => {
       if (pushTimer !== null) {
-        fetch("/api/state", { method: "PUT", headers: { "Content-Type": "application/json" }, body: JSON.stringify(state), keepalive: true });
+        fetch("/api/state", { method: "PUT", headers: { "Content-Type": "application/json", "X-Charanim-Token": token }, body: JSON.stringify(state), keepalive: true });
       }
     });
     readyResolve();
