@@ -183,13 +183,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``charanim`` command; returns the exit status (2 on a charanim error)."""
-    args = build_parser().parse_args(argv)
+    """Run the ``charanim`` command; returns the exit status (2 on a charanim error; 130
+    after Ctrl-C and 128 + N after signal N, with one line on stderr and nothing half
+    written left behind: :mod:`charanim._signals`)."""
+    from charanim._signals import Terminated, exit_status, stop_cleanly
+
     try:
-        return int(args.run(args))
+        with stop_cleanly():
+            args = build_parser().parse_args(argv)
+            return int(args.run(args))
     except CharanimError as exc:
         print(f"charanim: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("charanim: interrupted", file=sys.stderr)
+        return exit_status(2)
+    except Terminated as exc:
+        print(f"charanim: stopped by {exc.name}", file=sys.stderr)
+        return exit_status(exc.signum)
 
 
 if __name__ == "__main__":
