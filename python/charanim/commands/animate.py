@@ -118,16 +118,16 @@ def _inputs(args: argparse.Namespace) -> list[tuple[str, Any]]:
     found.append(("--mask", args.mask))
     path = Path(args.character)
     if path.is_dir() and is_character_folder(path):
-        found += [(f"the character's {f.name}", f) for f in character_files(path)]
+        found += [("a file of the character", f) for f in character_files(path)]
     elif path.is_dir() and is_ad_folder(path):
-        found += [(f"the character's {name}", path / name) for name in AD_FILES]
+        found += [("a file of the character", path / name) for name in AD_FILES]
     else:
         found.append(("the picture", picture_path(args.character)))
         with contextlib.suppress(InputError):  # missing joints are reported when read
             found.append(("the joints file", joints_path(args.character, args.joints)))
     if args.character in data.characters() and not path.exists():
         folder = data.character_dir(args.character)
-        found += [(f"the character's {f.name}", f) for f in sorted(folder.glob("*")) if f.is_file()]
+        found += [("a file of the character", f) for f in sorted(folder.glob("*")) if f.is_file()]
     return found
 
 
