@@ -213,3 +213,36 @@ def test_a_client_that_leaves_mid_body_leaves_no_traceback(editor: Editor, capfd
     assert status == 200
     err = capfd.readouterr().err
     assert "Traceback" not in err and "Error" not in err
+
+
+# -- stopping ----------------------------------------------------------------------------------
+
+
+@pytest.mark.skipif(os.name != "posix", reason="POSIX signals")
+def test_sigterm_stops_the_editor_with_one_line_and_removes_its_folder(tmp_path):
+    import signal
+    import subprocess
+    import sys
+
+    picture, _, _ = copy_character(tmp_path)
+    tmp = tmp_path / "tmp"
+    tmp.mkdir()
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    env["TMPDIR"] = str(tmp)
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "charanim.cli", "edit", str(picture), "--no-browser"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+    )
+    try:
+        assert proc.stdout is not None
+        assert proc.stdout.readline().startswith("charanim edit: http://127.0.0.1:")
+        assert [p.name.startswith("charanim-edit-") for p in tmp.iterdir()] == [True]
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 143, err
+    assert err.strip().splitlines() == ["charanim: stopped by SIGTERM"]
+    assert list(tmp.iterdir()) == []

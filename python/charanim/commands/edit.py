@@ -28,14 +28,24 @@ def browser_available() -> bool:
 
 def cmd_edit(args: argparse.Namespace) -> int:
     """Run ``charanim edit`` until interrupted (Ctrl+C)."""
-    from charanim.edit import EditServer, open_session
-    from charanim.edit.server import is_loopback
+    from charanim.edit import open_session
 
     if not 0 <= args.port <= 65535:
         raise InputError(f"--port must be 0..65535, got {args.port}")
     session = open_session(
         args.picture, joints=args.joints, motion=args.motion, mask=args.mask, fov_deg=args.fov
     )
+    try:  # the session's folder goes whatever ends the command (a signal included)
+        _serve(args, session)
+    finally:
+        session.close()
+    return 0
+
+
+def _serve(args: argparse.Namespace, session: Any) -> None:
+    from charanim.edit import EditServer
+    from charanim.edit.server import is_loopback
+
     try:
         server = EditServer(
             session,
@@ -44,33 +54,30 @@ def cmd_edit(args: argparse.Namespace) -> int:
             log=(lambda line: print(line, file=sys.stderr)) if args.verbose else None,
         )
     except OSError as exc:
-        session.close()
         reason = exc.strerror or exc
         raise InputError(f"cannot listen on {args.host}:{args.port} ({reason})") from None
-    print(f"charanim edit: {server.url}", flush=True)
-    print(
-        f"  picture {session.picture}\n  joints saved to {session.paths.save_to}\n"
-        "  Ctrl+C stops the server",
-        flush=True,
-    )
-    if not is_loopback(args.host):
-        print(
-            f"charanim: warning: listening on {args.host}: anyone who can reach it can edit and "
-            f"save {session.paths.save_to}",
-            file=sys.stderr,
-        )
-    if not args.no_browser and browser_available():
-        import webbrowser
-
-        webbrowser.open(server.url)
     try:
+        print(f"charanim edit: {server.url}", flush=True)
+        print(
+            f"  picture {session.picture}\n  joints saved to {session.paths.save_to}\n"
+            "  Ctrl+C stops the server",
+            flush=True,
+        )
+        if not is_loopback(args.host):
+            print(
+                f"charanim: warning: listening on {args.host}: anyone who can reach it can edit "
+                f"and save {session.paths.save_to}",
+                file=sys.stderr,
+            )
+        if not args.no_browser and browser_available():
+            import webbrowser
+
+            webbrowser.open(server.url)
         server.serve_forever()
     except KeyboardInterrupt:
         print("charanim edit: stopped", file=sys.stderr)
     finally:
         server.server_close()
-        session.close()
-    return 0
 
 
 def add_parser(sub: Any) -> None:

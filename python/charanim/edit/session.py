@@ -651,7 +651,11 @@ def open_session(
         fov_deg=fov_deg,
         name=f"{picture_arg} ({picture.name})" if bundled else picture.name,
     )
-    session.motion(selected)  # a clip the user named is checked now, not at the first fit
+    try:
+        session.motion(selected)  # a clip the user named is checked now, not at the first fit
+    except BaseException:
+        session.close()
+        raise
     return session
 
 
