@@ -180,6 +180,7 @@ def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> 
 
 
 def _export_rig(path: str, anim: Any) -> Any:
+    from charanim._fs import sweep_partials
     from charanim.image import write_png
     from charanim.rig import export_rig
     from charanim.skeleton import JOINTS
@@ -189,6 +190,7 @@ def _export_rig(path: str, anim: Any) -> Any:
     out = Path(path)
     textures = []
     for tex_path, tex in zip(_rig_textures(out, c), c.textures, strict=True):
+        sweep_partials(tex_path)  # what a killed run left beside it
         write_png(tex_path, tex)
         textures.append(tex_path.name)
     uvs = (np.asarray(c.rest_vertices) + 0.5) / np.array([c.width, c.height], dtype=np.float64)
