@@ -509,7 +509,7 @@ def character_files(folder: str | os.PathLike[str]) -> list[Path]:
         names.update(n for n in named if isinstance(n, str) and n and "/" not in n)
         names.discard(".")
         names.discard("..")
-    except (OSError, UnicodeDecodeError, ValueError, AttributeError, TypeError):
+    except (OSError, UnicodeDecodeError, ValueError, AttributeError, TypeError, RecursionError):
         with contextlib.suppress(OSError):
             names.update(e.name for e in os.scandir(folder) if OWN_NAMES.fullmatch(e.name))
     return sorted(folder / n for n in names if (folder / n).is_file())

@@ -60,9 +60,10 @@ def test_character_files_are_the_manifest_and_what_it_names(saved: Path) -> None
     (saved / "manifest.json").write_text(json.dumps(doc))
     (saved / "arm.png").write_bytes(b"x")
     assert "arm.png" in [p.name for p in character_files(saved)]
-    (saved / "manifest.json").write_text("{broken")
     # Unreadable manifest: every file under a name charanim writes.
-    assert [p.name for p in character_files(saved)] == names
+    for broken in ("{broken", "[" * 100_000, '{"layers": 3}', '{"layers": {"a": 1}}'):
+        (saved / "manifest.json").write_text(broken)
+        assert [p.name for p in character_files(saved)] == names, broken[:20]
 
 
 def test_a_killed_saves_temporary_is_swept(saved: Path) -> None:
