@@ -62,6 +62,7 @@ def _wait_for_partial(proc: subprocess.Popen, folder: Path, prefix: str) -> Path
         (signal.SIGINT, 130, "charanim: interrupted", "frames"),
         (signal.SIGTERM, 143, "charanim: stopped by SIGTERM", "walk.gif"),
         (signal.SIGINT, 130, "charanim: interrupted", "walk.gif"),
+        (signal.SIGTERM, 143, "charanim: stopped by SIGTERM", "walk.mp4"),
     ],
 )
 def test_a_stopped_run_leaves_nothing_behind(character_dir, tmp_path, sig, status, line, output):
