@@ -13,6 +13,7 @@ import dataclasses
 import json
 import sys
 from collections.abc import Sequence
+from pathlib import Path
 
 from charanim import data
 from charanim.errors import CharanimError, InputError
@@ -28,7 +29,20 @@ def _cmd_fit(args: argparse.Namespace) -> int:
 
     picture = picture_path(args.picture)
     width, height = image_size(picture)
-    joints = read_joints(joints_path(args.picture, args.joints))
+    joints_file = joints_path(args.picture, args.joints)
+    if args.overlay:
+        from charanim._fs import Output, refuse_clashes
+
+        refuse_clashes(
+            [Output("--overlay", Path(args.overlay))],
+            [
+                ("the picture", picture),
+                ("the joints file", joints_file),
+                ("the motion", motion_path(args.motion)),
+                ("--mapping", args.mapping),
+            ],
+        )
+    joints = read_joints(joints_file)
     if (joints.width, joints.height) != (width, height):
         raise InputError(
             f"the joints were placed on a {joints.width}x{joints.height} picture but {picture} "
@@ -169,13 +183,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
-    """Run the ``charanim`` command; returns the exit status (2 on a charanim error)."""
-    args = build_parser().parse_args(argv)
+    """Run the ``charanim`` command; returns the exit status (2 on a charanim error; 130
+    after Ctrl-C and 128 + N after signal N, with one line on stderr and nothing half
+    written left behind: :mod:`charanim._signals`)."""
+    from charanim._signals import Terminated, exit_status, stop_cleanly
+
     try:
-        return int(args.run(args))
+        with stop_cleanly():
+            args = build_parser().parse_args(argv)
+            return int(args.run(args))
     except CharanimError as exc:
         print(f"charanim: error: {exc}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        print("charanim: interrupted", file=sys.stderr)
+        return exit_status(2)
+    except Terminated as exc:
+        print(f"charanim: stopped by {exc.name}", file=sys.stderr)
+        return exit_status(exc.signum)
 
 
 if __name__ == "__main__":
