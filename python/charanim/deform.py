@@ -29,7 +29,7 @@ from numpy.typing import ArrayLike, NDArray
 from charanim import _core
 from charanim.errors import GeometryError, InputError
 
-__all__ = ["Deformer", "Untangler"]
+__all__ = ["Deformer", "Untangler", "check_rest_triangles"]
 
 # Kept equal to the Rust core's thresholds (rust/charanim-core/src/deform/precompute.rs).
 _SLIVER = 1e-12
@@ -143,7 +143,7 @@ class Deformer:
             if not (np.isfinite(w) and w > 0.0):
                 raise InputError(f"handle_weight must be positive and finite, got {w}")
             handle_weight = w
-        _check_degenerate(rest, tris)
+        check_rest_triangles(rest, tris)
         self._core = _core.Deformer(rest, tris, handles, handle_weight)
 
     @property
@@ -328,7 +328,19 @@ class Untangler:
         return f"Untangler({self.n_vertices} vertices)"
 
 
-def _check_degenerate(rest: NDArray[np.float64], tris: NDArray[np.int64]) -> None:
+def check_rest_triangles(rest: NDArray[np.float64], tris: NDArray[np.int64]) -> None:
+    """Raise :class:`GeometryError` naming the first rest triangle the deformer refuses.
+
+    Parameters
+    ----------
+    rest : (V, 2) float array
+    tris : (T, 3) int array
+
+    Notes
+    -----
+    The thresholds are the Rust core's: a triangle is degenerate when twice its area is at
+    most 1e-12 of its longest edge squared, or that edge at most 1e-9 of the mesh's diagonal.
+    """
     p = rest[tris]  # (T, 3, 2)
     used = rest[np.unique(tris)]
     diagonal = float(np.hypot(*(used.max(axis=0) - used.min(axis=0))))

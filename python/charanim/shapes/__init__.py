@@ -17,6 +17,7 @@ from charanim.shapes.fit import (
     fit_shape,
     fit_template,
     flipped_triangles,
+    held_bone_vertices,
     snap_shape,
     start_shape,
 )
@@ -36,6 +37,7 @@ __all__ = [
     "fit_shape",
     "fit_template",
     "flipped_triangles",
+    "held_bone_vertices",
     "select_template",
     "snap_shape",
     "start_shape",

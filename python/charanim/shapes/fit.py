@@ -24,7 +24,7 @@ import cv2
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from charanim.deform import Deformer
+from charanim.deform import Deformer, check_rest_triangles
 from charanim.errors import CharanimError, GeometryError, InputError, NumericalError
 from charanim.mesh import LayeredMesh
 from charanim.shapes.foldfree import folded, untangle_region
@@ -56,6 +56,7 @@ __all__ = [
     "fit_shape",
     "fit_template",
     "flipped_triangles",
+    "held_bone_vertices",
     "inflation_weights",
     "measure_widths",
     "outline_on_silhouette",
@@ -689,6 +690,92 @@ def start_shape(
     return start
 
 
+#: A triangle whose three corners are handles is shaped by the start pose alone; it counts as
+#: collapsed there when its height is below this share of its longest edge (an angle < 0.06 deg).
+COLLAPSED_HEIGHT = 1e-3
+
+
+def held_bone_vertices(
+    triangles: ArrayLike,
+    joint_vertex: ArrayLike,
+    bone_vertex: ArrayLike,
+    bone_vertex_bone: ArrayLike,
+    bone_vertex_t: ArrayLike,
+    P: ArrayLike,
+    start_pose: ArrayLike,
+) -> NDArray[np.bool_]:
+    """Which bone vertices stay handles of T_o: not those that the start pose flattens a
+    triangle of handles with.
+
+    A triangle whose three corners are joint or bone vertices has the shape that the
+    projected start pose gives those handles, in T_o and in every animation frame. Where
+    three of them lie on one straight 3D line, that shape has no area: a clip whose
+    ``pelvis`` is the midpoint of its hips (every CMU clip, :mod:`charanim.motion.mapping`)
+    puts the pelvis and the bone vertices of both pelvis-hip bones on the hips' line, so a
+    triangle that a picture's V-shaped hips gave the mesh (pelvis, one vertex on each hip
+    bone) is degenerate in T_o, and the deformer refuses that T_o as a rest shape. Such a
+    triangle's bone vertices are released: the last ARAP step places them with the free
+    vertices, and the animation does too.
+
+    Parameters
+    ----------
+    triangles : (T, 3) int array
+    joint_vertex : (16,) int array
+    bone_vertex, bone_vertex_bone : (K,) int arrays
+    bone_vertex_t : (K,) float array
+    P : (3, 4) float array
+        The fitted camera.
+    start_pose : (16, 3) float array
+        X_o, world units.
+
+    Returns
+    -------
+    (K,) bool array
+        False for a bone vertex on a triangle of handles whose projected height is below
+        :data:`COLLAPSED_HEIGHT` of its longest edge (a triangle of three joints cannot be
+        helped here: :func:`fit_shape` then raises).
+    """
+    tris = np.asarray(triangles, dtype=np.int64)
+    jv = np.asarray(joint_vertex, dtype=np.int64)
+    bv = np.asarray(bone_vertex, dtype=np.int64)
+    handles = np.concatenate([jv, bv])
+    n = int(max(tris.max(initial=-1), handles.max(initial=-1))) + 1
+    pts = bone_handle_positions(
+        np.asarray(start_pose, dtype=np.float64),
+        np.asarray(bone_vertex_bone, dtype=np.int64),
+        np.asarray(bone_vertex_t, dtype=np.float64),
+    )
+    Pm = np.asarray(P, dtype=np.float64)
+    h = pts @ Pm[:, :3].T + Pm[:, 3]
+    q = np.full((n, 2), np.nan)
+    with np.errstate(divide="ignore", invalid="ignore"):
+        q[handles] = h[:, :2] / h[:, 2:3]
+    is_handle = np.zeros(n, dtype=bool)
+    is_handle[handles] = True
+    held = np.ones(len(bv), dtype=bool)
+    all_handles = tris[is_handle[tris].all(axis=1)]
+    if len(all_handles) == 0:
+        return held
+    p = q[all_handles]  # (A, 3, 2)
+    e1, e2 = p[:, 1] - p[:, 0], p[:, 2] - p[:, 0]
+    cross = np.abs(e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0])
+    longest2 = ((p - np.roll(p, -1, axis=1)) ** 2).sum(axis=2).max(axis=1)
+    flat = ~(cross > COLLAPSED_HEIGHT * longest2)  # NaN (behind the camera) counts as flat
+    held[np.isin(bv, all_handles[flat])] = False
+    return held
+
+
+def _check_start_shape(start: F64, triangles: I64) -> None:
+    """Refuse, here in preparing, a T_o that the deformer would refuse as a rest shape."""
+    try:
+        check_rest_triangles(start, triangles)
+    except GeometryError as exc:
+        raise GeometryError(
+            f"the start pose flattens the fitted mesh: {exc} (joints on one line of the "
+            "projected start pose?)"
+        ) from None
+
+
 def vertex_bone_weights(
     vertices: F64, joints: F64, layer_mask: NDArray[np.bool_], layer_bones: tuple, scale: float
 ) -> F64:
@@ -1131,16 +1218,20 @@ def fit_shape(
         aligned = again
     am = aligned.mesh
     rest = am.vertices
+    bones = (aligned.bone_vertex, aligned.bone_vertex_bone, aligned.bone_vertex_t)
+    held = held_bone_vertices(am.triangles, aligned.joint_vertex, *bones, fit.P, X)
+    bone_vertex, bone_vertex_bone, bone_vertex_t = (a[held] for a in bones)
     start = start_shape(
         rest,
         am.triangles,
         aligned.joint_vertex,
-        aligned.bone_vertex,
-        aligned.bone_vertex_bone,
-        aligned.bone_vertex_t,
+        bone_vertex,
+        bone_vertex_bone,
+        bone_vertex_t,
         fit.P,
         X,
     )
+    _check_start_shape(start, am.triangles)
     lm = am.layer_mask()
     # Bone weights where the parts are apart: on T when T' kept its mesh (the arms of the
     # front template are spread there, while in T' a trunk vertex under an arm is nearest
@@ -1164,9 +1255,9 @@ def fit_shape(
         triangle_layer=am.triangle_layer.copy(),
         layer_names=tuple(am.layer_names),
         joint_vertex=aligned.joint_vertex.copy(),
-        bone_vertex=aligned.bone_vertex.copy(),
-        bone_vertex_bone=aligned.bone_vertex_bone.copy(),
-        bone_vertex_t=aligned.bone_vertex_t.copy(),
+        bone_vertex=bone_vertex,
+        bone_vertex_bone=bone_vertex_bone,
+        bone_vertex_t=bone_vertex_t,
         vertex_bone_weights=weights,
         inflation=infl,
         outline=aligned.outline,
