@@ -486,7 +486,7 @@ def is_character_folder(folder: str | os.PathLike[str]) -> bool:
         if not manifest.is_file() or manifest.stat().st_size > MAX_MANIFEST_BYTES:
             return False
         doc = json.loads(manifest.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, ValueError):
+    except (OSError, UnicodeDecodeError, ValueError, RecursionError):
         return False
     return isinstance(doc, dict) and str(doc.get("format", "")).startswith("charanim.character/")
 
@@ -658,6 +658,8 @@ def _inside(folder: Path, rel: object, what: str, manifest: Path) -> Path:
 
 def _read_manifest(folder: Path) -> tuple[Path, dict[str, Any]]:
     path = folder / MANIFEST
+    if path.is_dir():
+        raise InputError(f"{path}: a folder, not a file; the character's manifest is broken")
     if not path.is_file():
         raise InputError(f"{path}: missing; {folder} is not a charanim character folder")
     _inside(folder, MANIFEST, "the manifest", path)
@@ -669,6 +671,8 @@ def _read_manifest(folder: Path) -> tuple[Path, dict[str, Any]]:
         raise InputError(f"{path}: not UTF-8 text") from None
     except ValueError as exc:
         raise InputError(f"{path}: not valid JSON ({exc})") from None
+    except RecursionError:
+        raise InputError(f"{path}: nested too deeply to be a character's manifest") from None
     if not isinstance(doc, dict):
         raise InputError(f"{path}: must be a JSON object")
     fmt = doc.get("format")
@@ -713,14 +717,52 @@ def _field(doc: Any, key: str, kind: type | tuple[type, ...], where: str, source
     return value
 
 
+def _npy_header(z: zipfile.ZipFile, info: zipfile.ZipInfo, path: Path) -> int:
+    """Check one ``.npy`` member's header against the member's size, reading only the
+    header; returns the bytes its array takes."""
+    name = info.filename
+    try:
+        with z.open(info) as f:
+            version = np.lib.format.read_magic(f)
+            if version == (1, 0):
+                shape, _, dtype = np.lib.format.read_array_header_1_0(f)
+            elif version in ((2, 0), (3, 0)):
+                shape, _, dtype = np.lib.format.read_array_header_2_0(f)
+            else:
+                raise ValueError(f"unknown .npy version {version}")
+            header_bytes = f.tell()
+    except (OSError, ValueError, EOFError, zipfile.BadZipFile) as exc:
+        raise InputError(f"{path}: member {name!r} is not a .npy array ({exc})") from None
+    if dtype.hasobject:
+        raise InputError(f"{path}: member {name!r} holds Python objects, not numbers")
+    n_bytes = math.prod(shape) * dtype.itemsize
+    if n_bytes > MAX_MESH_BYTES:
+        raise InputError(
+            f"{path}: member {name!r} claims a {'x'.join(map(str, shape))} {dtype} array "
+            f"({n_bytes} bytes), over the limit of {MAX_MESH_BYTES} bytes"
+        )
+    if header_bytes + n_bytes != info.file_size:
+        raise InputError(
+            f"{path}: member {name!r} claims a {'x'.join(map(str, shape))} {dtype} array "
+            f"({n_bytes} bytes) but holds {info.file_size - header_bytes} (damaged file?)"
+        )
+    return n_bytes
+
+
 def _read_mesh(path: Path) -> dict[str, np.ndarray]:
     try:
+        # Every member's header is checked against its size and the limit before any array
+        # is read: np.load allocates what a header claims.
         with zipfile.ZipFile(path) as z:
-            total = sum(info.file_size for info in z.infolist())
+            infos = z.infolist()
+            total = sum(info.file_size for info in infos)
+            if total > MAX_MESH_BYTES:
+                raise InputError(f"{path}: the arrays take {total} bytes, over {MAX_MESH_BYTES}")
+            for info in infos:
+                if info.filename.endswith(".npy"):
+                    _npy_header(z, info, path)
     except (OSError, zipfile.BadZipFile) as exc:
         raise InputError(f"{path}: not an .npz file ({exc})") from None
-    if total > MAX_MESH_BYTES:
-        raise InputError(f"{path}: the arrays take {total} bytes, over {MAX_MESH_BYTES}")
     try:
         with np.load(path, allow_pickle=False) as z:
             names = set(z.files)
@@ -793,7 +835,7 @@ def load_character(folder: str | os.PathLike[str]) -> Character:
             raise InputError(f'{mpath}: \'{where}\' must be {{"name": ..., "texture": ...}}')
         names.append(_field(layer, "name", str, where, mpath))
         tex_path = _inside(folder, layer["texture"], f"'{where}.texture'", mpath)
-        textures.append(_read_png(tex_path, size, read_image, ImageError))
+        textures.append(_read_png(tex_path, size, read_image, ImageError, alpha=True))
     _check_layer_names(names, str(mpath))
     bg_path = _inside(folder, doc["background"], "'background'", mpath)
     background = _read_png(bg_path, size, read_image, ImageError)
@@ -826,15 +868,27 @@ def load_character(folder: str | os.PathLike[str]) -> Character:
 
 
 def _read_png(
-    path: Path, size: tuple[int, int], read_image: Any, image_error: type[Exception]
+    path: Path,
+    size: tuple[int, int],
+    read_image: Any,
+    image_error: type[Exception],
+    *,
+    alpha: bool = False,
 ) -> np.ndarray:
-    from charanim.image import image_size
+    from charanim.image import has_alpha, image_size
 
     try:
         # The size from the header first: a texture of the wrong size is refused undecoded.
         w, h = image_size(path)
         if (w, h) != size:
             raise InputError(f"{path}: is {w}x{h} but the picture is {size[0]}x{size[1]}")
+        # A layer's alpha is where the layer is: without it the whole mesh would be drawn
+        # opaque, background and all (a texture re-saved without transparency).
+        if alpha and not has_alpha(path):
+            raise InputError(
+                f"{path}: a layer texture must have an alpha channel (RGBA PNG), this one has "
+                "none (was it saved again without transparency?)"
+            )
         img = read_image(path)
     except image_error as exc:
         raise InputError(str(exc)) from None

@@ -52,10 +52,35 @@ def _open(path: str | os.PathLike[str], max_pixels: int) -> Image.Image:
     return img
 
 
+def _eight_bit(img: Image.Image) -> Image.Image:
+    """A picture of 16-bit or 32-bit grey (Pillow's modes ``I;16*``, ``I`` and ``F``) as
+    8-bit grey ``L``; any other picture unchanged.
+
+    Pillow's own conversion of those modes clips their values at 255, which turns a
+    16-bit grey PNG all white. Integer grey is taken as 16-bit (0..65535, the range of
+    every format that stores it) and scaled by 255/65535; floating-point grey as 0..1.
+    16-bit RGB and RGBA PNGs Pillow already reads as 8 bits a channel.
+    """
+    mode = img.mode
+    if not (mode.startswith("I") or mode == "F"):
+        return img
+    values = np.asarray(img, dtype=np.float64)
+    scale = 255.0 if mode == "F" else 255.0 / 65535.0
+    grey = np.clip(np.nan_to_num(values * scale, nan=0.0), 0.0, 255.0)
+    return Image.fromarray(np.rint(grey).astype(np.uint8), mode="L")
+
+
 def image_size(path: str | os.PathLike[str], *, max_pixels: int = MAX_PIXELS) -> tuple[int, int]:
     """Return ``(width, height)`` of a picture without decoding its pixels."""
     with _open(path, max_pixels) as img:
         return img.size
+
+
+def has_alpha(path: str | os.PathLike[str], *, max_pixels: int = MAX_PIXELS) -> bool:
+    """Whether a picture has an alpha channel (or a transparent palette entry), from its
+    header alone."""
+    with _open(path, max_pixels) as img:
+        return "A" in img.getbands() or "a" in img.mode or "transparency" in img.info
 
 
 def read_image(path: str | os.PathLike[str], *, max_pixels: int = MAX_PIXELS) -> np.ndarray:
@@ -64,7 +89,9 @@ def read_image(path: str | os.PathLike[str], *, max_pixels: int = MAX_PIXELS) ->
     Parameters
     ----------
     path : path-like
-        A PNG, JPEG or any format Pillow reads. EXIF orientation is applied.
+        A PNG, JPEG or any format Pillow reads. EXIF orientation is applied. A 16-bit
+        picture is reduced to 8 bits a channel (16-bit grey by 255/65535; 32-bit float grey
+        is taken as 0..1).
     max_pixels : int
         Refuse pictures with more pixels than this (see :data:`MAX_PIXELS`).
 
@@ -84,7 +111,7 @@ def read_image(path: str | os.PathLike[str], *, max_pixels: int = MAX_PIXELS) ->
         with _open(path, max_pixels) as img, warnings.catch_warnings():
             warnings.simplefilter("ignore", Image.DecompressionBombWarning)
             img.load()
-            upright = ImageOps.exif_transpose(img)
+            upright = _eight_bit(ImageOps.exif_transpose(img))
             rgba = np.asarray(upright.convert("RGBA"), dtype=np.uint8)
     except ImageError:  # _open's own, already naming the problem (an InputError, a ValueError)
         raise
@@ -129,7 +156,7 @@ def _mask_values(img: Image.Image, path: str | os.PathLike[str]) -> np.ndarray:
         if "A" in img.getbands():
             arr = np.asarray(img.getchannel("A"), dtype=np.float32)
         else:
-            arr = np.asarray(img.convert("L"), dtype=np.float32)
+            arr = np.asarray(_eight_bit(img).convert("L"), dtype=np.float32)
     except (OSError, ValueError, SyntaxError) as exc:
         raise ImageError(f"{Path(path)}: the mask data is corrupt or truncated: {exc}") from exc
     return arr / 255.0
@@ -156,4 +183,4 @@ def write_png(path: str | os.PathLike[str], image: np.ndarray) -> None:
             tmp.unlink()
 
 
-__all__ = ["MAX_PIXELS", "image_size", "read_image", "read_mask", "write_png"]
+__all__ = ["MAX_PIXELS", "has_alpha", "image_size", "read_image", "read_mask", "write_png"]

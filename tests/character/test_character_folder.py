@@ -416,7 +416,9 @@ def test_bad_dtype(saved: Path) -> None:
 
 def test_pickled_array_is_refused(saved: Path) -> None:
     edit_mesh(saved, inflation=np.array([{"a": 1}] * 30, dtype=object))
-    with pytest.raises(InputError, match=r"mesh\.npz: cannot be read \(.*allow_pickle"):
+    with pytest.raises(
+        InputError, match=r"mesh\.npz: member 'inflation\.npy' holds Python objects"
+    ):
         load_character(saved)
 
 

@@ -72,7 +72,7 @@ def _show_progress(quiet: bool) -> bool:
 
 def _character(args: argparse.Namespace, motion: Any) -> Any:
     """A saved character folder, an AnimatedDrawings folder, or a picture (+ joints)."""
-    from charanim.character import is_character_folder, load_character
+    from charanim.character import MANIFEST, is_character_folder, load_character
     from charanim.inputs import joints_path, picture_path
 
     arg = args.character
@@ -89,6 +89,8 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
             if args.mask:
                 options["mask"] = args.mask
             return prepare_ad_character(path, motion, **options)
+        if (path / MANIFEST).exists():
+            return load_character(path)  # a broken manifest: its error names what is wrong
         raise InputError(
             f"{arg} is a folder but neither a saved character (manifest.json) nor an "
             "AnimatedDrawings folder (texture.png, mask.png, char_cfg.yaml)"

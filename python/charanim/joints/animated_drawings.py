@@ -111,6 +111,11 @@ def joints_from_char_cfg(data: Mapping[str, Any], *, source: str = "<char_cfg>")
         if not isinstance(entry, Mapping) or "name" not in entry or "loc" not in entry:
             raise JointsError(f"{source}: skeleton entry {i} must have 'name' and 'loc'")
         name = entry["name"]
+        if not isinstance(name, str):
+            raise JointsError(
+                f"{source}: skeleton entry {i}'s name must be a string, got "
+                f"{type(name).__name__} {_short(name)}"
+            )
         if name not in AD_JOINTS:
             raise JointsError(
                 f"{source}: unknown AnimatedDrawings joint {name!r} "
@@ -127,6 +132,11 @@ def joints_from_char_cfg(data: Mapping[str, Any], *, source: str = "<char_cfg>")
         (px, py), (nx, ny) = points["pelvis"], points["neck"]
         points["spine"] = ((px + nx) / 2, (py + ny) / 2)
     return Joints2D._checked(width, height, points, (), source)
+
+
+def _short(value: object, limit: int = 60) -> str:
+    text = repr(value)
+    return text if len(text) <= limit else text[: limit - 3] + "..."
 
 
 __all__ = ["AD_JOINTS", "AD_TO_CANONICAL", "is_char_cfg", "joints_from_char_cfg"]

@@ -108,6 +108,15 @@ def _select(data: Mapping[str, Any], person: int | None, image: str | int | None
     anns = data["annotations"]
     if not isinstance(images, list) or not isinstance(anns, list):
         raise JointsError(f"{source}: 'images' and 'annotations' must be lists")
+    for what, items, keys in (("image", images, ("id",)), ("annotation", anns, ("id", "image_id"))):
+        for i, item in enumerate(items):
+            for key in keys:
+                value = item.get(key) if isinstance(item, Mapping) else None
+                if value is not None and not isinstance(value, int | str):
+                    raise JointsError(
+                        f"{source}: {what} {i}: '{key}' must be an integer or a string, got "
+                        f"{type(value).__name__}"
+                    )
     by_id = {im.get("id"): im for im in images if isinstance(im, Mapping)}
     people = [a for a in anns if _is_person(a)]
     if person is not None and (not isinstance(person, int) or isinstance(person, bool)):

@@ -62,8 +62,29 @@ def _no_duplicates(pairs: list[tuple[str, Any]]) -> dict[str, Any]:
     return out
 
 
+#: The longest number accepted in a joints file, in characters (a pixel coordinate needs 20).
+MAX_NUMBER_CHARS: Final[int] = 100
+
+
+class _NumberTooLongError(ValueError):
+    """A JSON number longer than MAX_NUMBER_CHARS (raised inside ``json.loads``)."""
+
+
+def _parse_int(text: str) -> int:
+    if len(text) > MAX_NUMBER_CHARS:
+        raise _NumberTooLongError(text)
+    return int(text)
+
+
+def _parse_float(text: str) -> float:
+    if len(text) > MAX_NUMBER_CHARS:
+        raise _NumberTooLongError(text)
+    return float(text)
+
+
 def parse_json_text(text: str, source: str) -> Any:
-    """Parse JSON text, refusing repeated keys in any object.
+    """Parse JSON text, refusing repeated keys in any object, numbers longer than
+    :data:`MAX_NUMBER_CHARS` and nesting deeper than Python's stack.
 
     Parameters
     ----------
@@ -75,12 +96,24 @@ def parse_json_text(text: str, source: str) -> Any:
     Raises
     ------
     JointsError
-        If the text is not JSON or an object repeats a key.
+        If the text is not JSON, an object repeats a key, a number is too long or the
+        document is nested too deeply.
     """
     try:
-        return json.loads(text, object_pairs_hook=_no_duplicates)
+        return json.loads(
+            text,
+            object_pairs_hook=_no_duplicates,
+            parse_int=_parse_int,
+            parse_float=_parse_float,
+        )
     except _DuplicateKeyError as exc:
         raise JointsError(f"{source}: duplicate key {exc.args[0]!r}") from None
+    except _NumberTooLongError as exc:
+        raise JointsError(
+            f"{source}: a number of {len(exc.args[0])} characters (at most {MAX_NUMBER_CHARS})"
+        ) from None
+    except RecursionError:
+        raise JointsError(f"{source}: nested too deeply to be a joints file") from None
     except json.JSONDecodeError as exc:
         raise JointsError(f"{source}: not valid JSON ({exc})") from None
 

@@ -10,10 +10,49 @@ import yaml
 from charanim.errors import JointsError
 from charanim.joints.animated_drawings import is_char_cfg, joints_from_char_cfg
 from charanim.joints.coco import is_coco, joints_from_coco
-from charanim.joints.model import Joints2D, parse_json_text
+from charanim.joints.model import MAX_NUMBER_CHARS, Joints2D, parse_json_text
 
 #: Larger joint files than this are refused unread (a COCO file of a whole split is ~250 MB).
 MAX_BYTES = 512 * 1024 * 1024
+
+
+class _Loader(yaml.SafeLoader):
+    """PyYAML's safe loader, refusing numbers longer than a joints file's."""
+
+    def construct_yaml_int(self, node):
+        _check_number(node)
+        return super().construct_yaml_int(node)
+
+    def construct_yaml_float(self, node):
+        _check_number(node)
+        return super().construct_yaml_float(node)
+
+
+def _check_number(node: yaml.ScalarNode) -> None:
+    if len(node.value) > MAX_NUMBER_CHARS:
+        raise yaml.constructor.ConstructorError(
+            None,
+            None,
+            f"a number of {len(node.value)} characters (at most {MAX_NUMBER_CHARS})",
+            node.start_mark,
+        )
+
+
+_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
+_Loader.add_constructor("tag:yaml.org,2002:float", _Loader.construct_yaml_float)
+
+
+def _load_yaml(text: str, source: str) -> object:
+    try:
+        return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass: no arbitrary objects
+    except yaml.YAMLError as exc:
+        raise JointsError(f"{source}: not valid JSON or YAML ({_one_line(exc)})") from None
+    except RecursionError:
+        raise JointsError(f"{source}: nested too deeply to be a joints file") from None
+
+
+def _one_line(exc: Exception) -> str:
+    return " ".join(str(exc).split())
 
 
 def read_joints(
@@ -68,10 +107,7 @@ def read_joints(
     if text.lstrip().startswith(("{", "[")):
         data = parse_json_text(text, source)
     else:
-        try:
-            data = yaml.safe_load(text)
-        except yaml.YAMLError as exc:
-            raise JointsError(f"{source}: not valid JSON or YAML ({exc})") from None
+        data = _load_yaml(text, source)
 
     coco = is_coco(data)
     if (person is not None or image is not None) and not coco:

@@ -48,6 +48,21 @@ _CHANNEL_BY_LOWER = {c.lower(): c for c in CHANNEL_NAMES}
 #: Suffix of the name given to an End Site: ``"Head/End"`` is the End Site below ``Head``.
 END_SITE_SUFFIX = "/End"
 
+#: Deepest joint nesting read (a real skeleton is a few dozen joints deep; a deeper file is a
+#: mistake or an attack, and would exhaust Python's stack).
+MAX_DEPTH = 200
+
+#: Frame times accepted, in seconds: 10,000 to 0.1 frames per second.
+MIN_FRAME_TIME, MAX_FRAME_TIME = 1e-4, 10.0
+
+#: Largest magnitude of a rotation channel, in degrees (about 2,800 turns: an exporter that
+#: unwraps the angles of a spinning joint stays far below it).
+MAX_ROTATION_DEG = 1e6
+
+#: Largest magnitude of a position channel or an OFFSET, in file units (1,000 km in
+#: millimetres).
+MAX_COORDINATE = 1e9
+
 _BLOCK_BYTES = 1 << 20  # MOTION is parsed in blocks of about this many bytes
 _FRAMES_RE = re.compile(rb"^\s*frames\s*:\s*(\S*)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(rb"^\s*frame\s+time\s*:\s*(\S*)\s*$", re.IGNORECASE)
@@ -246,6 +261,7 @@ class _Reader:
         channels: list[tuple[str, ...]] = []
         end_site: list[bool] = []
         seen: dict[str, int] = {}
+        depth: list[int] = []  # nesting level of each joint (a root is 1)
         pos = 0
 
         def peek() -> tuple[str, int]:
@@ -276,6 +292,8 @@ class _Reader:
                 raise self.error(line, f"{what}: '{tok}' is not a number") from None
             if not math.isfinite(v):
                 raise self.error(line, f"{what}: '{tok}' is not finite")
+            if abs(v) > MAX_COORDINATE:
+                raise self.error(line, f"{what}: {tok} is out of range (|v| > {MAX_COORDINATE:g})")
             return v
 
         def joint_body(index: int, joint_name: str) -> None:
@@ -327,6 +345,10 @@ class _Reader:
         def add(joint_name: str, parent: int, line: int, is_end: bool) -> None:
             if joint_name in seen:
                 raise self.error(line, f"duplicate joint name '{joint_name}'")
+            level = 1 if parent < 0 else depth[parent] + 1
+            if level > MAX_DEPTH:
+                raise self.error(line, f"the hierarchy is nested more than {MAX_DEPTH} joints deep")
+            depth.append(level)
             index = len(names)
             seen[joint_name] = index
             names.append(joint_name)
@@ -426,8 +448,22 @@ class _Reader:
             raise self.error(self.line_no, f"frame time '{text}' is not a number") from None
         if not (math.isfinite(frame_time) and frame_time > 0):
             raise self.error(self.line_no, f"frame time {text} is not a positive number")
+        if not MIN_FRAME_TIME <= frame_time <= MAX_FRAME_TIME:
+            raise self.error(
+                self.line_no,
+                f"frame time {text} s is out of range ({MIN_FRAME_TIME:g} to {MAX_FRAME_TIME:g} "
+                f"s, i.e. {1 / MIN_FRAME_TIME:g} to {1 / MAX_FRAME_TIME:g} frames per second)",
+            )
 
-        motion = _MotionParser(self, n_frames, n_channels).parse()
+        limit = np.array(
+            [
+                MAX_ROTATION_DEG if c.endswith("rotation") else MAX_COORDINATE
+                for cs in channels
+                for c in cs
+            ]
+        )
+        labels = [f"{n} {c}" for n, cs in zip(names, channels, strict=True) for c in cs]
+        motion = _MotionParser(self, n_frames, n_channels, limit, labels).parse()
         return BVH(
             name=self.name,
             joint_names=tuple(names),
@@ -444,8 +480,17 @@ class _Reader:
 class _MotionParser:
     """The frame lines, parsed block by block into a preallocated (F, C) array."""
 
-    def __init__(self, reader: _Reader, n_frames: int, n_channels: int) -> None:
+    def __init__(
+        self,
+        reader: _Reader,
+        n_frames: int,
+        n_channels: int,
+        limit: FloatArray,
+        labels: list[str],
+    ) -> None:
         self.r = reader
+        self.limit = limit  # (C,) largest magnitude of each channel
+        self.labels = labels  # (C,) "<joint> <channel>", for messages
         self.n_frames = n_frames
         self.n_channels = n_channels
         self.out = np.empty(n_frames * n_channels, dtype=np.float64)
@@ -502,7 +547,7 @@ class _MotionParser:
         ok = (
             values.shape[1] == self.n_channels
             and self.frames + len(values) <= self.n_frames
-            and np.isfinite(values).all()
+            and (np.abs(values) <= self.limit).all()  # False for NaN too
         )
         return values if ok else None
 
@@ -553,7 +598,20 @@ class _MotionParser:
                 first_line + line_k,
                 f"value {column + 1} ('{token}') is not finite",
             )
-        return values.reshape(-1, self.n_channels)
+        values = values.reshape(-1, self.n_channels)
+        over = np.flatnonzero((np.abs(values) > self.limit).any(axis=1))
+        if len(over):
+            row = int(over[0])
+            column = int(np.flatnonzero(np.abs(values[row]) > self.limit)[0])
+            line_k = int(frame_lines[row])
+            token = _line_text(chunk, line_start, line_k).split()[column]
+            unit = " degrees" if self.labels[column].endswith("rotation") else ""
+            raise self.r.error(
+                first_line + line_k,
+                f"value {column + 1} ('{token[:40]}', {self.labels[column]}) is out of range "
+                f"(|v| > {self.limit[column]:g}{unit})",
+            )
+        return values
 
     def _find_bad_token(self, chunk: bytes, first_line: int) -> None:
         """Slow path, only on a parse failure: name the line and value that failed."""

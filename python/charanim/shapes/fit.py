@@ -75,6 +75,10 @@ I64 = NDArray[np.int64]
 _PARENT_IDX = np.array([INDEX[p] for p, _ in BONES])
 _CHILD_IDX = np.array([INDEX[c] for _, c in BONES])
 
+#: The smallest picture side a shape is fitted in, in pixels (a thinner picture has no room
+#: for a figure, nor for GrabCut to sample a background).
+MIN_PICTURE_SIDE = 16
+
 #: Fraction of the skeleton (sampled along the bones) that must lie on the silhouette.
 MIN_ON_SILHOUETTE = 0.5
 
@@ -1151,7 +1155,7 @@ def fit_shape(
         A mask of the wrong size, or an empty one.
     InputError
         Joints far from the silhouette (less than half the skeleton on it), a picture or
-        pose of the wrong shape.
+        pose of the wrong shape, a picture under :data:`MIN_PICTURE_SIDE` pixels a side.
     GeometryError
         No template can be built and fitted for these joints, or the fit folds triangles
         that snapping cannot unfold.
@@ -1163,6 +1167,11 @@ def fit_shape(
     if X.shape != (len(JOINTS), 3) or not np.isfinite(X).all():
         raise InputError(f"start_pose must be a finite ({len(JOINTS)}, 3) array, got {X.shape}")
     hgt, wid = pic.shape[:2]
+    if min(hgt, wid) < MIN_PICTURE_SIDE:
+        raise InputError(
+            f"the picture is {wid}x{hgt} pixels: too small to fit a character's shape to (at "
+            f"least {MIN_PICTURE_SIDE} pixels a side)"
+        )
     source, sil = silhouette_source(pic, None if mask is None else np.asarray(mask))
     j2 = _complete_joints(joints, fit)
     h = figure_height(j2)

@@ -157,6 +157,11 @@ def grabcut_silhouette(
     if not (gc == cv2.GC_BGD).any():  # GrabCut needs both models; the crop edge is background
         gc[[0, -1], :] = cv2.GC_BGD
         gc[:, [0, -1]] = cv2.GC_BGD
+    fg_seed = (gc == cv2.GC_FGD) | (gc == cv2.GC_PR_FGD)
+    if fg_seed.all() or not fg_seed.any():
+        # GrabCut cannot learn a colour model without samples of both (a crop only a pixel
+        # or two across): the template is the best guess there is.
+        return inside.copy()
     bgd, fgd = np.zeros((1, 65), np.float64), np.zeros((1, 65), np.float64)
     cv2.setRNGSeed(0)
     cv2.grabCut(crop, gc, None, bgd, fgd, iterations, cv2.GC_INIT_WITH_MASK)
