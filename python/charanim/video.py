@@ -75,6 +75,7 @@ MAX_FRAME_SIDE = 8192
 MAX_SHEET_SIDE = 16384
 #: Highest frame rate accepted; GIF is further limited to :data:`MAX_GIF_FPS`.
 MAX_FPS = 1000.0
+MIN_FPS = 0.001
 #: Highest GIF frame rate: browsers stretch delays under 2 centiseconds to 10.
 MAX_GIF_FPS = 50.0
 #: Most frames in a PNG folder (six-digit frame numbers).
@@ -171,6 +172,8 @@ def _check_fps(fps: object) -> Fraction:
         raise InputError(f"fps must be a finite number > 0, got {fps!r}")
     if value > MAX_FPS:
         raise InputError(f"fps must be at most {MAX_FPS:g}, got {fps!r}")
+    if value < MIN_FPS:  # below it the rational time base rounds to 0 frames per second
+        raise InputError(f"fps must be at least {MIN_FPS:g}, got {fps!r}")
     # 29.97 -> 2997/100, 30000/1001 stays exact: time bases need a rational rate.
     exact = fps if isinstance(fps, Fraction) else Fraction(value)
     return exact.limit_denominator(1001)
