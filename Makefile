@@ -3,7 +3,7 @@ PY ?= python3
 PIP ?= $(PY) -m pip
 
 .DEFAULT_GOAL := help
-.PHONY: help system-deps install dev lint fmt test test-rust test-py bench bench-rust bench-py stubtest
+.PHONY: help system-deps install dev lint fmt test test-rust test-py bench bench-rust bench-py bench-fuzz stubtest
 
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  %-12s %s\n", $$1, $$2}'
@@ -45,5 +45,8 @@ bench-rust: ## criterion benchmarks of the Rust core
 
 bench-py: ## Python benchmarks (benches/)
 	$(PY) benches/run.py
+
+bench-fuzz: ## fuzz the BVH and joints readers at length (CHARANIM_FUZZ_PROFILE=large)
+	$(PY) benches/run.py fuzz
 
 bench: bench-rust bench-py ## every benchmark

@@ -4,6 +4,8 @@ GrabCut without samples of both kinds falls back to the template."""
 
 from __future__ import annotations
 
+import re
+
 import cv2
 import numpy as np
 import pytest
@@ -97,3 +99,28 @@ def test_video_fps_too_low_for_a_time_base_is_refused():
     assert _check_fps(0.001) > 0
     with pytest.raises(InputError, match=r"fps must be at least 0\.001, got 1e-06"):
         _check_fps(1e-6)
+
+
+@pytest.mark.parametrize("odd", ["\x0b", "\x0c"])
+def test_frame_lines_with_odd_whitespace(tmp_path, odd):
+    """Vertical tab and form feed, which numpy's reader takes for line breaks (and warns
+    about when that leaves no line), are the whitespace they are in C: a blank line is
+    skipped."""
+    path = tmp_path / "odd.bvh"
+    path.write_bytes(bvh_with(20, f"1 2 3 10 20 30 40 50 60\n{odd}").encode("latin-1"))
+    assert read_bvh(path).motion[1].tolist() == [1, 2, 3, 10, 20, 30, 40, 50, 60]
+
+
+@pytest.mark.parametrize("odd", ["\x1c", "\x1d", "\x1e", "\x85"])
+def test_frame_lines_with_odd_line_breaks(tmp_path, odd):
+    """The separators and NEL, line breaks to numpy's reader but no whitespace in C: a value
+    that is no number, shown escaped."""
+    path = tmp_path / "odd.bvh"
+    path.write_bytes(bvh_with(20, f"1 2 3 10 20 30 40 50 60\n{odd}").encode("latin-1"))
+    expected = (
+        "more frame lines than Frames: 2 declares"  # \x85 is no break to the line counter
+        if odd == "\x85"
+        else re.escape(f"value 1 ('{odd.encode('unicode_escape').decode()}') is not a number")
+    )
+    with pytest.raises(BVHError, match=r"odd\.bvh line 21: " + expected):
+        read_bvh(path)

@@ -64,6 +64,9 @@ MAX_ROTATION_DEG = 1e6
 MAX_COORDINATE = 1e9
 
 _BLOCK_BYTES = 1 << 20  # MOTION is parsed in blocks of about this many bytes
+#: Bytes that Python's str.splitlines, and so numpy.loadtxt, take for line breaks beside CR
+#: and LF (vertical tab, form feed, the file/group/record separators, latin-1's NEL).
+_ODD_BREAK_RE = re.compile(rb"[\x0b\x0c\x1c\x1d\x1e\x85]")
 _FRAMES_RE = re.compile(rb"^\s*frames\s*:\s*(\S*)\s*$", re.IGNORECASE)
 _FRAME_TIME_RE = re.compile(rb"^\s*frame\s+time\s*:\s*(\S*)\s*$", re.IGNORECASE)
 
@@ -540,6 +543,9 @@ class _MotionParser:
         """numpy's C reader; None where anything is off (the checked path then says what)."""
         if not chunk.strip():
             return np.empty((0, self.n_channels))
+        if _ODD_BREAK_RE.search(chunk):
+            # numpy's reader splits lines at these too (and warns when that leaves none)
+            return None
         try:
             values = np.loadtxt(io.BytesIO(chunk), dtype=np.float64, comments=None, ndmin=2)
         except ValueError:
@@ -622,7 +628,8 @@ class _MotionParser:
                 except ValueError:
                     ok = False
                 if not ok:
-                    text = tok.decode("utf-8", errors="replace")
+                    # control bytes escaped, so that the message shows them
+                    text = tok.decode("utf-8", errors="replace").encode("unicode_escape").decode()
                     raise self.r.error(
                         first_line + k, f"value {column + 1} ('{text[:40]}') is not a number"
                     )
