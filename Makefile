@@ -8,10 +8,17 @@ PIP ?= $(PY) -m pip
 help: ## list the targets
 	@grep -E '^[a-zA-Z_-]+:.*?## ' $(MAKEFILE_LIST) | awk 'BEGIN {FS = ":.*?## "}; {printf "  %-12s %s\n", $$1, $$2}'
 
-system-deps: ## Mesa's software Vulkan (lavapipe) so the wgpu renderer runs without a GPU, and Chromium for the editor's browser tests (Debian, root)
-	@if command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ] && ! dpkg -s mesa-vulkan-drivers libvulkan1 chromium >/dev/null 2>&1; then \
-		echo "installing mesa-vulkan-drivers libvulkan1 chromium"; \
-		apt-get update -qq && apt-get install -y -qq --no-install-recommends mesa-vulkan-drivers libvulkan1 chromium >/dev/null; \
+# Chromium only recommends a font (fonts-liberation), which --no-install-recommends leaves out:
+# a fresh machine then has none, and the editor's page would be laid out without text.
+SYSTEM_PACKAGES := mesa-vulkan-drivers libvulkan1 chromium fonts-dejavu-core
+
+system-deps: ## Mesa's software Vulkan (lavapipe) so the wgpu renderer runs without a GPU, and Chromium and a font for the editor's browser tests (Debian, root)
+	@if dpkg -s $(SYSTEM_PACKAGES) >/dev/null 2>&1; then :; \
+	elif command -v apt-get >/dev/null && [ "$$(id -u)" = 0 ]; then \
+		echo "installing $(SYSTEM_PACKAGES)"; \
+		apt-get update -qq && apt-get install -y -qq --no-install-recommends $(SYSTEM_PACKAGES) >/dev/null; \
+	else \
+		echo "system-deps: cannot install $(SYSTEM_PACKAGES) (needs Debian's apt-get as root); the browser tests skip without Chromium, and fail with CI set"; \
 	fi
 
 install: ## build and install charanim (Rust extension included) with its test tools

@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import time
 from pathlib import Path
 
 import numpy as np
@@ -337,20 +338,58 @@ def test_a_picture_without_joints_starts_from_a_standing_skeleton(page, editor: 
     assert _state(page)["joints"]["l_wrist"] == [449.0, 278.0]
 
 
-def test_preview_plays_in_the_page(page, editor: Editor):
-    page.click("#preview")
-    page.wait_for_function(
-        "() => document.getElementById('preview-status').textContent.includes('preparing the "
-        "character') || !document.getElementById('preview-video').hidden"
+#: Longest wait for a preview to be made: a generous bound for a slow, fresh machine (cold
+#: caches, software Vulkan), there only so that a stuck job fails the test instead of hanging.
+PREVIEW_WAIT_S = 600.0
+
+
+def _preview_failure(page, editor: Editor, requests: list[str], what: str) -> str:
+    """Everything that tells why a preview did not show: the job, the page, the requests."""
+    return (
+        f"{what}\n  server's job: {editor.session.preview_status()}\n  page's status: "
+        f"{page.text_content('#preview-status')!r}\n  last requests:\n    "
+        + "\n    ".join(requests[-15:])
     )
-    page.wait_for_selector("#preview-video:not([hidden])", timeout=300_000)
-    page.wait_for_function("() => document.getElementById('preview-video').readyState >= 2")
+
+
+def test_preview_plays_in_the_page(page, editor: Editor):
+    """The page starts a preview, shows its progress, then plays the video.
+
+    The test follows the job on the server, where it ends (done or failed), instead of
+    waiting on an element that a failed or lost job never shows: once it waited 300 s for
+    ``#preview-video`` on a fresh machine and said nothing more. Every wait is bounded, and a
+    failure says what the server's job, the page and the last requests were.
+    """
+    from playwright.sync_api import TimeoutError as PlaywrightTimeout
+
+    requests: list[str] = []
+    editor.server.log = requests.append
+    page.click("#preview")
+    shown: list[str] = []
+    t0 = time.monotonic()
+    while True:
+        status = editor.session.preview_status()
+        shown.append(page.text_content("#preview-status") or "")
+        if status is not None and status["step"] in ("done", "error"):
+            break
+        if time.monotonic() - t0 > PREVIEW_WAIT_S:
+            pytest.fail(_preview_failure(page, editor, requests, "the preview never ended"))
+        page.wait_for_timeout(200)  # (Playwright dispatches the page's events meanwhile)
+    assert status["step"] == "done", _preview_failure(page, editor, requests, "it failed")
+    assert any("preparing the character" in text for text in shown), shown
+    try:
+        page.wait_for_selector("#preview-video:not([hidden])", timeout=30_000)
+        page.wait_for_function(
+            "() => document.getElementById('preview-video').readyState >= 2", timeout=30_000
+        )
+    except PlaywrightTimeout:
+        pytest.fail(
+            _preview_failure(page, editor, requests, "the job is done but the page shows no video")
+        )
     size = page.evaluate(
         "(() => { const v = document.getElementById('preview-video'); "
         "return [v.videoWidth, v.videoHeight, v.duration]; })()"
     )
-    status = editor.session.preview_status()
-    assert status is not None and status["step"] == "done"
     assert size[:2] == status["size"]
     assert size[2] == pytest.approx(status["frames"] / status["fps"], abs=0.2)
     # It plays: the time moves on.
