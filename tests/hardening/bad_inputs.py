@@ -160,6 +160,10 @@ def _fit_joints(path: Path, folder: Path) -> list[str]:
     return ["fit", "ad_char1", "--joints", str(path), "--motion", "walk_cmu131_01"]
 
 
+def _fit_mapping(path: Path, folder: Path) -> list[str]:
+    return ["fit", "ad_char1", "--motion", "walk_cmu131_01", "--mapping", str(path)]
+
+
 def _animate(path: Path, folder: Path) -> list[str]:
     return ["animate", str(path), "--motion", "walk_cmu131_01", "-o", str(folder / "out.mp4")]
 
@@ -312,6 +316,27 @@ CASES: tuple[Case, ...] = (
         ),
         _fit_joints,
         r"coco\.json: image 0: 'id' must be an integer or a string, got list",
+    ),
+    Case(
+        "mapping_nested_100000_deep",
+        _file("deep.mapping.json", NESTED),
+        _fit_mapping,
+        r"deep\.mapping\.json: nested too deeply to be a mapping",
+    ),
+    Case(
+        "mapping_100000_digit_number",
+        _file(
+            "long.mapping.json",
+            '{"pelvis": {"from": "Hips", "to": "Spine", "t": ' + HUGE_INT + "}}",
+        ),
+        _fit_mapping,
+        r"long\.mapping\.json: a number of 100000 characters \(at most 100\)",
+    ),
+    Case(
+        "mapping_oversize",
+        _file("big.mapping.json", b" " * (1 << 20) + b"{}"),
+        _fit_mapping,
+        r"big\.mapping\.json: larger than 1048576 bytes",
     ),
     # -- pictures ----------------------------------------------------------------------------
     Case(

@@ -66,6 +66,28 @@ from charanim.skeleton import ALL_JOINTS, EXTRA_JOINTS, JOINTS
 #: The ``format`` value of a mapping document.
 MAPPING_FORMAT = "charanim.mapping/1"
 
+#: Larger mapping files than this are refused unread (a mapping is a few dozen lines).
+MAX_MAPPING_BYTES = 1 << 20
+
+#: The longest number accepted in a mapping file, in characters.
+MAX_NUMBER_CHARS = 100
+
+
+class _LongNumberError(ValueError):
+    """A JSON number longer than MAX_NUMBER_CHARS (raised inside ``json.loads``)."""
+
+
+def _short_int(text: str) -> int:
+    if len(text) > MAX_NUMBER_CHARS:
+        raise _LongNumberError(text)
+    return int(text)
+
+
+def _short_float(text: str) -> float:
+    if len(text) > MAX_NUMBER_CHARS:
+        raise _LongNumberError(text)
+    return float(text)
+
 
 @dataclass(frozen=True)
 class JointSource:
@@ -519,9 +541,19 @@ def read_mapping(
         path = Path(source)
         where = path.name
         try:
-            doc = json.loads(path.read_text(encoding="utf-8"))
+            if path.stat().st_size > MAX_MAPPING_BYTES:
+                raise SkeletonMappingError(f"{where}: larger than {MAX_MAPPING_BYTES} bytes")
+            doc = json.loads(
+                path.read_text(encoding="utf-8"), parse_int=_short_int, parse_float=_short_float
+            )
+        except _LongNumberError as e:
+            raise SkeletonMappingError(
+                f"{where}: a number of {len(e.args[0])} characters (at most {MAX_NUMBER_CHARS})"
+            ) from None
         except OSError as e:
             raise SkeletonMappingError(f"{where}: cannot read {path}: {e.strerror or e}") from None
+        except RecursionError:
+            raise SkeletonMappingError(f"{where}: nested too deeply to be a mapping") from None
         except (json.JSONDecodeError, UnicodeDecodeError) as e:
             raise SkeletonMappingError(f"{where}: not valid JSON ({e})") from None
     if not isinstance(doc, Mapping):
