@@ -16,7 +16,10 @@ block is parsed in blocks of 1 MiB by numpy's C reader into a preallocated ``(F,
 array, so the peak memory stays close to that array's size (about the file's size); a
 block that fails is re-read by a vectorised checker that counts the values on every line
 and names the first bad one. Anything malformed raises :class:`~charanim.errors.BVHError`
-naming the file and the line.
+naming the file and the line, and so does anything out of the bounds a real capture stays
+within, checked before it is used: nesting over :data:`MAX_DEPTH` joints, a frame time
+outside :data:`MIN_FRAME_TIME`..:data:`MAX_FRAME_TIME`, a rotation over
+:data:`MAX_ROTATION_DEG` degrees or a position or OFFSET over :data:`MAX_COORDINATE` units.
 """
 
 from __future__ import annotations
@@ -640,4 +643,14 @@ def _line_text(chunk: bytes, line_start: NDArray[np.intp], k: int) -> str:
     return chunk[int(line_start[k]) : end].decode("utf-8", errors="replace")
 
 
-__all__ = ["BVH", "CHANNEL_NAMES", "END_SITE_SUFFIX", "read_bvh"]
+__all__ = [
+    "BVH",
+    "CHANNEL_NAMES",
+    "END_SITE_SUFFIX",
+    "MAX_COORDINATE",
+    "MAX_DEPTH",
+    "MAX_FRAME_TIME",
+    "MAX_ROTATION_DEG",
+    "MIN_FRAME_TIME",
+    "read_bvh",
+]
