@@ -25,7 +25,7 @@ from __future__ import annotations
 import json
 import math
 import os
-import tempfile
+import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -381,14 +381,67 @@ class Joints2D:
         )
 
 
+def _temporary_pattern(path: Path) -> re.Pattern[str]:
+    """``.NAME.partial-PID[-K].tmp``: the temporaries of :func:`write_joints` for ``path``
+    (the name charanim's other writers give theirs, so every sweep of them knows it)."""
+    name = re.escape(path.name)
+    return re.compile(rf"\.{name}\.partial-(?P<pid>[0-9]{{1,10}})(?:-[0-9]+)?\.tmp")
+
+
+def _open_temporary(path: Path) -> tuple[int, Path]:
+    """Create this process's new temporary for ``path``; returns (fd, its path)."""
+    for k in range(1000):
+        tag = f"{os.getpid()}" if k == 0 else f"{os.getpid()}-{k}"
+        tmp = path.with_name(f".{path.name}.partial-{tag}.tmp")
+        try:
+            return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), tmp
+        except FileExistsError:
+            continue
+    raise JointsError(f"{path}: too many temporaries .{path.name}.partial-* beside it")
+
+
+def _process_gone(pid: int) -> bool:
+    """Whether no process ``pid`` runs (False when it cannot be told: never sweep a file that
+    may be in use)."""
+    if os.name != "posix" or pid <= 1 or pid == os.getpid():
+        return False
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return True
+    except (OSError, OverflowError):
+        return False  # another user's process (EPERM), or not a pid at all
+    return False
+
+
+def _sweep_temporaries(path: Path) -> None:
+    """Remove the temporaries of ``path`` left by processes that no longer run."""
+    pattern = _temporary_pattern(path)
+    try:
+        entries = list(os.scandir(path.parent))
+    except OSError:
+        return
+    for entry in entries:
+        m = pattern.fullmatch(entry.name)
+        if m is None or entry.is_dir(follow_symlinks=False) or not _process_gone(int(m["pid"])):
+            continue
+        try:
+            os.unlink(entry.path)
+        except OSError:
+            continue  # housekeeping: a file that cannot go stays
+
+
 def write_joints(
     path: str | os.PathLike[str], joints: Joints2D, *, overwrite: bool = False
 ) -> Path:
     """Write ``joints`` as a ``charanim.joints/1`` file, atomically.
 
     The document goes to a temporary file in the same folder, is flushed to disk and then
-    renamed over ``path``, so a reader sees either the old file or the whole new one. Nothing
-    else in the folder is touched.
+    renamed over ``path``, so a reader sees either the old file or the whole new one. The
+    temporary is named ``.NAME.partial-PID[-K].tmp`` and is removed if the write fails or is
+    interrupted (Ctrl-C); one left by a process that was killed outright (SIGKILL, a lost
+    machine) is removed by the next write of the same file. Nothing else in the folder is
+    touched.
 
     Parameters
     ----------
@@ -426,7 +479,8 @@ def write_joints(
         if same:
             return path
         raise JointsError(f"{path}: exists with different content (pass overwrite=True)")
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
+    _sweep_temporaries(path)
+    fd, tmp = _open_temporary(path)
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
             f.write(text)
