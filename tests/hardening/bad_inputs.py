@@ -164,6 +164,10 @@ def _fit_mapping(path: Path, folder: Path) -> list[str]:
     return ["fit", "ad_char1", "--motion", "walk_cmu131_01", "--mapping", str(path)]
 
 
+def _animate_motion(path: Path, folder: Path) -> list[str]:
+    return ["animate", "ad_char1", "--motion", str(path), "-o", str(folder / "out.mp4")]
+
+
 def _animate(path: Path, folder: Path) -> list[str]:
     return ["animate", str(path), "--motion", "walk_cmu131_01", "-o", str(folder / "out.mp4")]
 
@@ -242,6 +246,24 @@ CASES: tuple[Case, ...] = (
         _file("slow.bvh", bvh_with(18, "Frame Time: 1e6")),
         _fit_motion,
         r"slow\.bvh line 18: frame time 1e6 s is out of range \(0\.0001 to 10 s",
+    ),
+    Case(
+        "bvh_frame_time_1e6_in_animate",  # it raised ZeroDivisionError in Fraction
+        _file("slow.bvh", bvh_with(18, "Frame Time: 1e6")),
+        _animate_motion,
+        r"slow\.bvh line 18: frame time 1e6 s is out of range \(0\.0001 to 10 s",
+    ),
+    Case(
+        "bvh_frame_time_1e-300_in_animate",  # it made a one-frame video
+        _file("fast.bvh", bvh_with(18, "Frame Time: 1e-300")),
+        _animate_motion,
+        r"fast\.bvh line 18: frame time 1e-300 s is out of range",
+    ),
+    Case(
+        "bvh_rotation_1e308_in_animate",  # it animated into garbage
+        _file("spin.bvh", bvh_with(20, "1 2 3 10 20 1e308 40 50 60")),
+        _animate_motion,
+        r"spin\.bvh line 20: value 6 \('1e308', Hips Yrotation\) is out of range",
     ),
     Case(
         "bvh_frame_time_1e-300",
