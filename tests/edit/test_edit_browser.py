@@ -10,6 +10,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import subprocess
 import time
 from pathlib import Path
 
@@ -25,6 +26,15 @@ from charanim.skeleton import JOINTS, MIRROR
 CHROMIUM = Path(os.environ.get("CHARANIM_CHROMIUM", "/usr/bin/chromium"))
 
 
+def _has_a_font() -> bool:
+    """Whether fontconfig, which Chromium draws its text with, finds at least one font."""
+    try:
+        out = subprocess.run(["fc-list"], capture_output=True, text=True, timeout=60, check=False)
+    except (OSError, subprocess.SubprocessError):
+        return True  # no fc-list to ask: let Chromium try
+    return bool(out.stdout.strip())
+
+
 def _need_browser() -> None:
     reason = None
     try:
@@ -33,6 +43,13 @@ def _need_browser() -> None:
         reason = "playwright is not installed (pip install playwright, or the test extra)"
     if reason is None and not CHROMIUM.is_file():
         reason = f"no Chromium at {CHROMIUM} (apt-get install chromium, or make system-deps)"
+    if reason is None and not _has_a_font():
+        # Chromium's page then dies at its first navigation ("Target page, context or
+        # browser has been closed"), which says nothing of why.
+        reason = (
+            "no font for Chromium (fc-list lists none; apt-get install fonts-dejavu-core, or "
+            "make system-deps)"
+        )
     if reason is not None:
         if os.environ.get("CI"):
             pytest.fail(f"CI must run the browser tests: {reason}")
