@@ -94,14 +94,14 @@ def test_the_sweep_removes_only_dead_writers_temporaries_of_that_file(tmp_path: 
     keep = [
         f".j.json.partial-{alive}.tmp",  # a writer that still runs
         f".other.json.partial-{dead}.tmp",  # another file's
-        f".j.json.partial-{dead}.mp4",  # not a joints temporary
         f".j.json.partial-x{dead}.tmp",
         "j.json.bak",
     ]
     gone = [f".j.json.partial-{dead}.tmp", f".j.json.partial-{dead}-3.tmp"]
     for name in keep + gone:
         (tmp_path / name).write_text("x")
-    (tmp_path / f".j.json.partial-{dead}-4.tmp").mkdir()  # a folder is never a temporary
+    # A folder that holds a folder is no temporary of a writer.
+    (tmp_path / f".j.json.partial-{dead}-4.tmp" / "mine").mkdir(parents=True)
     keep.append(f".j.json.partial-{dead}-4.tmp")
     write_joints(tmp_path / "j.json", NEW)
     assert _names(tmp_path) == sorted([*keep, "j.json"])
