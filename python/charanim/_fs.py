@@ -178,7 +178,9 @@ def sweep_partials(final: Path) -> list[Path]:
         path = Path(entry.path)
         try:
             if entry.is_dir(follow_symlinks=False):
-                if all(e.is_file(follow_symlinks=False) for e in os.scandir(path)):
+                with os.scandir(path) as inside:
+                    only_files = all(e.is_file(follow_symlinks=False) for e in inside)
+                if only_files:
                     shutil.rmtree(path)
                     removed.append(path)
             else:
