@@ -37,6 +37,10 @@ class GeometryError(InputError):
     """Geometry an algorithm cannot work with (self-intersecting outline, zero-area triangle)."""
 
 
+class ModelFileError(CharanimError):
+    """A model file charanim ships is missing or corrupt; the message names it and its sha256."""
+
+
 class NumericalError(CharanimError, ArithmeticError):
     """A numerical step failed in a way that leaves no usable result."""
 
@@ -48,6 +52,7 @@ __all__ = [
     "ImageError",
     "InputError",
     "JointsError",
+    "ModelFileError",
     "NumericalError",
     "SkeletonMappingError",
 ]

@@ -1,0 +1,1 @@
+"""Finding the person in a picture: joints and silhouette (issue 15)."""
