@@ -246,7 +246,9 @@ def weighted_nms(
     """
     boxes = np.asarray(boxes, dtype=np.float64).reshape(-1, 4)
     scores = np.asarray(scores, dtype=np.float64).reshape(-1)
-    keypoints = np.asarray(keypoints, dtype=np.float64).reshape(len(boxes), -1, 2)
+    keypoints = np.asarray(keypoints, dtype=np.float64)
+    k = keypoints.shape[1] if keypoints.ndim == 3 else 0
+    keypoints = keypoints.reshape(len(boxes), k, 2)
     order = np.argsort(-scores, kind="stable")
     out_b, out_k, out_s = [], [], []
     # One pass per output detection (a handful), each vectorised over the boxes left.
@@ -261,7 +263,6 @@ def weighted_nms(
         out_k.append((keypoints[cand] * w[:, None, None]).sum(0) / w.sum())
         out_s.append(scores[best])
         order = order[~take]
-    k = keypoints.shape[1]
     return (
         np.asarray(out_b, dtype=F32).reshape(-1, 4),
         np.asarray(out_k, dtype=F32).reshape(-1, k, 2),

@@ -7,13 +7,17 @@ the camera and the start pose are fitted from them (§5). The file holding them 
       "format": "charanim.joints/1",
       "image": {"width": 640, "height": 425},
       "joints": {"pelvis": [408.5, 208.5], "l_shoulder": [399.0, 108.0], ...},
-      "inactive": ["r_wrist"]
+      "inactive": ["r_wrist"],
+      "confidence": {"pelvis": 0.99, "r_wrist": 0.31, ...}
     }
 
 Coordinates are pixels, origin at the top-left corner of the picture, x to the right and y
 down. Names come from :data:`charanim.skeleton.ALL_JOINTS`; any subset may be given (the fit
 uses what is there). ``inactive`` lists joints the fit must ignore (e.g. ones the user could
 only guess); an inactive joint may or may not have a position. ``inactive`` may be omitted.
+``confidence`` (optional, written by :func:`charanim.detect`) gives a joint's confidence in
+[0, 1] as the detector saw it; files without it read as before, and a joint the user moves
+loses its confidence.
 
 A joint may lie slightly outside the picture (a foot cut off by the frame), but not further
 than :data:`MARGIN` times the picture's size beyond any edge; a joint further out is taken to
@@ -143,6 +147,20 @@ def _check_joints(
     return dict(sorted(checked.items(), key=lambda item: _ORDER[item[0]]))
 
 
+def _check_confidence(confidence: object, source: str) -> dict[str, float]:
+    if not isinstance(confidence, Mapping):
+        raise JointsError(f"{source}: 'confidence' must be an object of name: number in [0, 1]")
+    out: dict[str, float] = {}
+    for name, value in confidence.items():
+        _check_name(name, source, "confidence joint")
+        if not _is_number(value) or not 0.0 <= float(value) <= 1.0:
+            raise JointsError(
+                f"{source}: confidence of {name!r} must be a number in [0, 1], got {value!r}"
+            )
+        out[name] = round(float(value), 3)  # as written to the file, so that reading it back
+    return dict(sorted(out.items(), key=lambda item: _ORDER[item[0]]))
+
+
 def _check_inactive(inactive: object, source: str) -> frozenset[str]:
     if isinstance(inactive, str | bytes | Mapping) or not isinstance(inactive, Iterable):
         raise JointsError(f"{source}: 'inactive' must be a list of joint names")
@@ -172,6 +190,9 @@ class Joints2D:
         :data:`charanim.skeleton.ALL_JOINTS`. Any subset.
     inactive : frozenset[str]
         Joints the fit must ignore. They need not have a position.
+    confidence : dict[str, float]
+        A detector's confidence in [0, 1] of some joints (empty for joints placed by hand);
+        kept to 3 decimals, as the file holds it.
 
     Raises
     ------
@@ -183,6 +204,7 @@ class Joints2D:
     height: int
     joints: dict[str, tuple[float, float]]
     inactive: frozenset[str] = field(default_factory=frozenset)
+    confidence: dict[str, float] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         self._validate("Joints2D")
@@ -193,9 +215,18 @@ class Joints2D:
         object.__setattr__(self, "height", height)
         object.__setattr__(self, "joints", _check_joints(self.joints, width, height, source))
         object.__setattr__(self, "inactive", _check_inactive(self.inactive, source))
+        object.__setattr__(self, "confidence", _check_confidence(self.confidence, source))
 
     def __hash__(self) -> int:
-        return hash((self.width, self.height, tuple(self.joints.items()), self.inactive))
+        return hash(
+            (
+                self.width,
+                self.height,
+                tuple(self.joints.items()),
+                self.inactive,
+                tuple(self.confidence.items()),
+            )
+        )
 
     @classmethod
     def _checked(
@@ -205,6 +236,7 @@ class Joints2D:
         joints: object,
         inactive: object,
         source: str,
+        confidence: object = None,
     ) -> Joints2D:
         """Build and validate, naming ``source`` (a file) in any error message."""
         obj = object.__new__(cls)
@@ -213,6 +245,7 @@ class Joints2D:
             ("height", height),
             ("joints", joints),
             ("inactive", inactive),
+            ("confidence", {} if confidence is None else confidence),
         ):
             object.__setattr__(obj, name, value)
         obj._validate(source)
@@ -261,14 +294,16 @@ class Joints2D:
     # -- edits ----------------------------------------------------------------------------
 
     def with_joint(self, name: str, xy: tuple[float, float] | None) -> Joints2D:
-        """A copy with joint ``name`` placed at ``xy`` (or removed, when ``xy`` is None)."""
+        """A copy with joint ``name`` placed at ``xy`` (or removed, when ``xy`` is None); the
+        joint's confidence, if it had one, is dropped (it is the user's now)."""
         _check_name(name, "with_joint")
         joints = dict(self.joints)
         if xy is None:
             joints.pop(name, None)
         else:
             joints[name] = xy  # type: ignore[assignment]
-        return Joints2D(self.width, self.height, joints, self.inactive)
+        confidence = {n: c for n, c in self.confidence.items() if n != name}
+        return Joints2D(self.width, self.height, joints, self.inactive, confidence)
 
     def mirrored(self) -> Joints2D:
         """A copy with left and right names swapped and coordinates unchanged.
@@ -281,6 +316,7 @@ class Joints2D:
             self.height,
             {mirror_name(n): xy for n, xy in self.joints.items()},
             frozenset(mirror_name(n) for n in self.inactive),
+            {mirror_name(n): c for n, c in self.confidence.items()},
         )
 
     # -- the charanim.joints/1 document ---------------------------------------------------
@@ -303,7 +339,14 @@ class Joints2D:
         else:
             lines.append('  "joints": {},')
         inactive = sorted(self.inactive, key=_ORDER.__getitem__)
-        lines.append(f'  "inactive": {json.dumps(inactive)}')
+        if self.confidence:
+            lines.append(f'  "inactive": {json.dumps(inactive)},')
+            conf = ", ".join(
+                f"{json.dumps(n)}: {json.dumps(c)}" for n, c in self.confidence.items()
+            )
+            lines.append(f'  "confidence": {{{conf}}}')
+        else:
+            lines.append(f'  "inactive": {json.dumps(inactive)}')
         lines.append("}")
         return "\n".join(lines) + "\n"
 
@@ -335,7 +378,7 @@ class Joints2D:
             raise JointsError(f"{source}: a joints file must be a JSON object")
         if data.get("format") != FORMAT:
             raise JointsError(f"{source}: format must be {FORMAT!r}, got {data.get('format')!r}")
-        unknown = sorted(set(data) - {"format", "image", "joints", "inactive"})
+        unknown = sorted(set(data) - {"format", "image", "joints", "inactive", "confidence"})
         if unknown:
             raise JointsError(f"{source}: unknown key(s) {', '.join(map(repr, unknown))}")
         image = data.get("image")
@@ -344,7 +387,12 @@ class Joints2D:
         if "joints" not in data:
             raise JointsError(f"{source}: missing 'joints'")
         return cls._checked(
-            image["width"], image["height"], data["joints"], data.get("inactive", []), source
+            image["width"],
+            image["height"],
+            data["joints"],
+            data.get("inactive", []),
+            source,
+            data.get("confidence", {}),
         )
 
 
