@@ -3,7 +3,7 @@
 An implementation of Hornung, Dekkers & Kobbelt, "Character Animation from 2D
 Pictures and 3D Motion Data" (ACM TOG 26(1), 2007). The data flows one way::
 
-    picture + 2D joints + BVH clip
+    picture (+ 2D joints, or charanim.detect(picture) finds them) + BVH clip
       -> camera and start pose          (charanim.camera, paper §5)
       -> fitted layered mesh + textures (a saved character, paper §6)
       -> per-frame deformed meshes      (ASAP, paper §7)
@@ -12,12 +12,13 @@ Pictures and 3D Motion Data" (ACM TOG 26(1), 2007). The data flows one way::
 
 from __future__ import annotations
 
-from charanim import errors
+from charanim import detect, errors
 from charanim._core import __version__
 from charanim.animate import Animation
 from charanim.animate import animate as animate_frames
 from charanim.camera import CameraFit, fit_camera
 from charanim.deform import Deformer
+from charanim.detect import Detection
 from charanim.errors import CharanimError
 from charanim.joints import Joints2D, read_joints, write_joints
 from charanim.mesh import Layer, LayeredMesh, triangulate, triangulate_layers
@@ -28,11 +29,13 @@ __all__ = [
     "CameraFit",
     "CharanimError",
     "Deformer",
+    "Detection",
     "Joints2D",
     "Layer",
     "LayeredMesh",
     "__version__",
     "animate_frames",
+    "detect",
     "errors",
     "fit_camera",
     "load_motion",

@@ -158,3 +158,8 @@ def test_heatmap_refinement() -> None:
     np.testing.assert_allclose(
         refine_from_heatmap(np.array([[63.5 / 64, 0.5 / 64]]), edge)[0], [63 / 64, 0.0], atol=1e-6
     )
+
+
+def test_weighted_nms_of_nothing() -> None:
+    b, k, s = weighted_nms(np.zeros((0, 4)), np.zeros((0, 4, 2)), np.zeros(0))
+    assert b.shape == (0, 4) and k.shape == (0, 4, 2) and s.shape == (0,)

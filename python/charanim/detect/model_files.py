@@ -9,9 +9,12 @@ sha256 of each file is pinned here and checked on load.
 
 from __future__ import annotations
 
+import contextlib
 import functools
 import hashlib
 import os
+import sys
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any, Final
 
@@ -95,11 +98,33 @@ def interpreter(name: str, threads: int = 1, models_dir: str | None = None) -> A
             "pose detection needs LiteRT: pip install ai-edge-litert (a dependency of charanim)"
         ) from None
     try:
-        it = Interpreter(model_content=blob, num_threads=max(1, int(threads)))
-        it.allocate_tensors()
+        with _quiet_stderr():  # LiteRT's C++ log line about its XNNPACK delegate
+            it = Interpreter(model_content=blob, num_threads=max(1, int(threads)))
+            it.allocate_tensors()
     except (RuntimeError, ValueError) as exc:
         raise ModelFileError(f"LiteRT cannot load the pose model {name}: {exc}") from None
     return it
+
+
+@contextlib.contextmanager
+def _quiet_stderr() -> Iterator[None]:
+    """Send file descriptor 2 to /dev/null for the duration (C++ code writes there directly)."""
+    try:
+        sys.stderr.flush()
+        saved = os.dup(2)
+    except (OSError, ValueError):  # no real stderr (an embedding host): nothing to hide
+        yield
+        return
+    try:
+        devnull = os.open(os.devnull, os.O_WRONLY)
+        try:
+            os.dup2(devnull, 2)
+        finally:
+            os.close(devnull)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
 
 
 __all__ = ["DETECTOR", "LANDMARKER", "MODELS_DIR", "SHA256", "checked_model", "interpreter"]

@@ -191,6 +191,8 @@ class PhotoResult:
         The person chosen.
     people : list[PersonBox]
         Everyone found, the most prominent first (empty when a box was given).
+    index : int or None
+        ``person``'s index in ``people`` (None when a box was given).
     """
 
     joints: dict[str, tuple[float, float]]
@@ -198,6 +200,7 @@ class PhotoResult:
     landmarks: PoseLandmarks
     person: PersonBox
     people: list[PersonBox]
+    index: int | None = None
 
 
 def joints_from_landmarks(
@@ -234,7 +237,7 @@ def detect_photo(
     *,
     person: int | None = None,
     box: tuple[float, float, float, float] | None = None,
-    passes: int = 2,
+    passes: int = 1,
     model: BlazePose | None = None,
 ) -> PhotoResult | None:
     """Find the joints of one person on a photo with BlazePose.
@@ -267,6 +270,7 @@ def detect_photo(
     if box is not None:
         people: list[PersonBox] = []
         chosen = person_in_box(model, rgb, box)
+        k = None
     else:
         people = find_people(model, rgb)
         if not people:
@@ -284,7 +288,8 @@ def detect_photo(
         roi = detection_roi(lm.auxiliary)  # pose_landmarks_to_roi.pbtxt: the same options
         lm = model.landmarks(rgb, roi)
     joints, conf = joints_from_landmarks(lm, w, h)
-    return PhotoResult(joints, conf, lm, replace(chosen, roi=roi) if passes > 1 else chosen, people)
+    chosen = replace(chosen, roi=roi) if passes > 1 else chosen
+    return PhotoResult(joints, conf, lm, chosen, people, k)
 
 
 __all__ = [
