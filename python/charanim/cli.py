@@ -16,19 +16,22 @@ from collections.abc import Sequence
 
 from charanim import data
 from charanim.errors import CharanimError, InputError
-from charanim.inputs import joints_path, motion_path, picture_path
+from charanim.inputs import motion_path, picture_path
 from charanim.skeleton import ALL_JOINTS
 
 
 def _cmd_fit(args: argparse.Namespace) -> int:
     from charanim.camera import fit_camera
+    from charanim.detect.resolve import resolve_joints
     from charanim.image import image_size
-    from charanim.joints import read_joints
     from charanim.motion import load_motion
 
     picture = picture_path(args.picture)
     width, height = image_size(picture)
-    joints = read_joints(joints_path(args.picture, args.joints))
+    resolved = resolve_joints(args.picture, args.joints, picture, warn=_warn)
+    if resolved.detection is not None:
+        print(f"charanim: {resolved.origin}", file=sys.stderr)
+    joints = resolved.joints
     if (joints.width, joints.height) != (width, height):
         raise InputError(
             f"the joints were placed on a {joints.width}x{joints.height} picture but {picture} "
@@ -76,6 +79,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _warn(line: str) -> None:
+    print(f"charanim: warning: {line}", file=sys.stderr)
+
+
 def _fit_summary(fit, motion_name: str, n_frames: int) -> str:
     lines = [
         f"start pose: frame {fit.start_frame} of {n_frames} in {motion_name}",
@@ -120,7 +127,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fit.add_argument("picture", help="the picture (or a bundled character's name)")
     fit.add_argument(
-        "--joints", help="2D joints file (default: NAME.joints.json or joints.json beside it)"
+        "--joints",
+        help="2D joints file (default: NAME.joints.json or joints.json beside it, else "
+        "detected and written to NAME.joints.json)",
     )
     fit.add_argument("--motion", required=True, help="BVH clip (or a bundled clip's name)")
     fit.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -165,6 +174,10 @@ def build_parser() -> argparse.ArgumentParser:
     from charanim.commands import edit as edit_command
 
     edit_command.add_parser(sub)
+
+    from charanim.commands import detect as detect_command
+
+    detect_command.add_parser(sub)
     return parser
 
 

@@ -73,7 +73,7 @@ def _show_progress(quiet: bool) -> bool:
 def _character(args: argparse.Namespace, motion: Any) -> Any:
     """A saved character folder, an AnimatedDrawings folder, or a picture (+ joints)."""
     from charanim.character import is_character_folder, load_character
-    from charanim.inputs import joints_path, picture_path
+    from charanim.inputs import picture_path
 
     arg = args.character
     path = Path(arg)
@@ -96,14 +96,24 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
     picture = picture_path(arg)
     if not picture.is_file():
         raise InputError(f"no character or picture at {arg}")
-    from charanim.joints import read_joints
+    from charanim.detect.resolve import resolve_joints
 
     mask = args.mask
     if mask is None and arg in data.characters() and not path.exists():
         guess = data.character_dir(arg) / "mask.png"
         mask = guess if guess.is_file() else None
-    joints = read_joints(joints_path(arg, args.joints))
-    return _prepare(picture, joints, motion, mask, args.quiet)
+    resolved = resolve_joints(
+        arg,
+        args.joints,
+        picture,
+        warn=lambda line: print(f"charanim: warning: {line}", file=sys.stderr),
+    )
+    if resolved.detection is not None:
+        if not args.quiet:
+            print(f"charanim: {resolved.origin}", file=sys.stderr)
+        if mask is None:
+            mask = resolved.mask  # the detected silhouette seeds the shape fit
+    return _prepare(picture, resolved.joints, motion, mask, args.quiet)
 
 
 def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> Any:
@@ -317,7 +327,11 @@ def add_parsers(sub: Any) -> None:
         "character",
         help="a character folder, an AnimatedDrawings folder, a picture or a bundled name",
     )
-    a.add_argument("--joints", help="2D joints of the picture (when animating a picture)")
+    a.add_argument(
+        "--joints",
+        help="2D joints of the picture (when animating a picture; default: NAME.joints.json "
+        "beside it, else detected and written there)",
+    )
     a.add_argument("--mask", help="the character's mask (when animating a picture)")
     a.add_argument("--motion", required=True, help="BVH clip (or a bundled clip's name)")
     a.add_argument("-o", "--output", metavar="OUT", help="video, GIF, sprite sheet or folder")

@@ -32,15 +32,19 @@ class PrepareInputs:
     ----------
     picture : Path
     joints : Joints2D
-    mask : Path or None
+    mask : Path, (H, W) uint8 array or None
+        The mask file, or the detected silhouette when the joints were detected.
     source : str
         ``"picture"``, ``"animated-drawings"`` (a character folder) or ``"bundled"``.
+    origin : str
+        Where detected joints came from and went ("" when read from a file).
     """
 
     picture: Path
     joints: Any
-    mask: Path | None
+    mask: Any
     source: str
+    origin: str = ""
 
 
 def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> PrepareInputs:
@@ -63,8 +67,9 @@ def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> Prepar
     """
     from charanim import data
     from charanim.adimport import is_ad_folder, read_ad_folder
+    from charanim.detect.resolve import resolve_joints
     from charanim.image import image_size
-    from charanim.inputs import joints_path, picture_path
+    from charanim.inputs import picture_path
     from charanim.joints import read_joints
 
     path = Path(picture)
@@ -84,12 +89,20 @@ def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> Prepar
         )
     picture_path = picture_path(picture)
     image_size(picture_path)  # a missing or broken picture is reported before the joints
+    resolved = resolve_joints(picture, joints, picture_path, warn=_warn)
+    detected = resolved.detection is not None
     return PrepareInputs(
         picture=picture_path,
-        joints=read_joints(joints_path(picture, joints)),
-        mask=None if mask is None else Path(mask),
+        joints=resolved.joints,
+        # the detected silhouette seeds the shape fit unless --mask says otherwise
+        mask=Path(mask) if mask is not None else (resolved.mask if detected else None),
         source="bundled" if picture_path != path else "picture",
+        origin=resolved.origin if detected else "",
     )
+
+
+def _warn(line: str) -> None:
+    print(f"charanim: warning: {line}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -100,6 +113,8 @@ def run(args: argparse.Namespace) -> int:
     from charanim.prepare import prepare_character
 
     inputs = resolve_inputs(args.picture, args.joints, args.mask)
+    if inputs.origin:
+        print(f"charanim: {inputs.origin}", file=sys.stderr)
     check_save_target(args.output, overwrite=args.overwrite)
     motion = load_motion(motion_path(args.motion))
     # The pipeline's warnings (a camera fit that did not converge, swapped sides) read as
@@ -174,7 +189,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--joints",
         metavar="FILE",
         help="2D joints file (default: NAME.joints.json or joints.json beside the picture, or "
-        "the folder's char_cfg.yaml)",
+        "the folder's char_cfg.yaml; else detected and written to NAME.joints.json)",
     )
     p.add_argument("--motion", required=True, help="BVH clip (or a bundled clip's name)")
     p.add_argument(

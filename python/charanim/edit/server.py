@@ -12,6 +12,7 @@ the picture, and the latest preview video.
 ``/api/state``              PUT     keep the edit state (joints, inactive, clip, fov)
 ``/api/fit``                POST    fit the camera and start pose for a state (paper §5)
 ``/api/save``               POST    write the joints file (409 to ask before overwriting)
+``/api/detect``             POST    detected joints, ``{"box": [x0, y0, x1, y1]}`` optional
 ``/api/motions``            POST    offer another BVH clip: ``{"path": FILE}``
 ``/api/preview``            POST    start a preview; GET: its status
 ``/api/preview/video``      GET     the finished preview (WebM)
@@ -288,6 +289,7 @@ class EditHandler(BaseHTTPRequestHandler):
         return {
             "/api/fit": lambda: self._json(HTTPStatus.OK, s.fit(self._body())),
             "/api/save": lambda: self._json(HTTPStatus.OK, s.save(self._body())),
+            "/api/detect": lambda: self._json(HTTPStatus.OK, s.detect(self._body())),
             "/api/preview": lambda: self._json(
                 HTTPStatus.ACCEPTED, {"preview": s.start_preview(self._body())}
             ),

@@ -16,8 +16,10 @@ Where the joints come from and go to (:func:`resolve_joints_paths`):
 * a picture: ``NAME.joints.json`` (or ``joints.json``) beside it, as ``charanim fit`` finds
   them; saved to that file, or to ``NAME.joints.json`` when there is none.
 
-With nothing to read, the page starts from a standing skeleton scaled to the figure
-(:func:`charanim.edit.initial.initial_joints`).
+With nothing to read, the page starts from the joints :func:`charanim.detect` finds, or from
+a standing skeleton scaled to the figure (:func:`charanim.edit.initial.initial_joints`) when
+it finds nobody; the page's Detect button asks for a detection at any time
+(:meth:`EditSession.detect`).
 """
 
 from __future__ import annotations
@@ -218,6 +220,7 @@ class EditSession:
         mask: Path | None = None,
         fov_deg: float | None = None,
         name: str | None = None,
+        detect: bool = True,
     ) -> None:
         from charanim.image import read_image, read_mask
 
@@ -247,6 +250,11 @@ class EditSession:
             joints = self._read_start(paths.read_from)
             if paths.read_from == paths.save_to:
                 self._known_text = paths.save_to.read_text(encoding="utf-8")
+        elif detect:
+            try:
+                joints, self.notice = self._detected()
+            except InputError as exc:
+                self.notice = f"{exc}: starting from a standing skeleton"
 
         self._lock = threading.Lock()
         self._state = (joints, motion, fov_deg)
@@ -296,6 +304,41 @@ class EditSession:
                 "marked inactive"
             )
         return joints
+
+    def _detected(self, box: tuple[float, float, float, float] | None = None) -> tuple:
+        """The joints :func:`charanim.detect` finds (missing ones on the standing skeleton,
+        inactive) and a line saying so."""
+        from charanim.detect import detect
+
+        d = detect(self.picture, box=box)
+        placed = {n: d.joints.joints.get(n, self.initial.joints[n]) for n in JOINTS}
+        missing = frozenset(n for n in JOINTS if n not in d.joints.joints)
+        joints = Joints2D(
+            self.width, self.height, placed, d.joints.inactive | missing, d.joints.confidence
+        )
+        notice = f"joints detected by the {d.source} path: check them, then save"
+        if d.warnings:
+            notice += " (" + "; ".join(d.warnings) + ")"
+        return joints, notice
+
+    def detect(self, doc: object) -> dict[str, Any]:
+        """Detect the joints (``POST /api/detect``), in ``{"box": [x0, y0, x1, y1]}`` when
+        given; returns ``{"joints", "inactive", "notice"}`` for the page to apply as an edit.
+
+        Raises
+        ------
+        InputError
+            A malformed box, or nobody found.
+        """
+        box = None
+        if isinstance(doc, dict) and doc.get("box") is not None:
+            b = doc["box"]
+            if not (isinstance(b, list) and len(b) == 4):
+                raise InputError("detect: 'box' must be [x0, y0, x1, y1]")
+            box = tuple(b)
+        joints, notice = self._detected(box)  # type: ignore[arg-type]
+        state = state_json(joints, self._state[1], self._state[2])
+        return {"joints": state["joints"], "inactive": state["inactive"], "notice": notice}
 
     # -- reading --------------------------------------------------------------------------
 
@@ -530,6 +573,7 @@ def open_session(
     mask: str | None = None,
     fov_deg: float | None = None,
     cwd: Path | None = None,
+    detect: bool = True,
 ) -> EditSession:
     """An :class:`EditSession` from the command's arguments.
 
@@ -549,6 +593,8 @@ def open_session(
         Start with this fixed field of view.
     cwd : Path, optional
         Where a bundled character's joints are saved (default: the current folder).
+    detect : bool
+        Without a joints file to read, start from :func:`charanim.detect`'s joints.
 
     Raises
     ------
@@ -588,6 +634,7 @@ def open_session(
         mask=mask_path,
         fov_deg=fov_deg,
         name=f"{picture_arg} ({picture.name})" if bundled else picture.name,
+        detect=detect,
     )
     session.motion(selected)  # a clip the user named is checked now, not at the first fit
     return session

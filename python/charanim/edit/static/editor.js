@@ -408,6 +408,19 @@
     changed();
   }
 
+  async function detectJoints() {
+    try {
+      const found = await api("POST", "/api/detect", {});
+      remember();
+      state.joints = found.joints;
+      state.inactive = found.inactive;
+      changed();
+      toast(found.notice);
+    } catch (error) {
+      toast(error.message, "error");
+    }
+  }
+
   function select(name) {
     selected = name;
     render();
@@ -751,6 +764,7 @@
     });
     $("zoom-reset").addEventListener("click", fitView);
     $("reset").addEventListener("click", resetSkeleton);
+    $("detect").addEventListener("click", detectJoints);
     $("swap").addEventListener("click", swapSides);
     $("save").addEventListener("click", save);
     $("fit").addEventListener("click", runFit);
