@@ -423,3 +423,15 @@ def test_a_rotated_photo_is_sent_upright(tmp_path):
         assert shown.size == (40, 100) == (session.width, session.height)
         top, bottom = np.asarray(shown.convert("RGB"))[[5, 95], 20]
     assert top[0] > 200 and bottom[0] < 50  # the red half is on top after the turn
+
+
+def test_detect_route(editor: Editor):
+    # ad_char1 is a drawing: the photo path finds nobody there; with the drawing path in
+    # the build its joints come back, else a 422 that says so.
+    status, body, _ = editor.request("POST", "/api/detect", body={})
+    if status == 200:
+        assert set(body) == {"joints", "inactive", "notice"} and len(body["joints"]) >= 16
+    else:
+        assert status == 422 and "no person found" in body["error"]
+    status, body, _ = editor.request("POST", "/api/detect", body={"box": "x"})
+    assert status == 422 and body["error"] == "detect: 'box' must be [x0, y0, x1, y1]"

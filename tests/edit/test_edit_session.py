@@ -18,6 +18,7 @@ from charanim.edit.initial import figure_box
 from charanim.edit.session import parse_state, resolve_joints_paths
 from charanim.errors import InputError, JointsError
 from charanim.image import read_mask
+from charanim.joints import read_joints
 from charanim.motion import load_motion
 from charanim.skeleton import JOINTS, mirror_name
 
@@ -128,7 +129,7 @@ def test_paths_that_would_overwrite_the_picture_or_the_bundled_data_are_refused(
 def test_a_session_without_joints_starts_from_the_standing_skeleton(tmp_path):
     picture, joints, mask = copy_character(tmp_path)
     joints.unlink()
-    session = open_session(str(picture), mask=str(mask))
+    session = open_session(str(picture), mask=str(mask), detect=False)
     try:
         snap = session.snapshot()
         assert snap["read_from"] is None and snap["saved"] is False
@@ -229,3 +230,41 @@ def test_a_transparent_picture_sizes_the_skeleton_by_its_alpha(tmp_path):
     assert pts[:, 0].min() >= 250 and pts[:, 0].max() <= 329
     assert pts[:, 1].min() >= 40 and pts[:, 1].max() <= 259
     assert np.ptp(pts[:, 0]) > 0.6 * 79  # as wide as the box lets it be (the arms)
+
+
+def test_a_photo_without_joints_starts_on_its_detected_joints(tmp_path):
+    picture = tmp_path / "skier.jpg"
+    shutil.copy(data.character_picture("photo_skier_coco785"), picture)
+    session = open_session(str(picture))
+    try:
+        snap = session.snapshot()
+        assert snap["read_from"] is None and snap["saved"] is False
+        assert snap["notice"] == "joints detected by the photo path: check them, then save"
+        hand = read_joints(data.character_joints("photo_skier_coco785"))
+        state = snap["state"]["joints"]
+        assert state != snap["initial"]  # the Reset button still gives the standing skeleton
+        torso = np.subtract(hand.joints["neck"], hand.joints["pelvis"])
+        err = [np.hypot(*np.subtract(state[n], hand.joints[n])) for n in JOINTS]
+        assert np.median(err) < 0.1 * np.hypot(*torso)
+        # The Detect button's request: the same joints, for the page to apply as an edit.
+        again = session.detect({})
+        assert again["joints"] == state and again["inactive"] == []
+        with pytest.raises(InputError, match=r"'box' must be \[x0, y0, x1, y1\]"):
+            session.detect({"box": [1, 2]})
+    finally:
+        session.close()
+
+
+def test_a_picture_without_anybody_says_so_and_starts_standing(tmp_path):
+    from PIL import Image
+
+    picture = tmp_path / "sky.png"
+    Image.fromarray(np.full((200, 300, 3), (120, 170, 230), np.uint8)).save(picture)
+    session = open_session(str(picture))
+    try:
+        snap = session.snapshot()
+        assert snap["state"]["joints"] == snap["initial"]
+        assert "no person found" in snap["notice"]
+        assert snap["notice"].endswith("starting from a standing skeleton")
+    finally:
+        session.close()
