@@ -1,0 +1,1 @@
+"""Finding a figure and its joints in a picture."""
