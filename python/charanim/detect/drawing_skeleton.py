@@ -55,6 +55,9 @@ PRUNE_ROUNDS = 4
 #: The shoulder is where the arm's way leaves this fraction of the shoulder junction's disc;
 #: the hip where the leg's way leaves this fraction of the crotch's disc.
 LEAVE = 0.8
+#: A limb's way is bent (at an elbow, a knee, a turned foot) where it strays from its chord by
+#: more than this fraction of the chord's length.
+BEND = 0.15
 #: The wrist and the ankle are this many limb radii in from the limb's tip (the outline beyond
 #: the axis' end); the limb's radius is the median over the outer part of its way ...
 END_IN = 1.0
@@ -223,6 +226,37 @@ def _end_joint(axis: _Axis, way: NDArray[np.int64], end: int) -> int:
     return _back(axis, way, end, max(END_IN * limb_r - axis.r[end], 0.0))
 
 
+def _corner(axis: _Axis, a: int, b: int, min_bend: float) -> int | None:
+    """The node of the way a -> b farthest from the chord ab, if it is farther than
+    ``min_bend`` times the chord's length (a bent limb); else None."""
+    way = axis.path(a, b)
+    pa, pb = axis.yx[a].astype(np.float64), axis.yx[b].astype(np.float64)
+    chord = pb - pa
+    length = float(np.hypot(*chord))
+    if length < 1.0 or way.size < 3:
+        return None
+    rel = axis.yx[way] - pa
+    off = np.abs(rel[:, 0] * chord[1] - rel[:, 1] * chord[0]) / length
+    k = int(np.argmax(off))
+    return int(way[k]) if off[k] > min_bend * length else None
+
+
+def _limb(axis: _Axis, root: int, end: int) -> tuple[int, int, int]:
+    """Middle and end joints of a limb (elbow and wrist, knee and ankle) from its root joint
+    (shoulder, hip) and its end on the axis. The end joint is the limb's turn near its end where
+    it has one (a foot drawn sideways, a hand bent up), else END_IN limb radii in from the tip;
+    the middle joint is the limb's bend where it has one, else halfway."""
+    way = axis.path(root, end)
+    mid = _halfway(axis, root, end)
+    tip = _corner(axis, mid, end, BEND)
+    if tip is None:
+        tip = _end_joint(axis, way, end)
+    middle = _corner(axis, root, tip, BEND)
+    if middle is None:
+        middle = _halfway(axis, root, tip)
+    return root, middle, tip
+
+
 def _halfway(axis: _Axis, a: int, b: int) -> int:
     way = axis.path(a, b)
     da = axis.d(a)[way]
@@ -325,8 +359,7 @@ def skeleton_joints(mask: NDArray[np.bool_]) -> SkeletonJoints | None:
     for f in feet:
         way = axis.path(crotch, f)
         hip = _leave(axis, way, crotch, LEAVE * axis.r[crotch])
-        ankle = _end_joint(axis, way, f)
-        leg_pts.append([axis.xy(hip), axis.xy(_halfway(axis, hip, ankle)), axis.xy(ankle)])
+        leg_pts.append([axis.xy(n) for n in _limb(axis, hip, f)])
     if len(leg_pts) == 1:  # one leg drawn: both legs on it, half a hip width apart
         off = np.array([LEAVE * axis.r[crotch] * 0.5, 0.0])
         leg_pts = [[q + off for q in leg_pts[0]], [q - off for q in leg_pts[0]]]
@@ -348,9 +381,7 @@ def skeleton_joints(mask: NDArray[np.bool_]) -> SkeletonJoints | None:
         inside = (gap - LEAVE * axis.r[trunk][None]).min(axis=1) <= 0
         k = int(np.argmax(inside)) if inside.any() else len(way) - 1
         shoulder = int(way[max(k - 1, 0)])
-        wrist = _end_joint(axis, way[::-1], e)
-        elbow = _halfway(axis, shoulder, wrist)
-        arm_pts.append([axis.xy(shoulder), axis.xy(elbow), axis.xy(wrist)])
+        arm_pts.append([axis.xy(n) for n in _limb(axis, shoulder, e)])
     if len(arm_pts) == 2:
         neck_xy = 0.5 * (arm_pts[0][0] + arm_pts[1][0])
     elif arm_pts:
