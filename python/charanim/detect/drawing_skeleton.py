@@ -52,9 +52,18 @@ PRUNE_REL = 0.6
 PRUNE_ABS = 10.0
 #: Rounds of pruning (each may expose a junction's stub).
 PRUNE_ROUNDS = 4
-#: The shoulder is where the arm's way leaves this fraction of the shoulder junction's disc;
-#: the hip where the leg's way leaves this fraction of the crotch's disc.
-LEAVE = 0.8
+#: The shoulder is where the arm's way enters the trunk's discs shrunk to this fraction ...
+LEAVE_ARM = 1.0
+#: ... and the hip where the leg's way leaves this fraction of the crotch's disc.
+LEAVE_LEG = 1.0
+#: The trunk's way narrows at a neck where its radius falls below this fraction of both the
+#: torso's and the head's.
+NARROW = 0.7
+#: A shoulder found lower than this fraction of the way from that neck down to the crotch is
+#: an arm hanging beside the trunk ...
+HUNG = 0.3
+#: ... and its shoulder is put this fraction of that way below the neck.
+SHOULDER_DROP = 0.12
 #: A limb's way is bent (at an elbow, a knee, a turned foot) where it strays from its chord by
 #: more than this fraction of the chord's length.
 BEND = 0.15
@@ -257,6 +266,46 @@ def _limb(axis: _Axis, root: int, end: int) -> tuple[int, int, int]:
     return root, middle, tip
 
 
+def _narrowing(axis: _Axis, trunk: NDArray[np.int64]) -> int | None:
+    """The neck as the trunk's way shows it (ordered from the crotch): the lowest node of the
+    narrowing between the torso's widest disc and the head's, or None if the way does not
+    narrow there to less than NARROW of both."""
+    r = axis.r[trunk]
+    n = len(trunk)
+    if n < 5:
+        return None
+    k1 = int(np.argmax(r[: max(1, int(0.6 * n))]))
+    if k1 >= n - 2:
+        return None
+    # The head's disc: the node that rises most above the lowest radius below it.
+    rise = r[k1:] - np.minimum.accumulate(r[k1:])
+    k2 = k1 + int(np.argmax(rise))
+    if k2 <= k1 + 1:
+        return None
+    seg = r[k1 : k2 + 1]
+    low = float(seg.min())
+    if low > NARROW * min(r[k1], r[k2]):
+        return None
+    k = k1 + int(np.argmax(seg <= low + 0.2 * (r[k1] - low)))
+    return int(trunk[k])
+
+
+def _hung_shoulder(
+    axis: _Axis, trunk: NDArray[np.int64], neck: int, found: F64, crotch: int
+) -> F64:
+    """A hanging arm's shoulder: SHOULDER_DROP of the neck-to-crotch height below the neck,
+    at the trunk's edge (LEAVE_ARM of its radius there) on the arm's side."""
+    n_xy, c_xy = axis.xy(neck), axis.xy(crotch)
+    target = n_xy + SHOULDER_DROP * (c_xy - n_xy)
+    k = int(np.argmin(np.linalg.norm(axis.yx[trunk][:, ::-1] - target, axis=1)))
+    at = axis.xy(int(trunk[k]))
+    down = (c_xy - n_xy) / max(float(np.linalg.norm(c_xy - n_xy)), 1e-9)
+    across = np.array([-down[1], down[0]])
+    if np.dot(found - at, across) < 0:
+        across = -across
+    return at + LEAVE_ARM * axis.r[int(trunk[k])] * across
+
+
 def _halfway(axis: _Axis, a: int, b: int) -> int:
     way = axis.path(a, b)
     da = axis.d(a)[way]
@@ -358,10 +407,10 @@ def skeleton_joints(mask: NDArray[np.bool_]) -> SkeletonJoints | None:
     leg_pts = []
     for f in feet:
         way = axis.path(crotch, f)
-        hip = _leave(axis, way, crotch, LEAVE * axis.r[crotch])
+        hip = _leave(axis, way, crotch, LEAVE_LEG * axis.r[crotch])
         leg_pts.append([axis.xy(n) for n in _limb(axis, hip, f)])
     if len(leg_pts) == 1:  # one leg drawn: both legs on it, half a hip width apart
-        off = np.array([LEAVE * axis.r[crotch] * 0.5, 0.0])
+        off = np.array([LEAVE_LEG * axis.r[crotch] * 0.5, 0.0])
         leg_pts = [[q + off for q in leg_pts[0]], [q - off for q in leg_pts[0]]]
     leg_pts.sort(key=lambda p: -p[2][0])  # the character's left foot: larger x
     for side_name, pts in zip(("l", "r"), leg_pts, strict=True):
@@ -372,16 +421,25 @@ def skeleton_joints(mask: NDArray[np.bool_]) -> SkeletonJoints | None:
     conf["pelvis"] = max(conf_legs, 0.5)
 
     # Arms: the shoulder where the arm's way enters the trunk (the union of the trunk way's
-    # discs, shrunk to LEAVE of their radii).
+    # discs, scaled by LEAVE_ARM).
     trunk_xy = axis.yx[trunk].astype(np.float64)
+    # An arm hanging beside the trunk joins the trunk's axis low, at the armpit; its shoulder
+    # is then put at the top of the trunk, below the neck the trunk's narrowing shows.
+    neck_r = _narrowing(axis, trunk)
+    low_shoulder = np.inf
+    if neck_r is not None:
+        low_shoulder = axis.yx[neck_r, 0] + HUNG * (axis.yx[crotch, 0] - axis.yx[neck_r, 0])
     arm_pts = []
     for e in hands:
         way = arm_ways[e]
         gap = np.linalg.norm(axis.yx[way][:, None, :] - trunk_xy[None], axis=2)
-        inside = (gap - LEAVE * axis.r[trunk][None]).min(axis=1) <= 0
+        inside = (gap - LEAVE_ARM * axis.r[trunk][None]).min(axis=1) <= 0
         k = int(np.argmax(inside)) if inside.any() else len(way) - 1
         shoulder = int(way[max(k - 1, 0)])
-        arm_pts.append([axis.xy(n) for n in _limb(axis, shoulder, e)])
+        pts = [axis.xy(n) for n in _limb(axis, shoulder, e)]
+        if neck_r is not None and pts[0][1] > low_shoulder:
+            pts[0] = _hung_shoulder(axis, trunk, neck_r, pts[0], crotch)
+        arm_pts.append(pts)
     if len(arm_pts) == 2:
         neck_xy = 0.5 * (arm_pts[0][0] + arm_pts[1][0])
     elif arm_pts:
