@@ -167,3 +167,21 @@ def test_a_corrupt_model_stops_detect_with_its_name(
             charanim.detect(skier)
     finally:
         model_files.interpreter.cache_clear()
+
+
+@pytest.mark.parametrize("name", ["ad_char1", "ad_char2", "ad_char4"])
+def test_drawings_take_the_drawing_path(name: str) -> None:
+    picture = data.character_picture(name)
+    d = charanim.detect(picture)
+    assert d.source == "drawing" and d.reason == "the pose detector finds no person: a drawing"
+    assert d.people == [] and d.person is None and len(d.joints.joints) == 16
+    truth = read_joints(data.character_joints(name))
+    assert (errors_of(d.joints, truth) < 0.2).mean() >= 0.6  # the drawing path's own tests
+    with pytest.raises(InputError, match="no person found"):
+        charanim.detect(picture, source="photo")
+    assert charanim.detect(picture, source="drawing").reason == "asked for the drawing path"
+
+
+def test_photos_can_be_sent_down_the_drawing_path(skier: np.ndarray) -> None:
+    with pytest.raises(InputError, match="person= and box= apply only to the photo path"):
+        charanim.detect(skier, source="drawing", person=0)

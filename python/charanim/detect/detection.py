@@ -36,6 +36,10 @@ MAX_TILT_DEG: Final[float] = 45.0
 #: ... and whose landmark model's pose presence flag is at least this.
 MIN_PRESENCE: Final[float] = 0.5
 
+#: The drawing path's answer is taken when its score is at least this (a figure without
+#: limbs, fitted with standing proportions, scores 0.1).
+MIN_DRAWING_SCORE: Final[float] = 0.2
+
 #: The sources :func:`detect` takes.
 SOURCES: Final[tuple[str, ...]] = ("auto", "photo", "drawing")
 
@@ -238,9 +242,11 @@ def detect(
     if alpha is not None and (alpha < 255).any():
         seed = (alpha.astype(np.float32) / 255.0).astype(np.float32)
     result = drawing.detect_drawing(rgb, seed)
-    if not result.joints:
+    if not result.joints or result.score < MIN_DRAWING_SCORE:
+        found = "no figure" if not result.joints else f"only a blob (score {result.score:.2f})"
         raise InputError(
-            f"no figure found in {name}; place the joints by hand with `charanim edit "
+            f"no person found in {name} ({reason + '; ' if reason else ''}the drawing path "
+            f"finds {found}); place the joints by hand with `charanim edit "
             f"{name if name != 'the picture' else 'PICTURE'}`"
         )
     joints, outside, doubtful = _joints2d(result.joints, result.confidence, w, h, threshold)
