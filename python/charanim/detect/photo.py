@@ -3,7 +3,7 @@
 MediaPipe runs its detector once on the whole picture, letterboxed to 224x224. On a wide
 picture that makes every person small, and the detector then often finds only one of several
 people, or not the one the picture is about. Here it also runs on square windows of the
-picture (side: the picture's short side, overlapping by at least half) and the detections of
+picture (side: the picture's short side, overlapping by at least 40 %) and the detections of
 all windows are merged by the same weighted non-max suppression, in picture pixels.
 
 The 33 BlazePose landmarks map onto charanim's joints (:mod:`charanim.skeleton`; BlazePose's
@@ -61,20 +61,25 @@ LANDMARKS_OF: Final[dict[str, tuple[int, ...]]] = {
 #: Windows are added when the picture's long side exceeds its short side by this factor.
 TILE_ASPECT: Final[float] = 1.25
 
+#: The largest step from one window to the next, as a fraction of the window's side.
+WINDOW_STRIDE: Final[float] = 0.6
+
 
 def windows(width: int, height: int) -> list[tuple[int, int, int]]:
     """The square windows the detector runs on: ``(x0, y0, side)`` in picture pixels.
 
     The first is the whole picture (letterboxed by the detector). A picture whose long side
     is more than :data:`TILE_ASPECT` times its short side also gets windows of the short
-    side's size along the long side, each overlapping the next by at least half.
+    side's size along the long side, at most :data:`WINDOW_STRIDE` of a window apart (so
+    that each overlaps the next by at least 40 %: a standing person fits the picture's
+    height, and is whole in at least one window unless wider than 0.4 of it).
     """
     out = [(0, 0, max(width, height))]
     side = min(width, height)
     long = max(width, height)
     if long <= TILE_ASPECT * side:
         return out
-    n = math.ceil((long - side) / (side / 2)) + 1
+    n = math.ceil((long - side) / (WINDOW_STRIDE * side)) + 1
     for k in range(n):
         start = round(k * (long - side) / (n - 1))
         out.append((start, 0, side) if width >= height else (0, start, side))

@@ -1,0 +1,245 @@
+"""Benchmark of :func:`charanim.detect`: accuracy against hand joints and masks, and time.
+
+Pictures (every one we have with joints placed or corrected by hand):
+
+* the two bundled photos (``photo_skier_coco785``, ``photo_street_man_usgov``; their bundled
+  joints are hand-placed) and the same two mirrored left-right (the truth mirrored with them,
+  left and right names exchanged), which checks that no side is taken for the other;
+* the four AnimatedDrawings drawings with the hand-corrected joints of
+  ``tests/detect/truth/`` (``ad_char3`` from ``tests/detect/data/``).
+
+Per picture: the path the chooser took, PCK@0.1 and PCK@0.2 of the torso length (truth's
+mid-shoulders to mid-hips), the median error in torso lengths, left/right swaps (pairs of
+limb joints nearer each other's truth than their own), mask IoU (``mask >= 0.5``) against the
+hand mask where there is one (the skier's COCO polygon from ``/work/shared/data``, the
+drawings' ``mask.png``) and milliseconds per picture (median of ``--runs`` after a warm-up).
+Then the photo path's ablations on the photos (MediaPipe's single letterboxed detector pass
+instead of the added windows; no heatmap refinement), the time of one ~1-megapixel picture
+(the skier upscaled to 1229x816), and with ``--grabcut`` prepare's GrabCut silhouette
+against the same hand mask, to compare with the detected mask that now seeds it.
+
+Run as ``python benches/bench_detect.py [--runs N] [--threads T] [--grabcut]``; :func:`main`
+returns the rows.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import statistics
+import tempfile
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+import cv2
+import numpy as np
+
+import charanim
+from charanim import data
+from charanim.detect import blazepose, model_files, photo
+from charanim.image import read_image, read_mask
+from charanim.joints import Joints2D, read_joints
+from charanim.skeleton import JOINTS, mirror_name
+
+ROOT = Path(__file__).resolve().parents[1]
+TRUTH = ROOT / "tests" / "detect" / "truth"
+COCO = Path("/work/shared/data/characters/photo_skier_coco785/test_coco.json")
+PAIRS = [(n, mirror_name(n)) for n in JOINTS if n.startswith("l_")]
+
+
+def coco_mask(width: int, height: int) -> np.ndarray | None:
+    """The skier's COCO segmentation polygon, rasterised; None when the file is absent."""
+    if not COCO.is_file():
+        return None
+    doc = json.loads(COCO.read_text())
+    ann = next(a for a in doc["annotations"] if a["image_id"] == 785)
+    out = np.zeros((height, width), np.uint8)
+    for poly in ann["segmentation"]:
+        pts = np.round(np.asarray(poly, np.float64).reshape(-1, 2)).astype(np.int32)
+        cv2.fillPoly(out, [pts], 1)
+    return out.astype(bool)
+
+
+def cases() -> list[tuple[str, np.ndarray, Joints2D, np.ndarray | None]]:
+    """``(name, rgb (H, W, 3) uint8, truth joints, hand mask (H, W) bool or None)``."""
+    out = []
+    for name in ("photo_skier_coco785", "photo_street_man_usgov"):
+        rgb = read_image(data.character_picture(name))[..., :3].copy()
+        truth = read_joints(data.character_joints(name))
+        h, w = rgb.shape[:2]
+        mask = coco_mask(w, h) if "skier" in name else None
+        out.append((name, rgb, truth, mask))
+        flipped = {mirror_name(n): (w - 1 - x, y) for n, (x, y) in truth.joints.items()}
+        out.append(
+            (
+                f"{name} (mirrored)",
+                np.ascontiguousarray(rgb[:, ::-1]),
+                Joints2D(w, h, flipped),
+                None if mask is None else mask[:, ::-1],
+            )
+        )
+    for name in ("ad_char1", "ad_char2", "ad_char3", "ad_char4"):
+        folder = (
+            ROOT / "tests" / "detect" / "data" / name
+            if name == "ad_char3"
+            else data.character_dir(name)
+        )
+        rgb = read_image(folder / "texture.png")[..., :3].copy()
+        truth = read_joints(TRUTH / f"{name}.joints.json")
+        h, w = rgb.shape[:2]
+        out.append((name, rgb, truth, read_mask(folder / "mask.png", size=(w, h)) > 0))
+    return out
+
+
+def scores(found: Joints2D, truth: Joints2D) -> dict[str, float]:
+    """PCK@0.1, PCK@0.2, median error (torso lengths) and left/right swaps."""
+    t = truth.joints
+    torso = float(
+        np.hypot(
+            *np.subtract(
+                np.add(t["l_shoulder"], t["r_shoulder"]) / 2, np.add(t["l_hip"], t["r_hip"]) / 2
+            )
+        )
+    )
+    a, b = found.to_array(JOINTS), truth.to_array(JOINTS)
+    err = np.linalg.norm(a - b, axis=1) / torso
+    err = np.where(np.isnan(err), np.inf, err)
+    f = found.joints
+
+    def d(p: str, q: str) -> float:
+        return float(np.hypot(*np.subtract(f[p], t[q]))) if p in f and q in t else np.inf
+
+    swaps = sum(d(lj, rj) + d(rj, lj) < d(lj, lj) + d(rj, rj) for lj, rj in PAIRS)
+    return {
+        "pck01": float((err < 0.1).mean()),
+        "pck02": float((err < 0.2).mean()),
+        "median": float(np.median(err)),
+        "swaps": int(swaps),
+    }
+
+
+CPU_MS: list[float] = []  # the CPU time of each _time() call, in the same order
+
+
+def _time(fn, runs: int) -> float:  # type: ignore[no-untyped-def]
+    """Median wall-clock milliseconds of ``fn()``; its median CPU milliseconds (this process,
+    all threads) go to :data:`CPU_MS`: on a shared machine the wall clock also counts the
+    time spent waiting for a core."""
+    fn()  # warm-up: the interpreters are loaded and cached once per process
+    ts, cs = [], []
+    for _ in range(runs):
+        t0, c0 = time.perf_counter(), time.process_time()
+        fn()
+        ts.append(time.perf_counter() - t0)
+        cs.append(time.process_time() - c0)
+    CPU_MS.append(statistics.median(cs) * 1e3)
+    return statistics.median(ts) * 1e3
+
+
+def iou(a: np.ndarray, b: np.ndarray) -> float:
+    return float((a & b).sum() / max(1, (a | b).sum()))
+
+
+def main(argv: Sequence[str] | None = None) -> list[dict[str, object]]:
+    """Run the benchmark; print the tables and return the rows."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--runs", type=int, default=5)
+    ap.add_argument("--threads", type=int, default=1, help="LiteRT threads per model")
+    ap.add_argument("--grabcut", action="store_true", help="also time and score GrabCut")
+    args = ap.parse_args(argv)
+    model = blazepose.BlazePose(args.threads)
+    # detect() builds its own BlazePose; with the interpreters cached per thread count, the
+    # same ones are used when the count is the default.
+    rows: list[dict[str, object]] = []
+    print(f"{'picture':36s} {'path':8s} PCK@0.1 PCK@0.2 median swaps mask-IoU  ms cpu-ms")
+    for name, rgb, truth, mask in cases():
+        d = charanim.detect(rgb)
+        s = scores(d.joints, truth)
+        m = None if mask is None else iou(d.mask >= 0.5, mask)
+        ms = _time(lambda rgb=rgb: charanim.detect(rgb), args.runs)
+        cpu = CPU_MS[-1]
+        row = {"picture": name, "path": d.source, **s, "mask_iou": m, "ms": ms, "cpu_ms": cpu}
+        rows.append(row)
+        ms_text = "-" if m is None else f"{m:.3f}"
+        print(
+            f"{name:36s} {d.source:8s} {s['pck01']:7.3f} {s['pck02']:7.3f} {s['median']:6.3f} "
+            f"{s['swaps']:5d} {ms_text:>8s} {ms:4.0f} {cpu:6.0f}"
+        )
+    for kind in ("photo", "drawing"):
+        sel = [
+            r for r in rows if str(r["picture"]).startswith("photo" if kind == "photo" else "ad")
+        ]
+        print(
+            f"{'mean of the ' + kind + 's':36s} {'':8s} "
+            f"{np.mean([r['pck01'] for r in sel]):7.3f} {np.mean([r['pck02'] for r in sel]):7.3f} "
+            f"{np.median([r['median'] for r in sel]):6.3f} {sum(r['swaps'] for r in sel):5d}"
+        )
+
+    print("\nphoto path ablations (PCK@0.2 / median error, torso lengths):")
+    for name, rgb, truth, _ in cases()[:4]:
+        line = f"  {name:36s}"
+        for label, kw in (
+            ("as shipped", {}),
+            ("no windows", {"windows": False}),
+            ("no heatmap", {"refine": False}),
+        ):
+            model.refine = kw.get("refine") is not False
+            saved = photo.windows
+            if kw.get("windows") is False:
+                photo.windows = lambda w, h: [(0, 0, max(w, h))]  # type: ignore[assignment]
+            try:
+                r = photo.detect_photo(rgb, model=model)
+            finally:
+                photo.windows = saved  # type: ignore[assignment]
+            if r is None:
+                line += f"  {label}: nobody"
+                continue
+            found = Joints2D(rgb.shape[1], rgb.shape[0], r.joints)
+            s = scores(found, truth)
+            line += f"  {label}: {s['pck02']:.3f} / {s['median']:.3f}"
+        print(line)
+    model.refine = True
+
+    big = cv2.resize(
+        read_image(data.character_picture("photo_skier_coco785"))[..., :3],
+        (1229, 816),
+        interpolation=cv2.INTER_CUBIC,
+    )
+    ms = _time(lambda: charanim.detect(big), args.runs)
+    one = _time(lambda: model.detect_people(big), args.runs)
+    roi = model.detect_people(big)[0].roi
+    lm = _time(lambda: model.landmarks(big, roi), args.runs)
+    cpu, cpu_one, cpu_lm = CPU_MS[-3:]
+    n = len(photo.windows(1229, 816))
+    print(
+        f"\n1-megapixel picture (skier upscaled to 1229x816), {args.threads} LiteRT thread(s), "
+        f"wall (CPU) ms: detect {ms:.0f} ({cpu:.0f}); of which one detector pass {one:.0f} "
+        f"({cpu_one:.0f}), run {n} times, and the landmark pass {lm:.0f} ({cpu_lm:.0f})"
+    )
+    rows.append(
+        {"picture": "1MP skier", "ms": ms, "cpu_ms": cpu, "detector_ms": one, "landmark_ms": lm}
+    )
+
+    if args.grabcut:
+        from charanim.motion import load_motion
+        from charanim.prepare import prepare_character
+
+        name, rgb, truth, mask = cases()[0]
+        motion = load_motion(data.motion_path("wave_hello_fair"))
+        for label, joints in (
+            ("hand joints", truth),
+            ("detected joints", charanim.detect(rgb).joints),
+        ):
+            with tempfile.TemporaryDirectory() as tmp:
+                prepare_character(rgb, joints, motion, progress=False, debug_dir=tmp)
+                sil = read_mask(Path(tmp) / "silhouette.png", size=(rgb.shape[1], rgb.shape[0]))
+            assert mask is not None
+            score = iou(sil > 0.5, mask)
+            print(f"GrabCut silhouette of prepare ({label}) vs the COCO polygon: IoU {score:.3f}")
+    print(f"(models: {', '.join(model_files.SHA256)})")
+    return rows
+
+
+if __name__ == "__main__":
+    main()
