@@ -249,3 +249,35 @@ def test_synthetic_figure_is_recovered(pose: str, style: str) -> None:
     bad = {n: round(float(e), 2) for n, e in zip(JOINTS, err, strict=True) if e >= 0.2}
     pck = float(np.mean(err < 0.2))
     assert pck >= SYNTH_PCK_FLOOR, f"{pose}/{style}: off by more than 0.2 torso: {bad}"
+
+
+def test_the_figure_is_chosen_over_a_larger_drawing() -> None:
+    """A page with a big sun beside the figure: the piece that looks like a figure wins."""
+    truth = _pose(*POSES["arms_level"])
+    rgb, figure = _draw(truth, "capsules")
+    page = np.concatenate([rgb, _paper((400, 300), 7).astype(np.uint8)], axis=1)
+    cv2.circle(page, (450, 200), 120, INK, 4, cv2.LINE_AA)  # the sun: larger than the figure
+    result = detect_drawing(page)
+    ours = result.mask[:, :300] > 0.5
+    assert not (result.mask[:, 300:] > 0.5).any()
+    assert (ours & figure).sum() / (ours | figure).sum() >= SYNTH_IOU_FLOOR["capsules"]
+    assert np.mean(_errors(result, truth) < 0.2) >= SYNTH_PCK_FLOOR
+
+
+def test_the_table_around_a_photographed_page_is_not_the_figure() -> None:
+    """The page lies on a dark table, the figure's feet near the page's lower edge."""
+    truth = _pose(*POSES["arms_raised"])
+    rgb, figure = _draw(truth, "stick", seed=3)
+    rng = np.random.default_rng(5)
+    table = np.clip(rng.normal((70, 52, 40), 6.0, (560, 420, 3)), 0, 255).astype(np.uint8)
+    table[100:500, 60:360] = rgb[:, :]  # the page, 60 px from the table's edges
+    result = detect_drawing(table)
+    ours = result.mask[100:500, 60:360] > 0.5
+    assert (result.mask > 0.5).sum() == ours.sum(), "the mask reaches onto the table"
+    # All of the figure, and next to nothing farther than its strokes' soft rim (4 px) from it
+    # (the closing that joins strokes fills the sharpest corners between them).
+    assert (ours & figure).sum() >= 0.97 * figure.sum()
+    near = cv2.dilate(figure.astype(np.uint8), np.ones((9, 9), np.uint8)) > 0
+    assert (ours & ~near).sum() <= 0.002 * ours.sum()
+    got = np.array([result.joints[n] for n in JOINTS]) - (60, 100)
+    assert np.mean(np.linalg.norm(got - truth, axis=1) / _torso(truth) < 0.2) >= SYNTH_PCK_FLOOR

@@ -26,12 +26,15 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
-from charanim.detect.drawing_mask import paper_mask
+from charanim.detect.drawing_mask import drawn_pieces
 from charanim.detect.drawing_skeleton import skeleton_joints
 from charanim.errors import ImageError
 from charanim.skeleton import JOINTS
 
 __all__ = ["DrawingResult", "detect_drawing"]
+
+#: How many of the largest drawn pieces are tried as the figure.
+PIECES = 4
 
 #: Joints of a standing figure, as fractions of its box (x from the left, y from the top), for
 #: a figure whose axis shows no limbs. Left is the character's (the viewer's right).
@@ -131,13 +134,23 @@ def detect_drawing(rgb: np.ndarray, mask: np.ndarray | None = None) -> DrawingRe
     picture = _as_rgb(rgb)
     _, given = silhouette_source(picture, mask)
     if given is None:
-        soft = paper_mask(np.ascontiguousarray(picture[..., :3]))
+        pieces = drawn_pieces(np.ascontiguousarray(picture[..., :3]), most=PIECES)
     else:
-        soft = given.astype(np.float32)
-    fg = _largest_piece(soft > 0.5)
+        pieces = [given.astype(np.float32)]
+    if not pieces:
+        return DrawingResult(
+            joints={}, confidence={}, mask=np.zeros(picture.shape[:2], np.float32), score=0.0
+        )
+    # A page may hold more than the figure (a sun, a house, a balloon): the piece that looks
+    # most like a figure is it, the larger on a tie.
+    tried = []
+    for soft in pieces:
+        fg = _largest_piece(soft > 0.5)
+        tried.append((soft, fg, skeleton_joints(fg) if fg.any() else None))
+    scores = [found.score if found is not None else -1.0 for _, _, found in tried]
+    soft, fg, found = tried[int(np.argmax(scores))]  # argmax: the first (larger) on a tie
     if not fg.any():
         return DrawingResult(joints={}, confidence={}, mask=soft, score=0.0)
-    found = skeleton_joints(fg)
     if found is None:
         ys, xs = np.nonzero(fg)
         x0, x1, y0, y1 = xs.min(), xs.max(), ys.min(), ys.max()

@@ -74,7 +74,6 @@ END_IN = 1.0
 OUTER = 0.3
 
 _EIGHT = np.ones((3, 3), dtype=bool)
-_DEBUG = False
 _PAD = 4  # work pixels of background around the crop
 
 
@@ -148,9 +147,6 @@ def _prune(skel: NDArray[np.bool_], dist: NDArray[np.float64]) -> NDArray[np.boo
         spur[0] = False
         if not spur.any():
             break
-        if _DEBUG:
-            for i in np.nonzero(spur)[0]:
-                print("spur", i, length[i], r_end[i], r_junction[i], np.argwhere(lab == i)[0])
         # Thinning again removes the corners a junction's pixels leave (a clump of three
         # pixels has no end); a stub of one or two pixels goes in the next round.
         skel = skeletonize(skel & ~spur[lab])
@@ -370,10 +366,6 @@ def skeleton_joints(mask: NDArray[np.bool_]) -> SkeletonJoints | None:
     trunk = axis.path(crotch, head_end)
     on_trunk = np.zeros(len(axis.r), dtype=bool)
     on_trunk[trunk] = True
-    if _DEBUG:
-        print("crotch", axis.yx[crotch], "feet", axis.yx[feet].tolist())
-        for e, u, t in zip(upper, up, thick, strict=True):
-            print("upper", axis.yx[e], "up", round(u, 2), "thick", round(t, 1))
 
     # Hands: the other ends that stick out most from the trunk, one on each side if possible.
     rest = [e for e in upper if e != head_end]
@@ -396,8 +388,6 @@ def skeleton_joints(mask: NDArray[np.bool_]) -> SkeletonJoints | None:
         if len(hands) == 1 and len(rest) > 1:
             others = [i for i, e in enumerate(rest) if e != hands[0]]
             hands.append(rest[max(others, key=lambda i: sticks[i])])
-        if _DEBUG:
-            print("rest", axis.yx[rest].tolist(), "side", side, "sticks", sticks_a)
     conf_arms = 1.0 if len(hands) == 2 else (0.5 if hands else 0.15)
 
     joints: dict[str, F64] = {}
