@@ -28,6 +28,8 @@ F32 = NDArray[np.float32]
 
 #: The longer side of the picture the segmentation works on, in pixels.
 MASK_SIDE = 512
+#: The longer side of the coarse copy the paper colour is fitted on, in pixels.
+FIT_SIDE = 128
 #: Width of the border band taken for paper at first, as a fraction of the shorter side.
 BORDER = 0.04
 #: Width of the neighbourhood the local paper colour is taken from, as a fraction of the
@@ -52,24 +54,26 @@ PIECE = 0.05
 MIN_AREA = 0.003
 
 
-def _quadratic_design(h: int, w: int, ys: NDArray, xs: NDArray) -> NDArray[np.float64]:
-    u = xs / max(w - 1, 1) - 0.5
-    v = ys / max(h - 1, 1) - 0.5
-    return np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=-1)
+def _quadratic(h: int, w: int, coef: NDArray[np.float64]) -> F32:
+    """The surface ``coef`` (6, 3) over an (H, W) grid spanning [-0.5, 0.5]^2: (H, W, 3)."""
+    u = (np.arange(w, dtype=np.float32) / max(w - 1, 1) - 0.5)[None, :, None]
+    v = (np.arange(h, dtype=np.float32) / max(h - 1, 1) - 0.5)[:, None, None]
+    c = coef.astype(np.float32)
+    full = c[0] + c[1] * u + c[2] * v + c[3] * u * u + c[4] * u * v + c[5] * v * v
+    return np.clip(full, 1e-3, None).astype(np.float32)
 
 
-def _paper_colour(img: F32, paper: NDArray[np.bool_]) -> F32:
-    """Least-squares quadratic surface per channel through the paper pixels; (H, W, 3)."""
+def _paper_fit(img: F32, paper: NDArray[np.bool_]) -> NDArray[np.float64]:
+    """Least-squares quadratic surface per channel through the paper pixels: (6, 3)."""
     h, w = img.shape[:2]
     ys, xs = np.nonzero(paper)
-    if ys.size > 20000:  # a regular subsample is plenty for 6 coefficients per channel
-        step = ys.size // 20000 + 1
-        ys, xs = ys[::step], xs[::step]
-    a = _quadratic_design(h, w, ys.astype(np.float64), xs.astype(np.float64))
-    coef, *_ = np.linalg.lstsq(a, img[ys, xs].astype(np.float64), rcond=None)
-    gy, gx = np.mgrid[0:h, 0:w]
-    full = _quadratic_design(h, w, gy.astype(np.float64), gx.astype(np.float64)) @ coef
-    return np.clip(full, 1e-3, None).astype(np.float32)
+    u = xs / max(w - 1, 1) - 0.5
+    v = ys / max(h - 1, 1) - 0.5
+    a = np.stack([np.ones_like(u), u, v, u * u, u * v, v * v], axis=-1)
+    # Normal equations: 6 unknowns, coordinates in [-0.5, 0.5], well conditioned (and far
+    # cheaper than an SVD of the N x 6 matrix). A tiny ridge keeps a thin strip solvable.
+    ata = a.T @ a + 1e-9 * np.eye(6)
+    return np.linalg.solve(ata, a.T @ img[ys, xs].astype(np.float64))
 
 
 def ink_strength(rgb: NDArray[np.uint8]) -> tuple[F32, NDArray[np.bool_]]:
@@ -89,20 +93,26 @@ def ink_strength(rgb: NDArray[np.uint8]) -> tuple[F32, NDArray[np.bool_]]:
     """
     img = rgb.astype(np.float32) / 255.0
     h, w = img.shape[:2]
-    band = max(1, round(BORDER * min(h, w)))
-    paper = np.zeros((h, w), dtype=bool)
+    # The smooth paper colour is fitted on a coarse copy (FIT_SIDE on its longer side).
+    f = min(1.0, FIT_SIDE / max(h, w))
+    coarse = cv2.resize(img, (max(1, round(w * f)), max(1, round(h * f))), cv2.INTER_AREA)
+    ch, cw = coarse.shape[:2]
+    band = max(1, round(BORDER * min(ch, cw)))
+    paper = np.zeros((ch, cw), dtype=bool)
     paper[:band], paper[-band:], paper[:, :band], paper[:, -band:] = True, True, True, True
     # The border's own ink (a figure cut by the frame, or filling most of it) is left out of
     # the first fit: paper is the brightest part of the band.
-    lum = img.mean(axis=2)
+    lum = coarse.mean(axis=2)
     paper &= lum >= np.percentile(lum[paper], 90) - 0.1
-    strength = np.zeros((h, w), dtype=np.float32)
-    for _ in range(3):
-        bg = _paper_colour(img, paper)
-        strength = ((bg - img) / bg).max(axis=2)
-        paper = strength < 0.5 * INK_MIN
-        if paper.sum() < 0.05 * h * w:  # nearly everything is ink: no paper to model
+    coef = _paper_fit(coarse, paper)
+    for _ in range(2):
+        bg = _quadratic(ch, cw, coef)
+        paper = ((bg - coarse) / bg).max(axis=2) < 0.5 * INK_MIN
+        if paper.sum() < 0.05 * ch * cw:  # nearly everything is ink: no paper to model
             break
+        coef = _paper_fit(coarse, paper)
+    bg = _quadratic(h, w, coef)
+    strength = ((bg - img) / bg).max(axis=2)
     if LOCAL > 0:
         # A shadow across the paper, or the table beyond its edge, is darker than the fitted
         # paper over a wide area; a stroke is darker than the paper right beside it. The
