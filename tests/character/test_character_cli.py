@@ -131,6 +131,8 @@ def test_existing_output_is_refused_before_the_slow_steps(tmp_path, fake_prepare
     assert len(fake_prepare) == 1  # the second run stopped before preparing
     assert (tmp_path / "c" / "layer_0.png").read_bytes() == before
     assert main([*args, "--overwrite"]) == 0
+    assert len(fake_prepare) == 1  # the first run's character, from the cache
+    assert main([*args, "--overwrite", "--no-cache"]) == 0
     assert len(fake_prepare) == 2
 
 

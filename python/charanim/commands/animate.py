@@ -19,7 +19,7 @@ from charanim import data
 from charanim.errors import InputError
 from charanim.video import DEFAULT_H264_PRESET, H264_PRESETS
 
-__all__ = ["add_parsers", "cmd_animate", "cmd_demo", "parse_grid"]
+__all__ = ["add_parsers", "cache_key", "cmd_animate", "cmd_demo", "parse_grid"]
 
 
 def parse_grid(text: str) -> tuple[int, int | None]:
@@ -93,27 +93,66 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
             f"{arg} is a folder but neither a saved character (manifest.json) nor an "
             "AnimatedDrawings folder (texture.png, mask.png, char_cfg.yaml)"
         )
+    from charanim.cache import cache_root, load_cached, store_cached
+
     picture = picture_path(arg)
     if not picture.is_file():
         raise InputError(f"no character or picture at {arg}")
-    from charanim.detect.resolve import resolve_joints
+    from charanim.detect.resolve import resolve_joints, seed_mask
 
     mask = args.mask
     if mask is None and arg in data.characters() and not path.exists():
         guess = data.character_dir(arg) / "mask.png"
         mask = guess if guess.is_file() else None
-    resolved = resolve_joints(
-        arg,
-        args.joints,
+    resolved = resolve_joints(arg, args.joints, picture, warn=_warn)
+    if resolved.detection is not None and not args.quiet:
+        print(f"charanim: {resolved.origin}", file=sys.stderr)
+    key = None
+    if not getattr(args, "no_cache", False):
+        key = cache_key(picture, resolved.joints, args, mask)
+        cached = load_cached(key, warn=_warn)
+        if cached is not None:
+            if not args.quiet:
+                print(
+                    f"charanim: prepared character from the cache {cache_root() / key} "
+                    "(--no-cache prepares it again)",
+                    file=sys.stderr,
+                )
+            return cached
+    if mask is None:
+        mask = seed_mask(picture, resolved)  # the detected silhouette seeds the shape fit
+    character = _prepare(picture, resolved.joints, motion, mask, args.quiet)
+    if key is not None:
+        folder = store_cached(key, character, warn=_warn)
+        if folder is not None and not args.quiet:
+            print(f"charanim: prepared character cached in {folder}", file=sys.stderr)
+    return character
+
+
+def _warn(line: str) -> None:
+    print(f"charanim: warning: {line}", file=sys.stderr)
+
+
+def cache_key(picture: Path, joints: Any, args: argparse.Namespace, mask: Any) -> str:
+    """The cache key of preparing ``picture`` for ``charanim animate`` (and ``prepare``):
+    the picture, its joints, the mask given, the clip, and the options that change the
+    prepared character (:mod:`charanim.cache`)."""
+    from charanim.cache import character_key
+    from charanim.inputs import motion_path
+
+    mapping = getattr(args, "mapping", None)
+    return character_key(
         picture,
-        warn=lambda line: print(f"charanim: warning: {line}", file=sys.stderr),
+        joints,
+        motion_path(args.motion),
+        mask=mask,
+        options={
+            "template": getattr(args, "template", None),
+            "fov": getattr(args, "fov", None),
+            "up_axis": getattr(args, "up_axis", None),
+            "mapping": Path(mapping) if mapping else None,
+        },
     )
-    if resolved.detection is not None:
-        if not args.quiet:
-            print(f"charanim: {resolved.origin}", file=sys.stderr)
-        if mask is None:
-            mask = resolved.mask  # the detected silhouette seeds the shape fit
-    return _prepare(picture, resolved.joints, motion, mask, args.quiet)
 
 
 def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> Any:
@@ -339,6 +378,13 @@ def add_parsers(sub: Any) -> None:
     a.add_argument("--sprite-sheet", metavar="COLSxROWS", help="grid of an -o OUT.png sheet")
     a.add_argument("--up-axis", choices=["y", "z"], help="override the clip's detected up axis")
     a.add_argument("--mapping", help="JSON file mapping the clip's joints onto charanim's")
+    a.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="prepare a picture again instead of taking it from the cache of prepared "
+        "characters ($XDG_CACHE_HOME/charanim/characters, default ~/.cache/charanim), and "
+        "do not cache it",
+    )
     _common(a)
     a.set_defaults(run=cmd_animate)
 

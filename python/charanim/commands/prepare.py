@@ -124,18 +124,49 @@ def run(args: argparse.Namespace) -> int:
     handler.setFormatter(logging.Formatter("charanim: warning: %(message)s"))
     logger = logging.getLogger("charanim.prepare")
     logger.addHandler(handler)
-    try:
-        character = prepare_character(
-            inputs.picture,
-            inputs.joints,
-            motion,
-            mask=inputs.mask,
-            template=args.template,
-            fov_deg=args.fov,
-            progress=not args.no_progress,
-            debug_dir=args.debug,
-        )
-    finally:
+    # The cache of prepared characters (charanim.cache); --debug needs the steps to run.
+    key = None
+    character = None
+    if not args.no_cache and not args.debug:
+        from charanim.cache import cache_root, load_cached
+        from charanim.commands.animate import cache_key
+
+        given_mask = None if inputs.origin else inputs.mask  # a detected mask is not keyed
+        key = cache_key(inputs.picture, inputs.joints, args, given_mask)
+        character = load_cached(key, warn=_warn)
+        if character is not None:
+            print(
+                f"charanim: prepared character from the cache {cache_root() / key} "
+                "(--no-cache prepares it again)",
+                file=sys.stderr,
+            )
+    if character is None:
+        mask = inputs.mask
+        if mask is None and inputs.source == "picture" and inputs.joints.confidence:
+            # a detector's joints file (an earlier run's): its silhouette seeds the fit again
+            from charanim.detect.resolve import detected_silhouette
+
+            mask = detected_silhouette(inputs.picture, inputs.joints)
+        try:
+            character = prepare_character(
+                inputs.picture,
+                inputs.joints,
+                motion,
+                mask=mask,
+                template=args.template,
+                fov_deg=args.fov,
+                progress=not args.no_progress,
+                debug_dir=args.debug,
+            )
+        finally:
+            logger.removeHandler(handler)
+        if key is not None:
+            from charanim.cache import store_cached
+
+            folder = store_cached(key, character, warn=_warn)
+            if folder is not None:
+                print(f"charanim: prepared character cached in {folder}", file=sys.stderr)
+    else:
         logger.removeHandler(handler)
     t0 = time.perf_counter()
     save_character(character, args.output, overwrite=args.overwrite)
@@ -201,6 +232,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--template", choices=TEMPLATES, help="force a shape template")
     p.add_argument("--fov", type=float, metavar="DEG", help="fix the camera's field of view")
     p.add_argument("--debug", metavar="DIR", help="write pictures of every step into DIR")
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="prepare the picture again instead of taking it from the cache of prepared "
+        "characters ($XDG_CACHE_HOME/charanim/characters, default ~/.cache/charanim), and "
+        "do not cache it (--debug never takes it from the cache)",
+    )
     p.add_argument(
         "--overwrite", action="store_true", help="replace a character already saved at -o"
     )

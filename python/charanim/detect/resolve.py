@@ -120,4 +120,53 @@ def resolve_joints(
     return ResolvedJoints(d.joints, origin, written, mask if mask.any() else None, d)
 
 
-__all__ = ["MASK_THRESHOLD", "ResolvedJoints", "detected_joints_path", "resolve_joints"]
+def detected_silhouette(picture: Path, joints: Joints2D) -> np.ndarray | None:
+    """The silhouette (H, W) uint8 (0 or 255) the detector finds for the person of
+    ``joints``, or None: when the detector finds nobody, or someone else (fewer than 80 % of
+    the joints inside its box, grown by a tenth).
+
+    The joints of a second run on a bare picture are read from the file the first run's
+    detection wrote; the same mask then seeds the silhouette, so that the character comes
+    out the same whether or not it was cached.
+    """
+    from charanim.detect import detect
+
+    try:
+        d = detect(picture)
+    except InputError:
+        return None
+    pts = joints.to_array()
+    pts = pts[np.isfinite(pts).all(axis=1)]
+    x0, y0, x1, y1 = d.box
+    gx, gy = 0.1 * (x1 - x0), 0.1 * (y1 - y0)
+    inside = (
+        (pts[:, 0] >= x0 - gx)
+        & (pts[:, 0] <= x1 + gx)
+        & (pts[:, 1] >= y0 - gy)
+        & (pts[:, 1] <= y1 + gy)
+    )
+    if pts.size == 0 or inside.mean() < 0.8:
+        return None
+    mask = np.where(d.mask >= MASK_THRESHOLD, 255, 0).astype(np.uint8)
+    return mask if mask.any() else None
+
+
+def seed_mask(picture: Path, resolved: ResolvedJoints) -> np.ndarray | None:
+    """The mask that seeds the silhouette when the user gave none: the detection's, when the
+    joints were detected now or read from a detector's file (one with a confidence map);
+    None for joints placed by hand (the shape fit then starts from its own guess)."""
+    if resolved.detection is not None:
+        return resolved.mask
+    if resolved.joints.confidence:
+        return detected_silhouette(picture, resolved.joints)
+    return None
+
+
+__all__ = [
+    "MASK_THRESHOLD",
+    "ResolvedJoints",
+    "detected_joints_path",
+    "detected_silhouette",
+    "resolve_joints",
+    "seed_mask",
+]
