@@ -77,6 +77,12 @@ def test_two_copies_side_by_side(skier: np.ndarray) -> None:
     two = np.concatenate([skier, skier[:, ::-1]], axis=1)
     d = charanim.detect(two)
     assert len(d.people) == 2
+    other = d.people[1]
+    listed = f"1: ({other[0]:.0f},{other[1]:.0f},{other[2]:.0f},{other[3]:.0f})"
+    assert any(
+        "2 people found; using person 0, the most prominent" in line and listed in line
+        for line in d.warnings
+    ), d.warnings
     w = skier.shape[1]
     left, right = (charanim.detect(two, person=k).joints.joints["pelvis"][0] for k in (0, 1))
     assert {left < w, right < w} == {True, False}  # one each side
