@@ -268,3 +268,24 @@ def test_a_picture_without_anybody_says_so_and_starts_standing(tmp_path):
         assert snap["notice"].endswith("starting from a standing skeleton")
     finally:
         session.close()
+
+
+def test_alt_click_detects_the_person_at_the_point(tmp_path):
+    from PIL import Image
+
+    skier = np.array(Image.open(data.character_picture("photo_skier_coco785")).convert("RGB"))
+    w = skier.shape[1]
+    picture = tmp_path / "two.png"
+    Image.fromarray(np.concatenate([skier, skier[:, ::-1]], axis=1)).save(picture)
+    session = open_session(str(picture))
+    try:
+        hand = read_joints(data.character_joints("photo_skier_coco785")).joints["pelvis"]
+        for x, expect in ((hand[0], hand[0]), (2 * w - 1 - hand[0], 2 * w - 1 - hand[0])):
+            got = session.detect({"point": [x, hand[1]]})["joints"]["pelvis"]
+            assert abs(got[0] - expect) < 15, (x, got)
+        with pytest.raises(InputError, match=r"nobody found at \(3, 3\); the people found: \("):
+            session.detect({"point": [3, 3]})
+        with pytest.raises(InputError, match=r"'point' must be \[x, y\]"):
+            session.detect({"point": [1, "a"]})
+    finally:
+        session.close()

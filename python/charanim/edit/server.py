@@ -12,7 +12,8 @@ the picture, and the latest preview video.
 ``/api/state``              PUT     keep the edit state (joints, inactive, clip, fov)
 ``/api/fit``                POST    fit the camera and start pose for a state (paper §5)
 ``/api/save``               POST    write the joints file (409 to ask before overwriting)
-``/api/detect``             POST    detected joints, ``{"box": [x0, y0, x1, y1]}`` optional
+``/api/detect``             POST    detected joints, ``{"box": [x0, y0, x1, y1]}`` or
+                                    ``{"point": [x, y]}`` (the person there) optional
 ``/api/motions``            POST    offer another BVH clip: ``{"path": FILE}``
 ``/api/preview``            POST    start a preview; GET: its status
 ``/api/preview/video``      GET     the finished preview (WebM)

@@ -305,12 +305,34 @@ class EditSession:
             )
         return joints
 
-    def _detected(self, box: tuple[float, float, float, float] | None = None) -> tuple:
+    def _detected(
+        self,
+        box: tuple[float, float, float, float] | None = None,
+        point: tuple[float, float] | None = None,
+    ) -> tuple:
         """The joints :func:`charanim.detect` finds (missing ones on the standing skeleton,
-        inactive) and a line saying so."""
+        inactive) and a line saying so; with ``point``, of the person whose box holds it."""
         from charanim.detect import detect
 
-        d = detect(self.picture, box=box)
+        if point is None:
+            d = detect(self.picture, box=box)
+        else:
+            d = detect(self.picture)
+            x, y = point
+            holding = [
+                (float((b[2] - b[0]) * (b[3] - b[1])), k)
+                for k, b in enumerate(d.people)
+                if b[0] <= x <= b[2] and b[1] <= y <= b[3]
+            ]
+            if holding:
+                d = detect(self.picture, person=min(holding)[1])
+            elif not (d.box[0] <= x <= d.box[2] and d.box[1] <= y <= d.box[3]):
+                found = ", ".join(
+                    f"({b[0]:.0f},{b[1]:.0f},{b[2]:.0f},{b[3]:.0f})" for b in (d.people or [d.box])
+                )
+                raise InputError(
+                    f"detect: nobody found at ({x:.0f}, {y:.0f}); the people found: {found}"
+                )
         placed = {n: d.joints.joints.get(n, self.initial.joints[n]) for n in JOINTS}
         missing = frozenset(n for n in JOINTS if n not in d.joints.joints)
         joints = Joints2D(
@@ -323,20 +345,27 @@ class EditSession:
 
     def detect(self, doc: object) -> dict[str, Any]:
         """Detect the joints (``POST /api/detect``), in ``{"box": [x0, y0, x1, y1]}`` when
-        given; returns ``{"joints", "inactive", "notice"}`` for the page to apply as an edit.
+        given, or of the person whose box holds ``{"point": [x, y]}`` (an Alt-click on the
+        picture); returns ``{"joints", "inactive", "notice"}`` for the page to apply as an edit.
 
         Raises
         ------
         InputError
-            A malformed box, or nobody found.
+            A malformed box or point, nobody found, or nobody at the point.
         """
-        box = None
+        box = point = None
         if isinstance(doc, dict) and doc.get("box") is not None:
             b = doc["box"]
             if not (isinstance(b, list) and len(b) == 4):
                 raise InputError("detect: 'box' must be [x0, y0, x1, y1]")
             box = tuple(b)
-        joints, notice = self._detected(box)  # type: ignore[arg-type]
+        if isinstance(doc, dict) and doc.get("point") is not None:
+            p = doc["point"]
+            ok = isinstance(p, list) and len(p) == 2
+            if not ok or not all(isinstance(v, (int, float)) and np.isfinite(v) for v in p):
+                raise InputError("detect: 'point' must be [x, y]")
+            point = (float(p[0]), float(p[1]))
+        joints, notice = self._detected(box, point)  # type: ignore[arg-type]
         state = state_json(joints, self._state[1], self._state[2])
         return {"joints": state["joints"], "inactive": state["inactive"], "notice": notice}
 

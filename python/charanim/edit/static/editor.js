@@ -408,9 +408,9 @@
     changed();
   }
 
-  async function detectJoints() {
+  async function detectJoints(point) {
     try {
-      const found = await api("POST", "/api/detect", {});
+      const found = await api("POST", "/api/detect", Array.isArray(point) ? { point } : {});
       remember();
       state.joints = found.joints;
       state.inactive = found.inactive;
@@ -506,6 +506,9 @@
       const [jx, jy] = state.joints[name];
       drag = { kind: "joint", name, dx: jx - px, dy: jy - py, origin: [jx, jy], before: snapshot(), moved: false };
       select(name);
+    } else if (e.altKey && e.button === 0) {
+      // Alt-click on the picture: detect the joints of the person there.
+      detectJoints(toPicture(e.clientX, e.clientY));
     } else {
       drag = { kind: "pan", x: e.clientX, y: e.clientY };
       viewport.classList.add("panning");
