@@ -112,6 +112,7 @@ def scores(found: Joints2D, truth: Joints2D) -> dict[str, float]:
 
     swaps = sum(d(lj, rj) + d(rj, lj) < d(lj, lj) + d(rj, rj) for lj, rj in PAIRS)
     return {
+        "err": err,
         "pck01": float((err < 0.1).mean()),
         "pck02": float((err < 0.2).mean()),
         "median": float(np.median(err)),
@@ -175,6 +176,13 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, object]]:
             f"{np.mean([r['pck01'] for r in sel]):7.3f} {np.mean([r['pck02'] for r in sel]):7.3f} "
             f"{np.median([r['median'] for r in sel]):6.3f} {sum(r['swaps'] for r in sel):5d}"
         )
+
+    print("\nPCK@0.2 per joint:")
+    for kind in ("photo", "ad"):
+        errs = np.array([r["err"] for r in rows if str(r["picture"]).startswith(kind)])
+        label = "photos  " if kind == "photo" else "drawings"
+        cells = "  ".join(f"{n} {v:.2f}" for n, v in zip(JOINTS, (errs < 0.2).mean(0), strict=True))
+        print(f"  {label} {cells}")
 
     print("\nphoto path ablations (PCK@0.2 / median error, torso lengths):")
     for name, rgb, truth, _ in cases()[:4]:
