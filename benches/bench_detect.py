@@ -6,7 +6,9 @@ Pictures (every one we have with joints placed or corrected by hand):
   joints are hand-placed) and the same two mirrored left-right (the truth mirrored with them,
   left and right names exchanged), which checks that no side is taken for the other;
 * the four AnimatedDrawings drawings with the hand-corrected joints of
-  ``tests/detect/truth/`` (``ad_char3`` from ``tests/detect/data/``).
+  ``tests/detect/truth/`` (``ad_char3`` from ``tests/detect/data/``);
+* scikit-image's ``astronaut`` (public domain), cut by the border at the chest: its visible
+  joints, placed by hand, scored in shoulder widths (it has no torso length).
 
 Per picture: the path the chooser took, PCK@0.1 and PCK@0.2 of the torso length (truth's
 mid-shoulders to mid-hips), the median error in torso lengths, left/right swaps (pairs of
@@ -176,6 +178,24 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, object]]:
             f"{np.mean([r['pck01'] for r in sel]):7.3f} {np.mean([r['pck02'] for r in sel]):7.3f} "
             f"{np.median([r['median'] for r in sel]):6.3f} {sum(r['swaps'] for r in sel):5d}"
         )
+
+    # scikit-image's astronaut (public domain), cut by the border at the chest: no torso
+    # length, so the visible joints placed by hand are scored in shoulder widths instead.
+    from skimage import data as skdata
+
+    astro = skdata.astronaut()
+    truth = read_joints(TRUTH / "astronaut.joints.json")
+    d = charanim.detect(astro)
+    t = truth.joints
+    width = t["l_shoulder"][0] - t["r_shoulder"][0]
+    err = np.array([np.hypot(*np.subtract(d.joints.joints[n], t[n])) for n in t]) / width
+    cut = {"pelvis", "l_knee", "r_knee", "l_ankle", "r_ankle"} <= d.joints.inactive
+    ms = _time(lambda: charanim.detect(astro), args.runs)
+    print(
+        f"{'astronaut (cut at the chest)':36s} {d.source:8s} {(err < 0.1).mean():7.3f} "
+        f"{(err < 0.2).mean():7.3f} {np.median(err):6.3f}  (of {len(t)} visible joints, in "
+        f"shoulder widths; legs and pelvis inactive: {cut})  {ms:.0f} ms, {CPU_MS[-1]:.0f} cpu-ms"
+    )
 
     print("\nPCK@0.2 per joint:")
     for kind in ("photo", "ad"):

@@ -191,3 +191,20 @@ def test_drawings_take_the_drawing_path(name: str) -> None:
 def test_photos_can_be_sent_down_the_drawing_path(skier: np.ndarray) -> None:
     with pytest.raises(InputError, match="person= and box= apply only to the photo path"):
         charanim.detect(skier, source="drawing", person=0)
+
+
+def test_a_real_photo_cut_at_the_chest() -> None:
+    # scikit-image's astronaut (public domain): chest up, so pelvis, hips, knees and ankles
+    # are below the picture; the joints one can see are placed by hand in truth/.
+    from skimage import data as skdata
+
+    truth = read_joints(Path(__file__).parent / "truth" / "astronaut.joints.json")
+    d = charanim.detect(skdata.astronaut())
+    assert d.source == "photo"
+    assert {"pelvis", "l_knee", "r_knee", "l_ankle", "r_ankle"} <= d.joints.inactive
+    assert any("cut by the picture's border" in w for w in d.warnings), d.warnings
+    width = truth.joints["l_shoulder"][0] - truth.joints["r_shoulder"][0]
+    for name, (x, y) in truth.joints.items():
+        assert name not in d.joints.inactive, name
+        gx, gy = d.joints.joints[name]
+        assert np.hypot(gx - x, gy - y) < 0.1 * width, (name, (gx, gy), (x, y))
