@@ -121,7 +121,7 @@ def load_cached(key: str, *, warn: Callable[[str], None] | None = None) -> Any |
         if not is_character_folder(folder):
             raise CharanimError(f"{folder}: not a character folder")
         return load_character(folder)
-    except (CharanimError, OSError, ValueError, KeyError) as exc:
+    except Exception as exc:  # whatever is wrong with an entry, it is prepared again
         if warn is not None:
             warn(f"the cached character {folder} is unreadable ({exc}); preparing it again")
         shutil.rmtree(folder, ignore_errors=True)

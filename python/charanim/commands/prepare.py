@@ -87,16 +87,16 @@ def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> Prepar
             mask=ad.mask if mask is None else Path(mask),
             source="animated-drawings",
         )
-    picture_path = picture_path(picture)
-    image_size(picture_path)  # a missing or broken picture is reported before the joints
-    resolved = resolve_joints(picture, joints, picture_path, warn=_warn)
+    picture_file = picture_path(picture)
+    image_size(picture_file)  # a missing or broken picture is reported before the joints
+    resolved = resolve_joints(picture, joints, picture_file, warn=_warn)
     detected = resolved.detection is not None
     return PrepareInputs(
-        picture=picture_path,
+        picture=picture_file,
         joints=resolved.joints,
         # the detected silhouette seeds the shape fit unless --mask says otherwise
         mask=Path(mask) if mask is not None else (resolved.mask if detected else None),
-        source="bundled" if picture_path != path else "picture",
+        source="bundled" if picture_file != path else "picture",
         origin=resolved.origin if detected else "",
     )
 

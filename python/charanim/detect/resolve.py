@@ -86,7 +86,7 @@ def resolve_joints(
     from charanim.joints import read_joints, write_joints
 
     try:
-        path = joints_path(picture_arg, joints_arg)
+        path = joints_path(Path(picture_arg), None if joints_arg is None else Path(joints_arg))
     except InputError:
         path = None
     if path is not None:
