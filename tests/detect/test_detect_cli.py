@@ -80,6 +80,20 @@ def test_detect_no_person_names_the_editor(tmp_path: Path, capsys) -> None:  # t
     assert not path.with_suffix(".joints.json").exists()
 
 
+def test_animate_of_a_picture_with_nobody_names_the_editor(tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    from charanim.cache import cache_root
+
+    path = tmp_path / "sky.png"
+    Image.fromarray(np.full((200, 300, 3), (120, 170, 230), np.uint8)).save(path)
+    out = tmp_path / "out.mp4"
+    assert main(["animate", str(path), "--motion", "wave_hello_fair", "-o", str(out)]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("charanim: error: no joints given for") and "no person found" in err
+    assert f"`charanim edit {path}`" in err
+    assert not out.exists() and not path.with_suffix(".joints.json").exists()
+    assert not cache_root().exists()
+
+
 def test_fit_detects_the_joints_of_a_bare_photo(bare: Path, capsys) -> None:  # type: ignore[no-untyped-def]
     assert main(["fit", str(bare), "--motion", "wave_hello_fair", "--json"]) == 0
     captured = capsys.readouterr()
