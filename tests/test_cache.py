@@ -146,3 +146,11 @@ def test_prepare_shares_the_cache_and_no_cache_skips_it(
     )
     with pytest.raises(_Prepared):
         main([*argv, str(tmp_path / "d"), "--no-cache"])
+
+
+def test_a_missing_mask_is_reported_not_hashed(bare: Path, tmp_path: Path, capsys) -> None:  # type: ignore[no-untyped-def]
+    argv = ["animate", str(bare), "--motion", CLIP, "--mask", str(tmp_path / "none.png")]
+    assert main([*argv, "-o", str(tmp_path / "out.mp4")]) == 2
+    err = capsys.readouterr().err
+    assert err.count("\n") == err.count("charanim: ") and "none.png" in err
+    assert not (tmp_path / "out.mp4").exists()

@@ -66,7 +66,10 @@ def _part(value: Any) -> str:
         digest = hashlib.sha256(arr.tobytes()).hexdigest()
         return f"array:{arr.dtype.str}:{arr.shape}:{digest}"
     if isinstance(value, Path):
-        return f"file:{_file_digest(value)}"
+        try:
+            return f"file:{_file_digest(value)}"
+        except OSError:  # unreadable: preparing reports it (and nothing is cached)
+            return f"unreadable:{value}"
     return repr(value)
 
 
