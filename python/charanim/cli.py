@@ -9,6 +9,7 @@ lists them), so ``charanim fit ad_char1 --motion zombie_walk_fair`` works anywhe
 from __future__ import annotations
 
 import argparse
+import contextlib
 import dataclasses
 import json
 import sys
@@ -23,13 +24,15 @@ from charanim.skeleton import ALL_JOINTS
 
 def _cmd_fit(args: argparse.Namespace) -> int:
     from charanim.camera import fit_camera
+    from charanim.detect.resolve import resolve_joints
     from charanim.image import image_size
-    from charanim.joints import read_joints
     from charanim.motion import load_motion
 
     picture = picture_path(args.picture)
     width, height = image_size(picture)
-    joints_file = joints_path(args.picture, args.joints)
+    joints_file = None
+    with contextlib.suppress(InputError):  # no joints file: they are detected below
+        joints_file = joints_path(args.picture, args.joints)
     if args.overlay:
         from charanim._fs import Output, refuse_clashes
 
@@ -42,7 +45,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
                 ("--mapping", args.mapping),
             ],
         )
-    joints = read_joints(joints_file)
+    resolved = resolve_joints(args.picture, args.joints, picture, warn=_warn)
+    if resolved.detection is not None:
+        print(f"charanim: {resolved.origin}", file=sys.stderr)
+    joints = resolved.joints
     if (joints.width, joints.height) != (width, height):
         raise InputError(
             f"the joints were placed on a {joints.width}x{joints.height} picture but {picture} "
@@ -90,6 +96,10 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     return 0
 
 
+def _warn(line: str) -> None:
+    print(f"charanim: warning: {line}", file=sys.stderr)
+
+
 def _fit_summary(fit, motion_name: str, n_frames: int) -> str:
     lines = [
         f"start pose: frame {fit.start_frame} of {n_frames} in {motion_name}",
@@ -134,7 +144,9 @@ def build_parser() -> argparse.ArgumentParser:
     )
     fit.add_argument("picture", help="the picture (or a bundled character's name)")
     fit.add_argument(
-        "--joints", help="2D joints file (default: NAME.joints.json or joints.json beside it)"
+        "--joints",
+        help="2D joints file (default: NAME.joints.json or joints.json beside it, else "
+        "detected and written to NAME.joints.json)",
     )
     fit.add_argument("--motion", required=True, help="BVH clip (or a bundled clip's name)")
     fit.add_argument("--json", action="store_true", help="print one JSON object on stdout")
@@ -179,6 +191,10 @@ def build_parser() -> argparse.ArgumentParser:
     from charanim.commands import edit as edit_command
 
     edit_command.add_parser(sub)
+
+    from charanim.commands import detect as detect_command
+
+    detect_command.add_parser(sub)
     return parser
 
 

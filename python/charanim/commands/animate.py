@@ -20,7 +20,7 @@ from charanim import data
 from charanim.errors import InputError
 from charanim.video import DEFAULT_H264_PRESET, H264_PRESETS
 
-__all__ = ["add_parsers", "cmd_animate", "cmd_demo", "parse_grid"]
+__all__ = ["add_parsers", "cache_key", "cmd_animate", "cmd_demo", "parse_grid"]
 
 
 def parse_grid(text: str) -> tuple[int, int | None]:
@@ -74,7 +74,7 @@ def _show_progress(quiet: bool) -> bool:
 def _character(args: argparse.Namespace, motion: Any) -> Any:
     """A saved character folder, an AnimatedDrawings folder, or a picture (+ joints)."""
     from charanim.character import MANIFEST, is_character_folder, load_character
-    from charanim.inputs import joints_path, picture_path
+    from charanim.inputs import picture_path
 
     arg = args.character
     path = Path(arg)
@@ -96,17 +96,66 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
             f"{arg} is a folder but neither a saved character (manifest.json) nor an "
             "AnimatedDrawings folder (texture.png, mask.png, char_cfg.yaml)"
         )
+    from charanim.cache import cache_root, load_cached, store_cached
+
     picture = picture_path(arg)
     if not picture.is_file():
         raise InputError(f"no character or picture at {arg}")
-    from charanim.joints import read_joints
+    from charanim.detect.resolve import resolve_joints, seed_mask
 
     mask = args.mask
     if mask is None and arg in data.characters() and not path.exists():
         guess = data.character_dir(arg) / "mask.png"
         mask = guess if guess.is_file() else None
-    joints = read_joints(joints_path(arg, args.joints))
-    return _prepare(picture, joints, motion, mask, args.quiet)
+    resolved = resolve_joints(arg, args.joints, picture, warn=_warn)
+    if resolved.detection is not None and not args.quiet:
+        print(f"charanim: {resolved.origin}", file=sys.stderr)
+    key = None
+    if not getattr(args, "no_cache", False):
+        key = cache_key(picture, resolved.joints, args, mask)
+        cached = load_cached(key, warn=_warn)
+        if cached is not None:
+            if not args.quiet:
+                print(
+                    f"charanim: prepared character from the cache {cache_root() / key} "
+                    "(--no-cache prepares it again)",
+                    file=sys.stderr,
+                )
+            return cached
+    if mask is None:
+        mask = seed_mask(picture, resolved)  # the detected silhouette seeds the shape fit
+    character = _prepare(picture, resolved.joints, motion, mask, args.quiet)
+    if key is not None:
+        folder = store_cached(key, character, warn=_warn)
+        if folder is not None and not args.quiet:
+            print(f"charanim: prepared character cached in {folder}", file=sys.stderr)
+    return character
+
+
+def _warn(line: str) -> None:
+    print(f"charanim: warning: {line}", file=sys.stderr)
+
+
+def cache_key(picture: Path, joints: Any, args: argparse.Namespace, mask: Any) -> str:
+    """The cache key of preparing ``picture`` for ``charanim animate`` (and ``prepare``):
+    the picture, its joints, the mask given, the clip, and the options that change the
+    prepared character (:mod:`charanim.cache`)."""
+    from charanim.cache import character_key
+    from charanim.inputs import motion_path
+
+    mapping = getattr(args, "mapping", None)
+    return character_key(
+        picture,
+        joints,
+        motion_path(args.motion),
+        mask=mask,
+        options={
+            "template": getattr(args, "template", None),
+            "fov": getattr(args, "fov", None),
+            "up_axis": getattr(args, "up_axis", None),
+            "mapping": Path(mapping) if mapping else None,
+        },
+    )
 
 
 def _inputs(args: argparse.Namespace) -> list[tuple[str, Any]]:
@@ -375,7 +424,11 @@ def add_parsers(sub: Any) -> None:
         "character",
         help="a character folder, an AnimatedDrawings folder, a picture or a bundled name",
     )
-    a.add_argument("--joints", help="2D joints of the picture (when animating a picture)")
+    a.add_argument(
+        "--joints",
+        help="2D joints of the picture (when animating a picture; default: NAME.joints.json "
+        "beside it, else detected and written there)",
+    )
     a.add_argument("--mask", help="the character's mask (when animating a picture)")
     a.add_argument("--motion", required=True, help="BVH clip (or a bundled clip's name)")
     a.add_argument("-o", "--output", metavar="OUT", help="video, GIF, sprite sheet or folder")
@@ -383,6 +436,13 @@ def add_parsers(sub: Any) -> None:
     a.add_argument("--sprite-sheet", metavar="COLSxROWS", help="grid of an -o OUT.png sheet")
     a.add_argument("--up-axis", choices=["y", "z"], help="override the clip's detected up axis")
     a.add_argument("--mapping", help="JSON file mapping the clip's joints onto charanim's")
+    a.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="prepare a picture again instead of taking it from the cache of prepared "
+        "characters ($XDG_CACHE_HOME/charanim/characters, default ~/.cache/charanim), and "
+        "do not cache it",
+    )
     _common(a)
     a.set_defaults(run=cmd_animate)
 

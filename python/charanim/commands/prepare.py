@@ -33,18 +33,22 @@ class PrepareInputs:
     ----------
     picture : Path
     joints : Joints2D
-    mask : Path or None
+    mask : Path, (H, W) uint8 array or None
+        The mask file, or the detected silhouette when the joints were detected.
     source : str
         ``"picture"``, ``"animated-drawings"`` (a character folder) or ``"bundled"``.
     joints_file : Path or None
-        The file the joints were read from.
+        The file the joints were read from, or the one detected joints were written to.
+    origin : str
+        Where detected joints came from and went ("" when read from a file).
     """
 
     picture: Path
     joints: Any
-    mask: Path | None
+    mask: Any
     source: str
     joints_file: Path | None = None
+    origin: str = ""
 
 
 def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> PrepareInputs:
@@ -67,8 +71,9 @@ def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> Prepar
     """
     from charanim import data
     from charanim.adimport import is_ad_folder, read_ad_folder
+    from charanim.detect.resolve import resolve_joints
     from charanim.image import image_size
-    from charanim.inputs import joints_path, picture_path
+    from charanim.inputs import picture_path
     from charanim.joints import read_joints
 
     path = Path(picture)
@@ -87,16 +92,23 @@ def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> Prepar
             source="animated-drawings",
             joints_file=ad.char_cfg if joints is None else Path(joints),
         )
-    picture_path = picture_path(picture)
-    image_size(picture_path)  # a missing or broken picture is reported before the joints
-    joints_file = joints_path(picture, joints)
+    picture_file = picture_path(picture)
+    image_size(picture_file)  # a missing or broken picture is reported before the joints
+    resolved = resolve_joints(picture, joints, picture_file, warn=_warn)
+    detected = resolved.detection is not None
     return PrepareInputs(
-        picture=picture_path,
-        joints=read_joints(joints_file),
-        mask=None if mask is None else Path(mask),
-        source="bundled" if picture_path != path else "picture",
-        joints_file=joints_file,
+        picture=picture_file,
+        joints=resolved.joints,
+        # the detected silhouette seeds the shape fit unless --mask says otherwise
+        mask=Path(mask) if mask is not None else (resolved.mask if detected else None),
+        source="bundled" if picture_file != path else "picture",
+        joints_file=resolved.path,
+        origin=resolved.origin if detected else "",
     )
+
+
+def _warn(line: str) -> None:
+    print(f"charanim: warning: {line}", file=sys.stderr)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -113,10 +125,12 @@ def run(args: argparse.Namespace) -> int:
         [
             ("the picture", inputs.picture),
             ("the joints file", inputs.joints_file),
-            ("the mask", inputs.mask),
+            ("the mask", inputs.mask if isinstance(inputs.mask, Path) else None),
             ("the motion", motion_path(args.motion)),
         ],
     )
+    if inputs.origin:
+        print(f"charanim: {inputs.origin}", file=sys.stderr)
     check_save_target(args.output, overwrite=args.overwrite)
     motion = load_motion(motion_path(args.motion))
     # The pipeline's warnings (a camera fit that did not converge, swapped sides) read as
@@ -126,18 +140,49 @@ def run(args: argparse.Namespace) -> int:
     handler.setFormatter(logging.Formatter("charanim: warning: %(message)s"))
     logger = logging.getLogger("charanim.prepare")
     logger.addHandler(handler)
-    try:
-        character = prepare_character(
-            inputs.picture,
-            inputs.joints,
-            motion,
-            mask=inputs.mask,
-            template=args.template,
-            fov_deg=args.fov,
-            progress=not args.no_progress,
-            debug_dir=args.debug,
-        )
-    finally:
+    # The cache of prepared characters (charanim.cache); --debug needs the steps to run.
+    key = None
+    character = None
+    if not args.no_cache and not args.debug:
+        from charanim.cache import cache_root, load_cached
+        from charanim.commands.animate import cache_key
+
+        given_mask = None if inputs.origin else inputs.mask  # a detected mask is not keyed
+        key = cache_key(inputs.picture, inputs.joints, args, given_mask)
+        character = load_cached(key, warn=_warn)
+        if character is not None:
+            print(
+                f"charanim: prepared character from the cache {cache_root() / key} "
+                "(--no-cache prepares it again)",
+                file=sys.stderr,
+            )
+    if character is None:
+        mask = inputs.mask
+        if mask is None and inputs.source == "picture" and inputs.joints.confidence:
+            # a detector's joints file (an earlier run's): its silhouette seeds the fit again
+            from charanim.detect.resolve import detected_silhouette
+
+            mask = detected_silhouette(inputs.picture, inputs.joints)
+        try:
+            character = prepare_character(
+                inputs.picture,
+                inputs.joints,
+                motion,
+                mask=mask,
+                template=args.template,
+                fov_deg=args.fov,
+                progress=not args.no_progress,
+                debug_dir=args.debug,
+            )
+        finally:
+            logger.removeHandler(handler)
+        if key is not None:
+            from charanim.cache import store_cached
+
+            folder = store_cached(key, character, warn=_warn)
+            if folder is not None:
+                print(f"charanim: prepared character cached in {folder}", file=sys.stderr)
+    else:
         logger.removeHandler(handler)
     t0 = time.perf_counter()
     save_character(character, args.output, overwrite=args.overwrite)
@@ -208,7 +253,7 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--joints",
         metavar="FILE",
         help="2D joints file (default: NAME.joints.json or joints.json beside the picture, or "
-        "the folder's char_cfg.yaml)",
+        "the folder's char_cfg.yaml; else detected and written to NAME.joints.json)",
     )
     p.add_argument("--motion", required=True, help="BVH clip (or a bundled clip's name)")
     p.add_argument(
@@ -220,6 +265,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument("--template", choices=TEMPLATES, help="force a shape template")
     p.add_argument("--fov", type=float, metavar="DEG", help="fix the camera's field of view")
     p.add_argument("--debug", metavar="DIR", help="write pictures of every step into DIR")
+    p.add_argument(
+        "--no-cache",
+        action="store_true",
+        help="prepare the picture again instead of taking it from the cache of prepared "
+        "characters ($XDG_CACHE_HOME/charanim/characters, default ~/.cache/charanim), and "
+        "do not cache it (--debug never takes it from the cache)",
+    )
     p.add_argument(
         "--overwrite", action="store_true", help="replace a character already saved at -o"
     )

@@ -16,8 +16,10 @@ Where the joints come from and go to (:func:`resolve_joints_paths`):
 * a picture: ``NAME.joints.json`` (or ``joints.json``) beside it, as ``charanim fit`` finds
   them; saved to that file, or to ``NAME.joints.json`` when there is none.
 
-With nothing to read, the page starts from a standing skeleton scaled to the figure
-(:func:`charanim.edit.initial.initial_joints`).
+With nothing to read, the page starts from the joints :func:`charanim.detect` finds, or from
+a standing skeleton scaled to the figure (:func:`charanim.edit.initial.initial_joints`) when
+it finds nobody; the page's Detect button asks for a detection at any time
+(:meth:`EditSession.detect`).
 """
 
 from __future__ import annotations
@@ -221,6 +223,7 @@ class EditSession:
         mask: Path | None = None,
         fov_deg: float | None = None,
         name: str | None = None,
+        detect: bool = True,
     ) -> None:
         from charanim.image import read_image, read_mask
 
@@ -250,6 +253,11 @@ class EditSession:
             joints = self._read_start(paths.read_from)
             if paths.read_from == paths.save_to:
                 self._known_text = paths.save_to.read_text(encoding="utf-8")
+        elif detect:
+            try:
+                joints, self.notice = self._detected()
+            except InputError as exc:
+                self.notice = f"{exc}: starting from a standing skeleton"
 
         self._lock = threading.Lock()
         self._state = (joints, motion, fov_deg)
@@ -310,6 +318,70 @@ class EditSession:
                 "marked inactive"
             )
         return joints
+
+    def _detected(
+        self,
+        box: tuple[float, float, float, float] | None = None,
+        point: tuple[float, float] | None = None,
+    ) -> tuple:
+        """The joints :func:`charanim.detect` finds (missing ones on the standing skeleton,
+        inactive) and a line saying so; with ``point``, of the person whose box holds it."""
+        from charanim.detect import detect
+
+        if point is None:
+            d = detect(self.picture, box=box)
+        else:
+            d = detect(self.picture)
+            x, y = point
+            holding = [
+                (float((b[2] - b[0]) * (b[3] - b[1])), k)
+                for k, b in enumerate(d.people)
+                if b[0] <= x <= b[2] and b[1] <= y <= b[3]
+            ]
+            if holding:
+                d = detect(self.picture, person=min(holding)[1])
+            elif not (d.box[0] <= x <= d.box[2] and d.box[1] <= y <= d.box[3]):
+                found = ", ".join(
+                    f"({b[0]:.0f},{b[1]:.0f},{b[2]:.0f},{b[3]:.0f})" for b in (d.people or [d.box])
+                )
+                raise InputError(
+                    f"detect: nobody found at ({x:.0f}, {y:.0f}); the people found: {found}"
+                )
+        placed = {n: d.joints.joints.get(n, self.initial.joints[n]) for n in JOINTS}
+        missing = frozenset(n for n in JOINTS if n not in d.joints.joints)
+        joints = Joints2D(
+            self.width, self.height, placed, d.joints.inactive | missing, d.joints.confidence
+        )
+        notice = f"joints detected by the {d.source} path: check them, then save"
+        if d.warnings:
+            notice += " (" + "; ".join(d.warnings) + ")"
+        return joints, notice
+
+    def detect(self, doc: object) -> dict[str, Any]:
+        """Detect the joints (``POST /api/detect``), in ``{"box": [x0, y0, x1, y1]}`` when
+        given, or of the person whose box holds ``{"point": [x, y]}`` (an Alt-click on the
+        picture); returns ``{"joints", "inactive", "notice"}`` for the page to apply as an edit.
+
+        Raises
+        ------
+        InputError
+            A malformed box or point, nobody found, or nobody at the point.
+        """
+        box = point = None
+        if isinstance(doc, dict) and doc.get("box") is not None:
+            b = doc["box"]
+            if not (isinstance(b, list) and len(b) == 4):
+                raise InputError("detect: 'box' must be [x0, y0, x1, y1]")
+            box = tuple(b)
+        if isinstance(doc, dict) and doc.get("point") is not None:
+            p = doc["point"]
+            ok = isinstance(p, list) and len(p) == 2
+            if not ok or not all(isinstance(v, (int, float)) and np.isfinite(v) for v in p):
+                raise InputError("detect: 'point' must be [x, y]")
+            point = (float(p[0]), float(p[1]))
+        joints, notice = self._detected(box, point)  # type: ignore[arg-type]
+        state = state_json(joints, self._state[1], self._state[2])
+        return {"joints": state["joints"], "inactive": state["inactive"], "notice": notice}
 
     # -- reading --------------------------------------------------------------------------
 
@@ -583,6 +655,7 @@ def open_session(
     mask: str | None = None,
     fov_deg: float | None = None,
     cwd: Path | None = None,
+    detect: bool = True,
 ) -> EditSession:
     """An :class:`EditSession` from the command's arguments.
 
@@ -602,6 +675,8 @@ def open_session(
         Start with this fixed field of view.
     cwd : Path, optional
         Where a bundled character's joints are saved (default: the current folder).
+    detect : bool
+        Without a joints file to read, start from :func:`charanim.detect`'s joints.
 
     Raises
     ------
@@ -650,6 +725,7 @@ def open_session(
         mask=mask_path,
         fov_deg=fov_deg,
         name=f"{picture_arg} ({picture.name})" if bundled else picture.name,
+        detect=detect,
     )
     try:
         session.motion(selected)  # a clip the user named is checked now, not at the first fit

@@ -412,6 +412,19 @@
     changed();
   }
 
+  async function detectJoints(point) {
+    try {
+      const found = await api("POST", "/api/detect", Array.isArray(point) ? { point } : {});
+      remember();
+      state.joints = found.joints;
+      state.inactive = found.inactive;
+      changed();
+      toast(found.notice);
+    } catch (error) {
+      toast(error.message, "error");
+    }
+  }
+
   function select(name) {
     selected = name;
     render();
@@ -497,6 +510,9 @@
       const [jx, jy] = state.joints[name];
       drag = { kind: "joint", name, dx: jx - px, dy: jy - py, origin: [jx, jy], before: snapshot(), moved: false };
       select(name);
+    } else if (e.altKey && e.button === 0) {
+      // Alt-click on the picture: detect the joints of the person there.
+      detectJoints(toPicture(e.clientX, e.clientY));
     } else {
       drag = { kind: "pan", x: e.clientX, y: e.clientY };
       viewport.classList.add("panning");
@@ -755,6 +771,7 @@
     });
     $("zoom-reset").addEventListener("click", fitView);
     $("reset").addEventListener("click", resetSkeleton);
+    $("detect").addEventListener("click", detectJoints);
     $("swap").addEventListener("click", swapSides);
     $("save").addEventListener("click", save);
     $("fit").addEventListener("click", runFit);
