@@ -29,7 +29,6 @@ from __future__ import annotations
 import json
 import math
 import os
-import re
 from collections.abc import Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -37,6 +36,7 @@ from typing import Any, Final
 
 import numpy as np
 
+from charanim._fs import partial_name, sweep_partials
 from charanim.errors import JointsError
 from charanim.skeleton import ALL_JOINTS, JOINTS, mirror_name
 
@@ -429,54 +429,15 @@ class Joints2D:
         )
 
 
-def _temporary_pattern(path: Path) -> re.Pattern[str]:
-    """``.NAME.partial-PID[-K].tmp``: the temporaries of :func:`write_joints` for ``path``
-    (the name charanim's other writers give theirs, so every sweep of them knows it)."""
-    name = re.escape(path.name)
-    return re.compile(rf"\.{name}\.partial-(?P<pid>[0-9]{{1,10}})(?:-[0-9]+)?\.tmp")
-
-
 def _open_temporary(path: Path) -> tuple[int, Path]:
     """Create this process's new temporary for ``path``; returns (fd, its path)."""
     for k in range(1000):
-        tag = f"{os.getpid()}" if k == 0 else f"{os.getpid()}-{k}"
-        tmp = path.with_name(f".{path.name}.partial-{tag}.tmp")
+        tmp = partial_name(path, ".tmp", k)
         try:
             return os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o600), tmp
         except FileExistsError:
             continue
     raise JointsError(f"{path}: too many temporaries .{path.name}.partial-* beside it")
-
-
-def _process_gone(pid: int) -> bool:
-    """Whether no process ``pid`` runs (False when it cannot be told: never sweep a file that
-    may be in use)."""
-    if os.name != "posix" or pid <= 1 or pid == os.getpid():
-        return False
-    try:
-        os.kill(pid, 0)
-    except ProcessLookupError:
-        return True
-    except (OSError, OverflowError):
-        return False  # another user's process (EPERM), or not a pid at all
-    return False
-
-
-def _sweep_temporaries(path: Path) -> None:
-    """Remove the temporaries of ``path`` left by processes that no longer run."""
-    pattern = _temporary_pattern(path)
-    try:
-        entries = list(os.scandir(path.parent))
-    except OSError:
-        return
-    for entry in entries:
-        m = pattern.fullmatch(entry.name)
-        if m is None or entry.is_dir(follow_symlinks=False) or not _process_gone(int(m["pid"])):
-            continue
-        try:
-            os.unlink(entry.path)
-        except OSError:
-            continue  # housekeeping: a file that cannot go stays
 
 
 def write_joints(
@@ -527,7 +488,7 @@ def write_joints(
         if same:
             return path
         raise JointsError(f"{path}: exists with different content (pass overwrite=True)")
-    _sweep_temporaries(path)
+    sweep_partials(path)  # what a killed writer of this file left behind
     fd, tmp = _open_temporary(path)
     try:
         with os.fdopen(fd, "w", encoding="utf-8", newline="\n") as f:
