@@ -247,6 +247,14 @@ class Character:
         """Load a character folder: :func:`load_character`."""
         return load_character(folder)
 
+    def animate(self, motion: Any, **options: Any) -> Any:
+        """Animate with a clip (a bundled name, a BVH file or a Motion), with ``frames``,
+        ``fps``, ``size``, ``deformer`` ...: :func:`charanim.api.animate`; returns an
+        :class:`~charanim.Animation`."""
+        from charanim.api import animate
+
+        return animate(self, motion, **options)
+
 
 # -- checks -------------------------------------------------------------------------------
 

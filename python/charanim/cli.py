@@ -16,7 +16,7 @@ from collections.abc import Sequence
 
 from charanim import data
 from charanim.errors import CharanimError, InputError
-from charanim.inputs import joints_path, motion_path, picture_path
+from charanim.inputs import joints_path, load_motion_arg, picture_path
 from charanim.skeleton import ALL_JOINTS
 
 
@@ -24,7 +24,6 @@ def _cmd_fit(args: argparse.Namespace) -> int:
     from charanim.camera import fit_camera
     from charanim.image import image_size
     from charanim.joints import read_joints
-    from charanim.motion import load_motion
 
     picture = picture_path(args.picture)
     width, height = image_size(picture)
@@ -39,7 +38,7 @@ def _cmd_fit(args: argparse.Namespace) -> int:
         if unknown:
             raise InputError(f"--inactive: unknown joint(s) {', '.join(unknown)}")
         joints = dataclasses.replace(joints, inactive=joints.inactive | frozenset(args.inactive))
-    motion = load_motion(motion_path(args.motion), up_axis=args.up_axis, mapping=args.mapping)
+    motion = load_motion_arg(args.motion, up_axis=args.up_axis, mapping=args.mapping)
     fit = fit_camera(
         joints,
         motion,
@@ -165,6 +164,10 @@ def build_parser() -> argparse.ArgumentParser:
     from charanim.commands import edit as edit_command
 
     edit_command.add_parser(sub)
+
+    from charanim.commands import scene as scene_command
+
+    scene_command.add_parser(sub)
     return parser
 
 

@@ -35,7 +35,7 @@ from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass
 from itertools import zip_longest
 from pathlib import Path
-from typing import IO
+from typing import IO, Any
 
 import numpy as np
 
@@ -223,6 +223,56 @@ def export_rig(
     return RigReport(p, n_frames, n_vertices, n_tri, n_layers, joint_names)
 
 
+def animation_rig(path: str | os.PathLike[str], animation: Any) -> RigReport:
+    """Write an :class:`~charanim.Animation` as a ``charanim.rig/1`` file with its textures.
+
+    The layer textures are written beside the JSON as ``STEM.K_NAME.png`` (referred to by
+    file name, so the rig and its textures move together); every frame is deformed (no
+    drawing) and its vertices and projected joints written by :func:`export_rig`.
+
+    Parameters
+    ----------
+    path : path-like
+        The ``.json`` file.
+    animation : Animation
+        Its ``character``, ``fps`` and ``meshes()`` are used.
+
+    Returns
+    -------
+    RigReport
+    """
+    from charanim.image import write_png
+    from charanim.skeleton import JOINTS
+
+    out = Path(path)
+    if not out.parent.is_dir():
+        raise InputError(f"{out}: the output folder {out.parent} does not exist")
+    c = animation.character
+    meshes = animation.meshes()
+    textures = []
+    for k, (name, tex) in enumerate(zip(c.layer_names, c.textures, strict=True)):
+        tex_path = out.with_name(f"{out.stem}.{k}_{name}.png")
+        write_png(tex_path, tex)
+        textures.append(tex_path.name)
+    uvs = (np.asarray(c.rest_vertices) + 0.5) / np.array([c.width, c.height], dtype=np.float64)
+    joints = (
+        {name: meshes.joints[f, j].tolist() for j, name in enumerate(JOINTS)}
+        for f in range(len(meshes.joints))
+    )
+    return export_rig(
+        out,
+        triangles=c.triangles,
+        triangle_layer=c.triangle_layer,
+        layer_textures=textures,
+        uvs=np.clip(uvs, 0.0, 1.0),
+        frames_vertices=iter(meshes.vertices),
+        frames_joints=joints,
+        fps=animation.fps,
+        image_size=(c.width, c.height),
+        layer_names=list(c.layer_names),
+    )
+
+
 def _write_frame(
     fp: IO[str],
     i: int,
@@ -265,4 +315,4 @@ def read_rig(path: str | os.PathLike[str]) -> dict:
     return data
 
 
-__all__ = ["RIG_FORMAT", "RigReport", "export_rig", "read_rig"]
+__all__ = ["RIG_FORMAT", "RigReport", "animation_rig", "export_rig", "read_rig"]

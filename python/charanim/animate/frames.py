@@ -11,9 +11,10 @@ depths from the same 3D vertex positions (:mod:`charanim.animate.order`).
 
 from __future__ import annotations
 
+import os
 from collections.abc import Iterator
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -24,7 +25,11 @@ from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, gua
 from charanim.character import Character
 from charanim.deform import Deformer, Untangler
 from charanim.errors import InputError
+from charanim.playback import Playback
 from charanim.skeleton import JOINTS
+
+if TYPE_CHECKING:
+    from charanim.rig import RigReport
 
 F64 = NDArray[np.float64]
 
@@ -70,10 +75,13 @@ class AnimationMeshes:
     scale: F64
 
 
-class Animation:
+class Animation(Playback):
     """A character driven by a pose sequence; iterate it for ``(H, W, 4)`` uint8 frames.
 
-    Made by :func:`charanim.animate.animate`; nothing is deformed or drawn until asked.
+    Made by :func:`charanim.animate.animate` (or ``character.animate(motion)``); nothing is
+    deformed or drawn until asked. :meth:`~charanim.playback.Playback.save` writes it by
+    suffix, :meth:`rig` as a ``charanim.rig/1`` file, and in Jupyter it shows as a looping
+    video (:class:`~charanim.playback.Playback`).
 
     Parameters
     ----------
@@ -342,6 +350,13 @@ class Animation:
             raise InputError(f"yuv420p frames need an even width and height, not {w}x{h}")
         for vertices, lifted in self._chunks_ahead():
             yield from self._draw_chunk("render_yuv420p", vertices, self._builder.depth(lifted))
+
+    def rig(self, path: str | os.PathLike[str]) -> RigReport:
+        """Write the animated layered mesh as a ``charanim.rig/1`` JSON with one texture
+        per layer beside it (:func:`charanim.rig.animation_rig`), for a game engine."""
+        from charanim.rig import animation_rig
+
+        return animation_rig(path, self)
 
     def __repr__(self) -> str:
         w, h = self.size

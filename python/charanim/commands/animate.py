@@ -42,11 +42,10 @@ def _is_frame_folder(path: str) -> bool:
 
 
 def _load_motion(args: argparse.Namespace) -> Any:
-    from charanim.inputs import motion_path
-    from charanim.motion import load_motion
+    from charanim.inputs import load_motion_arg
 
-    return load_motion(
-        motion_path(args.motion),
+    return load_motion_arg(
+        args.motion,
         up_axis=getattr(args, "up_axis", None),
         mapping=getattr(args, "mapping", None),
     )
@@ -107,61 +106,20 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
 
 
 def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> Any:
-    from charanim.video import write_video
-
-    options: dict[str, Any] = {}
-    if sheet is not None:
-        options["sprite_sheet"] = sheet
-    if getattr(args, "preset", None) is not None:
-        options["preset"] = args.preset
     from tqdm import tqdm
 
     disable = not _show_progress(args.quiet)
     with tqdm(
         total=anim.n_frames, unit="frame", file=sys.stderr, disable=disable, leave=False
     ) as bar:
-        # The animation itself goes to the writer (not a generator over it), so that an
-        # MP4/WebM takes its frames as the renderer's yuv420p planes.
-        return write_video(
+        # Animation.save hands the animation itself to the writer (not a generator over
+        # it), so that an MP4/WebM takes its frames as the renderer's yuv420p planes.
+        return anim.save(
             out,
-            anim,
-            fps=anim.fps,
-            transparent=args.transparent,
+            sprite_sheet=sheet,
+            preset=getattr(args, "preset", None),
             progress=lambda n: bar.update(n - bar.n),
-            **options,
         )
-
-
-def _export_rig(path: str, anim: Any) -> Any:
-    from charanim.image import write_png
-    from charanim.rig import export_rig
-    from charanim.skeleton import JOINTS
-
-    c = anim.character
-    meshes = anim.meshes()
-    out = Path(path)
-    textures = []
-    for k, (name, tex) in enumerate(zip(c.layer_names, c.textures, strict=True)):
-        tex_path = out.with_name(f"{out.stem}.{k}_{name}.png")
-        write_png(tex_path, tex)
-        textures.append(tex_path.name)
-    uvs = (np.asarray(c.rest_vertices) + 0.5) / np.array([c.width, c.height], dtype=np.float64)
-    joints = (
-        {name: meshes.joints[f, j].tolist() for j, name in enumerate(JOINTS)}
-        for f in range(len(meshes.joints))
-    )
-    return export_rig(
-        out,
-        triangles=c.triangles,
-        triangle_layer=c.triangle_layer,
-        layer_textures=textures,
-        uvs=np.clip(uvs, 0.0, 1.0),
-        frames_vertices=iter(meshes.vertices),
-        frames_joints=joints,
-        fps=anim.fps,
-        image_size=(c.width, c.height),
-        layer_names=list(c.layer_names),
-    )
 
 
 def _run(args: argparse.Namespace, character_from: Any) -> int:
@@ -204,7 +162,7 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
     )
     start = time.perf_counter()
     if args.export_rig:
-        rig = _export_rig(args.export_rig, anim)
+        rig = anim.rig(args.export_rig)
         if not args.quiet:
             print(f"rig: {anim.n_frames} frames -> {getattr(rig, 'path', args.export_rig)}")
     if args.output:
@@ -322,7 +280,11 @@ def add_parsers(sub: Any) -> None:
     a.add_argument("--motion", required=True, help="BVH clip (or a bundled clip's name)")
     a.add_argument("-o", "--output", metavar="OUT", help="video, GIF, sprite sheet or folder")
     a.add_argument("--export-rig", metavar="OUT.json", help="also write a charanim.rig/1 file")
-    a.add_argument("--sprite-sheet", metavar="COLSxROWS", help="grid of an -o OUT.png sheet")
+    a.add_argument(
+        "--sprite-sheet",
+        metavar="COLSxROWS",
+        help="grid of an -o OUT.png sheet (default: near-square, ceil(sqrt(frames)) columns)",
+    )
     a.add_argument("--up-axis", choices=["y", "z"], help="override the clip's detected up axis")
     a.add_argument("--mapping", help="JSON file mapping the clip's joints onto charanim's")
     _common(a)

@@ -95,13 +95,12 @@ def resolve_inputs(picture: str, joints: str | None, mask: str | None) -> Prepar
 def run(args: argparse.Namespace) -> int:
     """Carry out ``charanim prepare`` (see the module's docstring); returns the exit status."""
     from charanim.character import check_save_target, save_character
-    from charanim.inputs import motion_path
-    from charanim.motion import load_motion
+    from charanim.inputs import load_motion_arg
     from charanim.prepare import prepare_character
 
     inputs = resolve_inputs(args.picture, args.joints, args.mask)
     check_save_target(args.output, overwrite=args.overwrite)
-    motion = load_motion(motion_path(args.motion))
+    motion = load_motion_arg(args.motion)
     # The pipeline's warnings (a camera fit that did not converge, swapped sides) read as
     # the command's own.
     handler = logging.StreamHandler(sys.stderr)
