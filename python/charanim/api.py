@@ -387,3 +387,12 @@ def animate(
         backend=backend,
         untangle=untangle,
     )
+
+
+def _install() -> None:
+    from charanim.character import set_animator
+
+    set_animator(animate)
+
+
+_install()

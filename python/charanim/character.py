@@ -36,7 +36,7 @@ import re
 import shutil
 import tempfile
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path, PurePosixPath, PureWindowsPath
 from typing import Any, Final
@@ -68,6 +68,17 @@ WEIGHT_TOLERANCE: Final[float] = 1e-6
 
 _J = len(JOINTS)
 _B = len(BONES)
+
+# The function behind Character.animate, installed by charanim.api (which the package
+# imports) with set_animator: animating needs the deformer and the renderer, which stand
+# above this module and import it, so a character holds a reference to them, not an import.
+_animate: Callable[..., Any] | None = None
+
+
+def set_animator(function: Callable[..., Any]) -> None:
+    """Install the function that :meth:`Character.animate` calls (``charanim.api`` does)."""
+    global _animate
+    _animate = function
 
 # name -> (kind "f" float64 / "i" int64, shape with symbolic sizes V, T, K)
 _MESH_ARRAYS: Final[dict[str, tuple[str, tuple[int | str, ...]]]] = {
@@ -251,9 +262,9 @@ class Character:
         """Animate with a clip (a bundled name, a BVH file or a Motion), with ``frames``,
         ``fps``, ``size``, ``deformer`` ...: :func:`charanim.api.animate`; returns an
         :class:`~charanim.Animation`."""
-        from charanim.api import animate
-
-        return animate(self, motion, **options)
+        if _animate is None:  # pragma: no cover - importing charanim imports charanim.api
+            raise RuntimeError("charanim.api was not imported")
+        return _animate(self, motion, **options)
 
 
 # -- checks -------------------------------------------------------------------------------
@@ -860,6 +871,7 @@ __all__ = [
     "is_character_folder",
     "load_character",
     "save_character",
+    "set_animator",
 ]
 
 # Every field of Character is either a mesh array or handled above; keep them in step.
