@@ -33,6 +33,7 @@ from charanim import prepare as _prepare_module
 from charanim._core import __version__
 from charanim.animate import Animation
 from charanim.animate import animate as animate_frames
+from charanim.api import load_or_prepare
 from charanim.api import prepare as _prepare
 from charanim.camera import CameraFit, fit_camera
 from charanim.character import Character
@@ -78,6 +79,7 @@ __all__ = [
     "errors",
     "fit_camera",
     "load_motion",
+    "load_or_prepare",
     "prepare",
     "read_joints",
     "triangulate",

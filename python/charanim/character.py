@@ -80,6 +80,7 @@ def set_animator(function: Callable[..., Any]) -> None:
     global _animate
     _animate = function
 
+
 # name -> (kind "f" float64 / "i" int64, shape with symbolic sizes V, T, K)
 _MESH_ARRAYS: Final[dict[str, tuple[str, tuple[int | str, ...]]]] = {
     "rest_vertices": ("f", ("V", 2)),
