@@ -179,8 +179,8 @@ def _joints(value: Any, inputs: PreparedInputs) -> Joints2D:
         )
         raise InputError(
             f"no joints for {inputs.name}: place them with `{where}` (the editor saves them "
-            "beside the picture, where prepare finds them), or pass joints= a file, a dict of "
-            "joint name -> (x, y) or a Joints2D"
+            "beside the picture, where they are found), or give them: --joints FILE on the "
+            "command line, joints= a file, a dict of joint name -> (x, y) or a Joints2D in Python"
         )
     if isinstance(value, Joints2D):
         return value
@@ -293,6 +293,7 @@ def load_or_prepare(value: Any, motion: Any = None, **options: Any) -> Character
     **options
         ``joints``, ``mask``, ``template``, ``fov``, ``progress`` of :func:`prepare`.
     """
+    from charanim import data
     from charanim.character import Character, is_character_folder, load_character
 
     options = dict(options)
@@ -303,12 +304,15 @@ def load_or_prepare(value: Any, motion: Any = None, **options: Any) -> Character
                 f"{', '.join(sorted(options))}: a prepared Character takes no preparation options"
             )
         return value
-    if isinstance(value, str | os.PathLike) and is_character_folder(value):
-        if options:
-            raise InputError(
-                f"{value} is a prepared character: {', '.join(sorted(options))} do not apply"
-            )
-        return load_character(value)
+    if isinstance(value, str | os.PathLike):
+        if is_character_folder(value):
+            if options:
+                raise InputError(
+                    f"{value} is a prepared character: {', '.join(sorted(options))} do not apply"
+                )
+            return load_character(value)
+        if not Path(value).exists() and str(value) not in data.characters():
+            raise InputError(f"no character or picture at {value}")
     return prepare(value, motion=motion, progress=progress, **options)
 
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import base64
 import re
+import shutil
 from html.parser import HTMLParser
 
 import av
@@ -13,6 +14,7 @@ import pytest
 from synth import clip
 
 import charanim
+from charanim import data
 from charanim.animate import animate as animate_poses
 from charanim.cli import main
 from charanim.errors import InputError
@@ -154,6 +156,16 @@ def test_the_commands_errors_for_the_same_mistakes(figure, figure_dir, tmp_path,
         said = capsys.readouterr().err.removeprefix("charanim: error: ").strip()
         with pytest.raises(InputError, match=f"^{re.escape(said)}$"):
             figure.animate(WALK, **option)
+    # A picture without joints: the command and the API name the editor alike.
+    photo = tmp_path / "me.png"
+    shutil.copy(data.character_picture("ad_char2"), photo)
+    assert main(["animate", str(photo), "--motion", WALK, "-o", str(tmp_path / "o.gif")]) == 2
+    said = capsys.readouterr().err.removeprefix("charanim: error: ").strip()
+    assert said.startswith(f"no joints for {photo}: place them with `charanim edit {photo}`")
+    with pytest.raises(InputError, match=f"^{re.escape(said)}$"):
+        charanim.prepare(photo)
+    with pytest.raises(InputError, match=f"^no character or picture at {re.escape(str(photo))}x$"):
+        charanim.load_or_prepare(f"{photo}x")
     with pytest.raises(InputError, match=r"character must be a Character .* got str"):
         charanim.api.animate("ad_char1", WALK)
     with pytest.raises(InputError, match=r"deformer must be one of asap, arap, got 'x'"):

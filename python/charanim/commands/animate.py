@@ -70,39 +70,21 @@ def _show_progress(quiet: bool) -> bool:
 
 
 def _character(args: argparse.Namespace, motion: Any) -> Any:
-    """A saved character folder, an AnimatedDrawings folder, or a picture (+ joints)."""
-    from charanim.character import is_character_folder, load_character
-    from charanim.inputs import joints_path, picture_path
+    """A saved character folder, an AnimatedDrawings folder, or a picture (+ joints):
+    :func:`charanim.api.load_or_prepare`, as a script would call it."""
+    from charanim.api import load_or_prepare
+    from charanim.character import is_character_folder
 
-    arg = args.character
-    path = Path(arg)
-    if path.is_dir() and is_character_folder(path):
-        if args.joints or args.mask:
-            raise InputError(f"{arg} is a prepared character: --joints and --mask do not apply")
-        return load_character(path)
-    if path.is_dir():
-        from charanim.adimport import is_ad_folder, prepare_ad_character
-
-        if is_ad_folder(path):
-            options: dict[str, Any] = {"progress": _show_progress(args.quiet)}
-            if args.mask:
-                options["mask"] = args.mask
-            return prepare_ad_character(path, motion, **options)
+    if is_character_folder(args.character) and (args.joints or args.mask):
         raise InputError(
-            f"{arg} is a folder but neither a saved character (manifest.json) nor an "
-            "AnimatedDrawings folder (texture.png, mask.png, char_cfg.yaml)"
+            f"{args.character} is a prepared character: --joints and --mask do not apply"
         )
-    picture = picture_path(arg)
-    if not picture.is_file():
-        raise InputError(f"no character or picture at {arg}")
-    from charanim.joints import read_joints
-
-    mask = args.mask
-    if mask is None and arg in data.characters() and not path.exists():
-        guess = data.character_dir(arg) / "mask.png"
-        mask = guess if guess.is_file() else None
-    joints = read_joints(joints_path(arg, args.joints))
-    return _prepare(picture, joints, motion, mask, args.quiet)
+    options: dict[str, Any] = {"progress": _show_progress(args.quiet)}
+    if args.joints:
+        options["joints"] = args.joints
+    if args.mask:
+        options["mask"] = args.mask
+    return load_or_prepare(args.character, motion, **options)
 
 
 def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> Any:
