@@ -26,6 +26,7 @@ from __future__ import annotations
 
 import inspect as _inspect
 import types as _types
+from typing import TYPE_CHECKING
 from typing import Any as _Any
 
 from charanim import errors
@@ -59,7 +60,10 @@ class _PrepareModule(_types.ModuleType):
 _prepare_module.__class__ = _PrepareModule
 _PrepareModule.__call__.__doc__ = _prepare.__doc__
 _prepare_module.__signature__ = _inspect.signature(_prepare)  # type: ignore[attr-defined]
-prepare = _prepare_module
+if TYPE_CHECKING:  # what a type checker should see: the function's signature
+    from charanim.api import prepare as prepare
+else:
+    prepare = _prepare_module
 
 __all__ = [
     "Animation",

@@ -20,17 +20,28 @@ from __future__ import annotations
 import os
 from collections.abc import Mapping
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Literal
+from typing import TYPE_CHECKING, Any, Literal, TypeGuard
 
 import numpy as np
 
 from charanim.errors import ImageError, InputError
 
 if TYPE_CHECKING:
+    from PIL import Image
+
     from charanim.animate import Animation
     from charanim.character import Character
     from charanim.joints import Joints2D
     from charanim.motion import Motion
+
+    #: A picture: a file, an AnimatedDrawings folder, a bundled name, a PIL image or pixels.
+    PictureLike = str | os.PathLike[str] | np.ndarray | Image.Image
+    #: 2D joints: a file, a dict of joint name -> (x, y) (or a whole document), a Joints2D.
+    JointsLike = str | os.PathLike[str] | Mapping[str, Any] | Joints2D
+    #: A clip: a bundled clip's name, a BVH file or a loaded Motion.
+    MotionLike = str | os.PathLike[str] | Motion
+    #: A mask: a file, a PIL image or an (H, W) array.
+    MaskLike = str | os.PathLike[str] | np.ndarray | Image.Image
 
 __all__ = ["PreparedInputs", "animate", "load_or_prepare", "prepare", "resolve_inputs"]
 
@@ -73,7 +84,7 @@ def _array_picture(value: Any) -> np.ndarray:
     return np.ascontiguousarray(arr)
 
 
-def _is_pil(value: Any) -> bool:
+def _is_pil(value: Any) -> TypeGuard[Image.Image]:
     try:
         from PIL import Image
     except ImportError:  # pragma: no cover - Pillow is a dependency
@@ -81,7 +92,7 @@ def _is_pil(value: Any) -> bool:
     return isinstance(value, Image.Image)
 
 
-def resolve_inputs(picture: Any) -> PreparedInputs:
+def resolve_inputs(picture: PictureLike) -> PreparedInputs:
     """Resolve a picture argument as ``charanim prepare PICTURE`` does.
 
     Parameters
@@ -210,11 +221,11 @@ def _mask(value: Any) -> Any:
 
 
 def prepare(
-    picture: Any,
-    joints: Any = None,
+    picture: PictureLike,
+    joints: JointsLike | None = None,
     *,
-    motion: Any = None,
-    mask: Any = None,
+    motion: MotionLike | None = None,
+    mask: MaskLike | None = None,
     template: str | None = None,
     fov: float | None = None,
     progress: bool = True,
@@ -281,7 +292,9 @@ def prepare(
     )
 
 
-def load_or_prepare(value: Any, motion: Any = None, **options: Any) -> Character:
+def load_or_prepare(
+    value: Character | PictureLike, motion: MotionLike | None = None, **options: Any
+) -> Character:
     """A :class:`~charanim.Character` from whatever names one: itself, a saved character
     folder (loaded), or anything :func:`prepare` takes (prepared with ``motion``).
 
@@ -318,7 +331,7 @@ def load_or_prepare(value: Any, motion: Any = None, **options: Any) -> Character
 
 def animate(
     character: Character,
-    motion: Any,
+    motion: MotionLike,
     *,
     frames: str | slice | None = None,
     fps: float | Literal["clip"] | None = None,
@@ -333,7 +346,7 @@ def animate(
     backend: str = "auto",
     untangle: bool = True,
     up_axis: str | None = None,
-    mapping: Any = None,
+    mapping: str | os.PathLike[str] | Mapping[str, Any] | None = None,
 ) -> Animation:
     """Animate a prepared character with a clip (paper §7): ``character.animate(...)``.
 

@@ -22,7 +22,7 @@ if TYPE_CHECKING:
 __all__ = ["joints_path", "load_motion_arg", "motion_path", "picture_path"]
 
 
-def picture_path(value: str | Path) -> Path:
+def picture_path(value: str | os.PathLike[str]) -> Path:
     """A picture's path, or the picture of the bundled character named ``value``."""
     p = Path(value)
     if p.exists() or str(value) not in data.characters():
@@ -30,7 +30,7 @@ def picture_path(value: str | Path) -> Path:
     return data.character_picture(str(value))
 
 
-def motion_path(value: str | Path) -> Path:
+def motion_path(value: str | os.PathLike[str]) -> Path:
     """A BVH clip's path, or the bundled clip named ``value`` (with or without ``.bvh``)."""
     p = Path(value)
     if p.exists() or str(value).removesuffix(".bvh") not in data.motions():
@@ -38,7 +38,7 @@ def motion_path(value: str | Path) -> Path:
     return data.motion_path(str(value))
 
 
-def joints_path(picture_arg: str | Path, joints: str | Path | None) -> Path:
+def joints_path(picture_arg: str | os.PathLike[str], joints: str | os.PathLike[str] | None) -> Path:
     """The joints file of a picture: ``joints`` when given, else the bundled character's, else
     ``NAME.joints.json`` or ``joints.json`` beside the picture.
 

@@ -22,6 +22,7 @@ is (a bundled name, a colour). :func:`read_scene_file` only reads and checks the
 
 from __future__ import annotations
 
+import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -79,7 +80,7 @@ class SceneFile:
     characters: list[tuple[str, dict[str, Any]]] = field(default_factory=list)
 
 
-def read_scene_file(path: str | Path, options: tuple[str, ...]) -> SceneFile:
+def read_scene_file(path: str | os.PathLike[str], options: tuple[str, ...]) -> SceneFile:
     """Read and check a scene file.
 
     Parameters
