@@ -39,13 +39,17 @@ import zipfile
 from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path, PurePosixPath, PureWindowsPath
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
 from charanim._fs import swap_in_folder
 from charanim.errors import InputError
 from charanim.skeleton import BONES, JOINTS
+
+if TYPE_CHECKING:
+    from charanim.animate import Animation
+    from charanim.api import MotionLike
 
 #: The format tag of a saved character folder (``manifest.json``'s ``"format"``).
 FORMAT: Final[str] = "charanim.character/1"
@@ -259,7 +263,7 @@ class Character:
         """Load a character folder: :func:`load_character`."""
         return load_character(folder)
 
-    def animate(self, motion: Any, **options: Any) -> Any:
+    def animate(self, motion: MotionLike, **options: Any) -> Animation:
         """Animate with a clip (a bundled name, a BVH file or a Motion), with ``frames``,
         ``fps``, ``size``, ``deformer`` ...: :func:`charanim.api.animate`; returns an
         :class:`~charanim.Animation`."""

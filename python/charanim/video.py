@@ -76,13 +76,14 @@ from charanim.writers.encoders import (
     _ffmpeg_with,
     _FFmpegWriter,
     _pyav_has,
+    _VideoWriter,
 )
 from charanim.writers.pictures import _GifWriter, _PngFolderWriter, _SpriteSheetWriter
 
 _log = logging.getLogger(__name__)
 
 
-def _video_writer(path: Path, suffix: str, kw: dict[str, Any]) -> FrameWriter:
+def _video_writer(path: Path, suffix: str, kw: dict[str, Any]) -> _VideoWriter:
     encoder = "libx264" if suffix == ".mp4" else "libvpx-vp9"
     if _pyav_has(encoder):
         return _AVWriter(path, **kw)
