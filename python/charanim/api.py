@@ -300,11 +300,21 @@ def load_or_prepare(
 
     Parameters
     ----------
-    value : Character, path-like, str, PIL image or array
+    value : Character, path-like, str, PIL image or (H, W, 3|4) uint8 array
     motion : str, path-like or Motion, optional
         The clip a picture's start pose is chosen from.
     **options
         ``joints``, ``mask``, ``template``, ``fov``, ``progress`` of :func:`prepare`.
+
+    Returns
+    -------
+    Character
+        ``value`` itself, the loaded folder, or the prepared picture.
+
+    Raises
+    ------
+    InputError
+        As :func:`prepare` and :meth:`Character.load <charanim.Character.load>` do.
     """
     from charanim import data
     from charanim.character import Character, is_character_folder, load_character

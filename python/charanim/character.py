@@ -255,18 +255,77 @@ class Character:
         )
 
     def save(self, folder: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
-        """Save as a character folder: :func:`save_character`."""
+        """Save as a character folder (:func:`save_character`; the format:
+        ``docs/character-format.md``), loaded back by :meth:`load`.
+
+        Parameters
+        ----------
+        folder : path-like
+            The folder to create; its parent must exist. It is written beside it and renamed
+            into place whole, so it never holds half a character.
+        overwrite : bool
+            Replace a character already saved there. An empty folder is always replaced;
+            anything else that is not a character folder never is.
+
+        Returns
+        -------
+        Path
+            ``folder``.
+
+        Raises
+        ------
+        InputError
+            An invalid character, a missing parent folder, or a ``folder`` that may not be
+            replaced.
+        """
         return save_character(self, folder, overwrite=overwrite)
 
     @classmethod
     def load(cls, folder: str | os.PathLike[str]) -> Character:
-        """Load a character folder: :func:`load_character`."""
+        """Load a character folder written by :meth:`save` (:func:`load_character`).
+
+        Parameters
+        ----------
+        folder : path-like
+            A folder written by :meth:`save`; none of the slow preparation steps runs again.
+
+        Returns
+        -------
+        Character
+            Checked as it is read: every array's shape, dtype and range.
+
+        Raises
+        ------
+        InputError
+            A missing or unreadable file, an unknown format version, a malformed manifest, an
+            array of the wrong shape or dtype; the message names the file and the field.
+        """
         return load_character(folder)
 
     def animate(self, motion: MotionLike, **options: Any) -> Animation:
-        """Animate with a clip (a bundled name, a BVH file or a Motion), with ``frames``,
-        ``fps``, ``size``, ``deformer`` ...: :func:`charanim.api.animate`; returns an
-        :class:`~charanim.Animation`."""
+        """Animate with a clip (paper §7): :func:`charanim.api.animate` on this character.
+
+        Parameters
+        ----------
+        motion : str, path-like or Motion
+            A bundled clip's name (``charanim data``), a BVH file or a loaded clip.
+        **options
+            ``frames``, ``fps``, ``size``, ``deformer`` (``"asap"``), ``blend_in``,
+            ``in_place``, ``keep_heading``, ``align``, ``anchor``, ``transparent``,
+            ``backend``, ``untangle``, ``up_axis``, ``mapping``: see
+            :func:`charanim.api.animate`.
+
+        Returns
+        -------
+        Animation
+            ``len()`` frames, iterated as (H, W, 4) uint8 arrays; ``save(path)``, ``rig()``,
+            an inline video in Jupyter.
+
+        Raises
+        ------
+        InputError
+            An unknown clip, bad frames, fps or size (the messages of ``charanim animate``).
+        """
         if _animate is None:  # pragma: no cover - importing charanim imports charanim.api
             raise RuntimeError("charanim.api was not imported")
         return _animate(self, motion, **options)

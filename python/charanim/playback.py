@@ -57,9 +57,22 @@ class Playback:
     transparent: bool
 
     def __len__(self) -> int:  # pragma: no cover - every subclass defines it
+        """The number of frames, ``F``.
+
+        Returns
+        -------
+        int
+        """
         raise NotImplementedError
 
     def __iter__(self) -> Iterator[NDArray[np.uint8]]:  # pragma: no cover
+        """The frames, made one at a time as they are read (a clip is never held whole).
+
+        Yields
+        ------
+        (H, W, 4) uint8 array
+            Straight-alpha RGBA, ``(W, H) = size``; alpha 255 unless ``transparent``.
+        """
         raise NotImplementedError
 
     def save(
@@ -177,11 +190,32 @@ class Playback:
         return cache[kind]
 
     def _repr_html_(self) -> str:
+        """Jupyter's HTML view: :meth:`to_html`, an inline looping video.
+
+        Returns
+        -------
+        str
+        """
         return self.to_html()
 
     def _repr_mimebundle_(
         self, include: Any = None, exclude: Any = None, **kwargs: Any
     ) -> dict[str, str]:
+        """IPython's display hook: the inline video and, for plain-text front ends, the repr.
+
+        Parameters
+        ----------
+        include, exclude : optional
+            The MIME types the front end asks for or refuses (IPython's protocol; both
+            types are always given, the front end picks).
+        **kwargs
+            Ignored, as the protocol allows.
+
+        Returns
+        -------
+        dict of str to str
+            ``{"text/html": ..., "text/plain": ...}``.
+        """
         return {"text/html": self.to_html(), "text/plain": repr(self)}
 
 

@@ -353,7 +353,18 @@ class Animation(Playback):
 
     def rig(self, path: str | os.PathLike[str]) -> RigReport:
         """Write the animated layered mesh as a ``charanim.rig/1`` JSON with one texture
-        per layer beside it (:func:`charanim.rig.animation_rig`), for a game engine."""
+        per layer beside it (:func:`charanim.rig.animation_rig`), for a game engine.
+
+        Parameters
+        ----------
+        path : path-like
+            The ``.json`` file; the layer textures are written beside it.
+
+        Returns
+        -------
+        RigReport
+            ``path`` and the numbers of frames, vertices, triangles and layers written.
+        """
         from charanim.rig import animation_rig
 
         return animation_rig(path, self)

@@ -122,12 +122,35 @@ class SceneAnimation(Playback):
         return self.n_frames / self.fps
 
     def frame_index(self, k: int) -> list[int]:
-        """Which frame of each character's animation output frame ``k`` shows."""
+        """Which frame of each character's animation output frame ``k`` shows: before its
+        start time a character holds its first frame, after its clip ends its last.
+
+        Parameters
+        ----------
+        k : int
+            An output frame, ``0 <= k < len(self)``.
+
+        Returns
+        -------
+        list of int
+            One frame index per character, in the order added.
+        """
         return [int(np.clip(k - p.start, 0, p.animation.n_frames - 1)) for p in self._parts]
 
     def depth_order(self, k: int) -> list[int]:
         """The characters in drawing order at output frame ``k``, farthest first (see the
-        module's docs): by the scene height of their lower ankle, ties in the order added."""
+        module's docs): by the scene height of their lower ankle, ties in the order added.
+
+        Parameters
+        ----------
+        k : int
+            An output frame, ``0 <= k < len(self)``.
+
+        Returns
+        -------
+        list of int
+            Indices of the characters (in the order added), the one drawn first first.
+        """
         idx = self.frame_index(k)
         feet = [float(p.feet_y[i]) for p, i in zip(self._parts, idx, strict=True)]
         return sorted(range(len(self._parts)), key=lambda j: (feet[j], j))

@@ -102,6 +102,18 @@ class Scene:
         """A scene described by a YAML or JSON file: what ``charanim scene FILE`` reads
         (the format: :mod:`charanim.scene.file`).
 
+        Parameters
+        ----------
+        path : path-like
+            A YAML (or JSON) file; the pictures and clips it names are found relative to its
+            folder.
+
+        Returns
+        -------
+        Scene
+            With every character added, and the file's ``fps`` and ``duration`` in
+            :attr:`defaults`.
+
         Raises
         ------
         InputError
