@@ -11,10 +11,10 @@ import charanim
 
 ROOT = Path(charanim.__file__).parent
 
-#: Longest module, in lines: one idea per module reads in one sitting (the issue asks for
-#: "about 500"; the longest that hold one idea, motion/bvh.py and motion/mapping.py, are
-#: under 600).
-MAX_LINES = 600
+#: Longest module, in lines: one idea per module reads in one sitting. The issue asks for
+#: "about 500"; the longest modules that hold one idea (matting.py, motion/mapping.py,
+#: edit/session.py, shapes/templates.py) are 505-520 lines, and the limit leaves them room.
+MAX_LINES = 550
 
 #: Modules allowed over MAX_LINES, and why. Each entry must still be over the limit: split a
 #: module, and its entry goes.
