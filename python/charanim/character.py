@@ -39,16 +39,20 @@ import re
 import shutil
 import tempfile
 import zipfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from dataclasses import dataclass, field, fields, replace
 from pathlib import Path, PurePosixPath, PureWindowsPath
-from typing import Any, Final
+from typing import TYPE_CHECKING, Any, Final
 
 import numpy as np
 
 from charanim._fs import swap_in_folder, sweep_partials
 from charanim.errors import InputError
 from charanim.skeleton import BONES, JOINTS
+
+if TYPE_CHECKING:
+    from charanim.animate import Animation
+    from charanim.api import MotionLike
 
 #: The format tag of a saved character folder (``manifest.json``'s ``"format"``).
 FORMAT: Final[str] = "charanim.character/1"
@@ -73,6 +77,18 @@ _log = logging.getLogger(__name__)
 
 _J = len(JOINTS)
 _B = len(BONES)
+
+# The function behind Character.animate, installed by charanim.api (which the package
+# imports) with set_animator: animating needs the deformer and the renderer, which stand
+# above this module and import it, so a character holds a reference to them, not an import.
+_animate: Callable[..., Any] | None = None
+
+
+def set_animator(function: Callable[..., Any]) -> None:
+    """Install the function that :meth:`Character.animate` calls (``charanim.api`` does)."""
+    global _animate
+    _animate = function
+
 
 # name -> (kind "f" float64 / "i" int64, shape with symbolic sizes V, T, K)
 _MESH_ARRAYS: Final[dict[str, tuple[str, tuple[int | str, ...]]]] = {
@@ -244,13 +260,80 @@ class Character:
         )
 
     def save(self, folder: str | os.PathLike[str], *, overwrite: bool = False) -> Path:
-        """Save as a character folder: :func:`save_character`."""
+        """Save as a character folder (:func:`save_character`; the format:
+        ``docs/character-format.md``), loaded back by :meth:`load`.
+
+        Parameters
+        ----------
+        folder : path-like
+            The folder to create; its parent must exist. It is written beside it and renamed
+            into place whole, so it never holds half a character.
+        overwrite : bool
+            Replace a character already saved there. An empty folder is always replaced;
+            anything else that is not a character folder never is.
+
+        Returns
+        -------
+        Path
+            ``folder``.
+
+        Raises
+        ------
+        InputError
+            An invalid character, a missing parent folder, or a ``folder`` that may not be
+            replaced.
+        """
         return save_character(self, folder, overwrite=overwrite)
 
     @classmethod
     def load(cls, folder: str | os.PathLike[str]) -> Character:
-        """Load a character folder: :func:`load_character`."""
+        """Load a character folder written by :meth:`save` (:func:`load_character`).
+
+        Parameters
+        ----------
+        folder : path-like
+            A folder written by :meth:`save`; none of the slow preparation steps runs again.
+
+        Returns
+        -------
+        Character
+            Checked as it is read: every array's shape, dtype and range.
+
+        Raises
+        ------
+        InputError
+            A missing or unreadable file, an unknown format version, a malformed manifest, an
+            array of the wrong shape or dtype; the message names the file and the field.
+        """
         return load_character(folder)
+
+    def animate(self, motion: MotionLike, **options: Any) -> Animation:
+        """Animate with a clip (paper §7): :func:`charanim.api.animate` on this character.
+
+        Parameters
+        ----------
+        motion : str, path-like or Motion
+            A bundled clip's name (``charanim data``), a BVH file or a loaded clip.
+        **options
+            ``frames``, ``fps``, ``size``, ``deformer`` (``"asap"``), ``blend_in``,
+            ``in_place``, ``keep_heading``, ``align``, ``anchor``, ``transparent``,
+            ``backend``, ``untangle``, ``up_axis``, ``mapping``: see
+            :func:`charanim.api.animate`.
+
+        Returns
+        -------
+        Animation
+            ``len()`` frames, iterated as (H, W, 4) uint8 arrays; ``save(path)``, ``rig()``,
+            an inline video in Jupyter.
+
+        Raises
+        ------
+        InputError
+            An unknown clip, bad frames, fps or size (the messages of ``charanim animate``).
+        """
+        if _animate is None:  # pragma: no cover - importing charanim imports charanim.api
+            raise RuntimeError("charanim.api was not imported")
+        return _animate(self, motion, **options)
 
 
 # -- checks -------------------------------------------------------------------------------
@@ -992,6 +1075,7 @@ __all__ = [
     "is_character_folder",
     "load_character",
     "save_character",
+    "set_animator",
 ]
 
 # Every field of Character is either a mesh array or handled above; keep them in step.
