@@ -9,7 +9,9 @@ Where the joints come from and go to: :func:`charanim.edit.paths.resolve_joints_
 With nothing to read, the page starts from the joints :func:`charanim.detect` finds, or from
 a standing skeleton scaled to the figure (:func:`charanim.edit.initial.initial_joints`) when
 it finds nobody; the page's Detect button asks for a detection at any time
-(:meth:`EditSession.detect`).
+(:meth:`EditSession.detect`). The joints read or detected, completed on the standing
+skeleton, come from :mod:`charanim.edit.start`; the edit state the page sends and reads is
+checked and written by :mod:`charanim.edit.state` (both re-exported here).
 """
 
 from __future__ import annotations
@@ -31,8 +33,10 @@ from charanim._fs import same_file
 from charanim.edit.initial import initial_joints
 from charanim.edit.paths import JointsPaths, resolve_joints_paths
 from charanim.edit.preview import PreviewJob
+from charanim.edit.start import detect_request, detected_joints, read_start
+from charanim.edit.state import STATE_KEYS, parse_state, state_json
 from charanim.errors import CharanimError, InputError
-from charanim.joints import MARGIN, Joints2D, read_joints
+from charanim.joints import MARGIN
 from charanim.skeleton import ALL_JOINTS, JOINTS, PARENT, mirror_name
 
 #: Picture suffixes a browser shows as they are; others are sent as PNG.
@@ -43,60 +47,6 @@ BROWSER_PICTURES: Final[dict[str, str]] = {
     ".gif": "image/gif",
     ".webp": "image/webp",
 }
-
-#: Keys of the edit state the page sends.
-STATE_KEYS: Final[frozenset[str]] = frozenset({"joints", "inactive", "motion", "fov_deg"})
-
-
-def parse_state(doc: object, width: int, height: int) -> tuple[Joints2D, str, float | None]:
-    """Check an edit state sent by the page.
-
-    Parameters
-    ----------
-    doc : object
-        The parsed JSON: ``{"joints": {name: [x, y]}, "inactive": [names], "motion": key,
-        "fov_deg": degrees or null}``.
-    width, height : int
-        The picture's size.
-
-    Returns
-    -------
-    (Joints2D, str, float or None)
-        The joints, the clip's key and the fixed field of view.
-
-    Raises
-    ------
-    InputError
-        A malformed state; the message names the field.
-    """
-    if not isinstance(doc, Mapping):
-        raise InputError("the edit state must be a JSON object")
-    unknown = sorted(set(doc) - STATE_KEYS)
-    if unknown:
-        raise InputError(f"unknown key(s) in the edit state: {', '.join(unknown)}")
-    for key in ("joints", "inactive", "motion"):
-        if key not in doc:
-            raise InputError(f"the edit state has no {key!r}")
-    joints = Joints2D._checked(width, height, doc["joints"], doc["inactive"], "edit state")
-    motion = doc["motion"]
-    if not isinstance(motion, str) or not motion:
-        raise InputError(f"edit state: 'motion' must be a clip's name, got {motion!r}")
-    fov = doc.get("fov_deg")
-    if fov is not None:
-        if not isinstance(fov, int | float) or isinstance(fov, bool) or not 1 <= fov <= 170:
-            raise InputError(f"edit state: 'fov_deg' must be null or 1..170 degrees, got {fov!r}")
-        fov = float(fov)
-    return joints, motion, fov
-
-
-def state_json(joints: Joints2D, motion: str, fov: float | None) -> dict[str, Any]:
-    """The edit state as the page reads it (the inverse of :func:`parse_state`)."""
-    return {
-        "joints": {k: [float(x), float(y)] for k, (x, y) in joints.joints.items()},
-        "inactive": [n for n in ALL_JOINTS if n in joints.inactive],
-        "motion": motion,
-        "fov_deg": fov,
-    }
 
 
 class EditSession:
@@ -162,12 +112,16 @@ class EditSession:
         joints = self.initial
         self._known_text: str | None = None
         if paths.read_from is not None:
-            joints = self._read_start(paths.read_from)
+            joints, self.notice = read_start(
+                paths.read_from, self.picture, self.width, self.height, self.initial
+            )
             if paths.read_from == paths.save_to:
                 self._known_text = paths.save_to.read_text(encoding="utf-8")
         elif detect:
             try:
-                joints, self.notice = self._detected()
+                joints, self.notice = detected_joints(
+                    self.picture, self.width, self.height, self.initial
+                )
             except InputError as exc:
                 self.notice = f"{exc}: starting from a standing skeleton"
 
@@ -211,64 +165,6 @@ class EditSession:
         Image.fromarray(rgba).save(buf, format="PNG")
         return buf.getvalue(), "image/png"
 
-    def _read_start(self, path: Path) -> Joints2D:
-        joints = read_joints(path)
-        if (joints.width, joints.height) != (self.width, self.height):
-            raise InputError(
-                f"{path}: the joints were placed on a {joints.width}x{joints.height} picture "
-                f"but {self.picture} is {self.width}x{self.height}"
-            )
-        missing = [n for n in JOINTS if n not in joints.joints]
-        if missing:
-            # The page edits every joint: the missing ones start on the standing skeleton,
-            # inactive, so that the fit leaves them out until the user places them.
-            placed = dict(joints.joints)
-            placed.update({n: self.initial.joints[n] for n in missing})
-            joints = Joints2D(self.width, self.height, placed, joints.inactive | frozenset(missing))
-            self.notice = (
-                f"{path.name} has no {', '.join(missing)}: they start on a standing skeleton, "
-                "marked inactive"
-            )
-        return joints
-
-    def _detected(
-        self,
-        box: tuple[float, float, float, float] | None = None,
-        point: tuple[float, float] | None = None,
-    ) -> tuple:
-        """The joints :func:`charanim.detect` finds (missing ones on the standing skeleton,
-        inactive) and a line saying so; with ``point``, of the person whose box holds it."""
-        from charanim.detect import detect
-
-        if point is None:
-            d = detect(self.picture, box=box)
-        else:
-            d = detect(self.picture)
-            x, y = point
-            holding = [
-                (float((b[2] - b[0]) * (b[3] - b[1])), k)
-                for k, b in enumerate(d.people)
-                if b[0] <= x <= b[2] and b[1] <= y <= b[3]
-            ]
-            if holding:
-                d = detect(self.picture, person=min(holding)[1])
-            elif not (d.box[0] <= x <= d.box[2] and d.box[1] <= y <= d.box[3]):
-                found = ", ".join(
-                    f"({b[0]:.0f},{b[1]:.0f},{b[2]:.0f},{b[3]:.0f})" for b in (d.people or [d.box])
-                )
-                raise InputError(
-                    f"detect: nobody found at ({x:.0f}, {y:.0f}); the people found: {found}"
-                )
-        placed = {n: d.joints.joints.get(n, self.initial.joints[n]) for n in JOINTS}
-        missing = frozenset(n for n in JOINTS if n not in d.joints.joints)
-        joints = Joints2D(
-            self.width, self.height, placed, d.joints.inactive | missing, d.joints.confidence
-        )
-        notice = f"joints detected by the {d.source} path: check them, then save"
-        if d.warnings:
-            notice += " (" + "; ".join(d.warnings) + ")"
-        return joints, notice
-
     def detect(self, doc: object) -> dict[str, Any]:
         """Detect the joints (``POST /api/detect``), in ``{"box": [x0, y0, x1, y1]}`` when
         given, or of the person whose box holds ``{"point": [x, y]}`` (an Alt-click on the
@@ -279,19 +175,10 @@ class EditSession:
         InputError
             A malformed box or point, nobody found, or nobody at the point.
         """
-        box = point = None
-        if isinstance(doc, dict) and doc.get("box") is not None:
-            b = doc["box"]
-            if not (isinstance(b, list) and len(b) == 4):
-                raise InputError("detect: 'box' must be [x0, y0, x1, y1]")
-            box = tuple(b)
-        if isinstance(doc, dict) and doc.get("point") is not None:
-            p = doc["point"]
-            ok = isinstance(p, list) and len(p) == 2
-            if not ok or not all(isinstance(v, (int, float)) and np.isfinite(v) for v in p):
-                raise InputError("detect: 'point' must be [x, y]")
-            point = (float(p[0]), float(p[1]))
-        joints, notice = self._detected(box, point)  # type: ignore[arg-type]
+        box, point = detect_request(doc)
+        joints, notice = detected_joints(
+            self.picture, self.width, self.height, self.initial, box, point
+        )
         state = state_json(joints, self._state[1], self._state[2])
         return {"joints": state["joints"], "inactive": state["inactive"], "notice": notice}
 
@@ -648,6 +535,7 @@ def open_session(
 
 
 __all__ = [
+    "STATE_KEYS",
     "EditSession",
     "FileConflict",
     "JointsPaths",
