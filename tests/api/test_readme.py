@@ -11,9 +11,7 @@ ROOT = Path(__file__).parents[2]
 
 
 def readme() -> Path:
-    # The user's page is written as docs/README.user.md until it becomes the README.
-    draft = ROOT / "docs" / "README.user.md"
-    return draft if draft.is_file() else ROOT / "README.md"
+    return ROOT / "README.md"
 
 
 def test_the_readme_script_runs(tmp_path, monkeypatch):
