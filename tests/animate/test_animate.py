@@ -123,7 +123,8 @@ def test_in_place_pins_the_pelvis_horizontally(walk, figure):
     x = anim.meshes().joints[:, INDEX["pelvis"], 0]
     np.testing.assert_allclose(x, x[0], atol=1e-9)
     # Unpinned, the walk comes towards this camera: its first 500 frames stay well in front.
-    moving = animate(figure, walk, frames="0:500:4", fps="clip").meshes().joints
+    moving = animate(figure, walk, frames="0:500:4", fps="clip", root_motion="keep")
+    moving = moving.meshes().joints
     assert np.ptp(moving[:, INDEX["pelvis"], 0]) > 20
 
 
@@ -135,7 +136,11 @@ def test_a_clip_walking_past_the_camera_is_refused_by_name(walk, figure):
         match=r"at clip frame \d+ the motion brings the character "
         r"within \d+% of the camera's distance at the start .*--in-place",
     ):
-        animate(figure, walk, frames="::4", fps="clip")
+        animate(figure, walk, frames="::4", fps="clip", root_motion="keep")
+    # By default the view follows the figure instead, and says so.
+    anim = animate(figure, walk, frames="::4", fps="clip")
+    assert anim.root_motion == "follow"
+    assert any("the view follows the figure" in n for n in anim.notes), anim.notes
 
 
 def test_keep_heading_takes_out_slow_turns_only():
@@ -178,29 +183,33 @@ def test_keep_heading_in_animate(figure):
     assert np.ptp(heading(free.poses)) > np.radians(150.0)
 
 
-def test_a_front_character_on_a_turning_clip_is_warned_about(figure, walk, caplog):
+def test_a_front_character_on_a_turning_clip_keeps_its_heading_by_default(figure, walk):
+    """A front drawing has no side to turn to: on a clip that turns it (the zombie walk
+    turns 223 degrees), its heading is kept by default, with a note; asked for, or on a clip
+    that turns little, or for a side character, the poses are the clip's."""
     import dataclasses
 
-    zombie = clip("zombie_walk_fair")  # turns about 200 degrees and back
+    zombie = clip("zombie_walk_fair")
     kw = dict(frames="::10", fps="clip", in_place=True)
     assert figure.template == "front"
-    with caplog.at_level("WARNING", logger="charanim.animate"):
-        default = animate(figure, zombie, **kw)
-    assert "pass keep_heading=True (--keep-heading)" in caplog.text
-    assert re.search(r"turns the figure by (\d+) degrees", caplog.text)
-    # The default changes nothing: the poses are the clip's.
+    default = animate(figure, zombie, **kw)
+    note = " ".join(default.notes)
+    assert re.search(r"turns the figure by (\d+) degrees", note), default.notes
+    assert "--no-keep-heading" in note
     np.testing.assert_array_equal(
-        default.poses, animate(figure, zombie, **kw, keep_heading=False).poses
+        default.poses, animate(figure, zombie, **kw, keep_heading=True).poses
     )
-    for quiet in (
-        lambda: animate(figure, zombie, **kw, keep_heading=False),  # asked for
-        lambda: animate(figure, walk, frames="0:300", fps="clip"),  # turns little
-        lambda: animate(dataclasses.replace(figure, template="side"), zombie, **kw),  # can turn
-    ):
-        caplog.clear()
-        with caplog.at_level("WARNING", logger="charanim.animate"):
-            quiet()
-        assert caplog.text == ""
+    free = animate(figure, zombie, **kw, keep_heading=False)
+    assert np.ptp(heading(free.poses)) > np.radians(150.0)
+    assert not any("turns the figure" in n for n in free.notes)
+    jacks = clip("jumping_jacks_cmu14")  # turns 3 degrees
+    little = animate(figure, jacks, **kw)
+    assert not any("turns the figure" in n for n in little.notes)
+    np.testing.assert_array_equal(
+        little.poses, animate(figure, jacks, **kw, keep_heading=False).poses
+    )
+    side = animate(dataclasses.replace(figure, template="side"), zombie, **kw)
+    np.testing.assert_array_equal(side.poses, free.poses)
 
 
 def test_blend_in_starts_at_the_picture_pose(walk, figure):

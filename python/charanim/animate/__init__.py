@@ -30,6 +30,12 @@ from charanim.animate.clip import (
 from charanim.animate.clip import blend_in as _blend_in
 from charanim.animate.clip import keep_heading as _keep_heading
 from charanim.animate.frames import DEFORMERS, Animation, AnimationMeshes
+from charanim.animate.framing import (
+    ROOT_MOTIONS,
+    background_views,
+    choose_root_motion,
+    follow_offsets,
+)
 from charanim.animate.order import DepthOrder
 from charanim.animate.targets import TargetBuilder, bone_frames
 from charanim.character import Character
@@ -40,13 +46,14 @@ from charanim.skeleton import INDEX, JOINTS
 
 _log = logging.getLogger(__name__)
 
-#: A clip that turns a front-template character by more than this (degrees) without
-#: ``keep_heading`` is warned about.
-TURN_WARNING_DEG = 90.0
+#: A clip that turns a front-template character by more than this (degrees) has its
+#: heading kept by default (``keep_heading=None``), with a note.
+TURN_WARNING_DEG = 45.0
 
 __all__ = [
     "DEFORMERS",
     "MAX_DEFAULT_FPS",
+    "ROOT_MOTIONS",
     "TURN_WARNING_DEG",
     "Animation",
     "AnimationMeshes",
@@ -124,7 +131,8 @@ def _check_in_front(X: np.ndarray, character: Character, source: np.ndarray, pin
         hint = (
             "choose --frames before it"
             if pinned
-            else "pin the character with --in-place, or choose --frames before it"
+            else "let the view follow it (--root-motion follow, the default), pin it with "
+            "--in-place, or choose --frames before it"
         )
         raise InputError(
             f"at clip frame {source[k]:.0f} the motion brings the character within "
@@ -161,6 +169,7 @@ def animate(
     deformer: str = "asap",
     blend_in: float = 0.0,
     in_place: bool = False,
+    root_motion: str | None = None,
     keep_heading: bool | None = None,
     align: bool | None = None,
     anchor: bool = True,
@@ -193,15 +202,22 @@ def animate(
         Seconds over which the pose eases from the picture's ``X_o`` into the clip
         (:func:`~charanim.animate.clip.blend_in`); 0 starts on the clip's first frame.
     in_place : bool
-        Pin the pelvis horizontally at its position in the first frame (with ``anchor``,
-        the picture's); root motion is kept by default.
+        The same as ``root_motion="in-place"``.
+    root_motion : {"keep", "follow", "in-place"} or None
+        What becomes of the clip's travel (:mod:`~charanim.animate.framing`): ``"keep"``
+        it (the paper); ``"follow"`` it with a virtual camera (the figure keeps its place
+        and size, the background -- the picture extended beyond its borders -- pans and
+        zooms); ``"in-place"``: pin the pelvis horizontally at its position in the first
+        frame (with ``anchor``, the picture's). ``None`` (default): keep while the figure
+        stays in view and near its start depth, else follow, with a note in
+        :attr:`Animation.notes` (:func:`~charanim.animate.framing.choose_root_motion`).
     keep_heading : bool or None
         Keep the figure facing as in the picture's start pose ``X_o``: the clip's slow
         turns about the vertical are taken out (:func:`~charanim.animate.clip.keep_heading`),
-        so a walk in circles stays on the side the picture shows. ``None`` (default): off,
-        with a warning when the character has the single-layer front template and the clip
-        turns it by more than :data:`TURN_WARNING_DEG` (a front drawing has no side to turn
-        to: its arms are drawn across its body).
+        so a walk in circles stays on the side the picture shows. ``None`` (default): on
+        when the character has the single-layer front template and the clip turns it by
+        more than :data:`TURN_WARNING_DEG` (a front drawing has no side to turn to: its
+        arms would be drawn across its body), with a note; off otherwise.
     align : bool or None
         Move the clip onto ``X_o`` (yaw, scale and translation of its first selected frame,
         :func:`~charanim.animate.clip.align_to_pose`). ``None``: only when the clip is not
@@ -232,6 +248,13 @@ def animate(
     """
     if deformer not in DEFORMERS:
         raise InputError(f"deformer must be one of {', '.join(DEFORMERS)}, got {deformer!r}")
+    if root_motion is not None and root_motion not in ROOT_MOTIONS:
+        raise InputError(
+            f"root_motion must be one of {', '.join(ROOT_MOTIONS)} or None, got {root_motion!r}"
+        )
+    if in_place and root_motion not in (None, "in-place"):
+        raise InputError(f"in_place=True contradicts root_motion={root_motion!r}")
+    mode = "in-place" if in_place else root_motion
     if backend not in BACKENDS:
         raise InputError(f"backend must be one of {BACKENDS}, got {backend!r}")
     blend = float(blend_in)
@@ -263,29 +286,55 @@ def animate(
         shift = character.start_pose[INDEX["pelvis"]] - X[0, INDEX["pelvis"]]
         shift[1] = 0.0  # horizontally: the clip keeps its own height above the floor
         X = X + shift
+    notes: list[str] = []
     if keep_heading is None:
-        keep_heading = False
         turn = np.degrees(np.ptp(np.unwrap(heading(X))))
-        if character.template == "front" and turn > TURN_WARNING_DEG:
-            _log.warning(
-                "clip %s turns the figure by %.0f degrees, which a front drawing cannot show "
-                "(its arms cross its body); pass keep_heading=True (--keep-heading) to keep it "
-                "facing as in the picture",
-                motion.name,
-                turn,
+        keep_heading = bool(character.template == "front" and turn > TURN_WARNING_DEG)
+        if keep_heading:
+            notes.append(
+                f"clip {motion.name} turns the figure by {turn:.0f} degrees, which a front "
+                "drawing cannot show: it keeps facing as in the picture (--no-keep-heading "
+                "to turn it)"
             )
     if keep_heading:
         X = _keep_heading(X, rate, facing=float(heading(character.start_pose[None])[0]))
-    if in_place:
+    if mode == "in-place":
         X = pin_root(X)
     source = sel.start + sel.step * np.arange(len(X), dtype=np.float64)
     if not np.isclose(out_fps, rate, rtol=1e-9, atol=0.0):
         X = resample(X, rate, out_fps)
         source = resample(source[:, None, None], rate, out_fps)[:, 0, 0]
+    K, R, C = (np.asarray(v, dtype=np.float64) for v in (character.K, character.R, character.C))
+    offsets = None
+    if mode is None:
+        start_depth = float((character.start_pose[INDEX["pelvis"]] - C) @ R[2])
+        plan = choose_root_motion(
+            X,
+            K,
+            R,
+            C,
+            (character.width, character.height),
+            out_fps,
+            start_depth=start_depth,
+            source_frames=source,
+        )
+        mode = plan.mode
+        if plan.mode == "follow":
+            offsets = plan.offsets
+        if plan.note:
+            notes.append(plan.note)
+    elif mode == "follow":
+        offsets = follow_offsets(X, out_fps)
+    view = None
+    if offsets is not None:
+        view = background_views(X[0, INDEX["pelvis"]], offsets, K, R, C)
+        X = X - offsets[:, None, :]
     if blend > 0:
         X = _blend_in(X, character.start_pose, round(blend * out_fps))
-    _check_in_front(X, character, source, in_place)
-    return Animation(
+    for note in notes:
+        _log.info("%s", note)
+    _check_in_front(X, character, source, mode != "keep")
+    anim = Animation(
         character,
         X,
         out_fps,
@@ -295,4 +344,8 @@ def animate(
         backend=backend,
         source_frames=source,
         untangle=untangle,
+        background_view=view,
+        notes=notes,
     )
+    anim.root_motion = mode
+    return anim

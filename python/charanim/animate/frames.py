@@ -36,7 +36,40 @@ CHUNK = 32
 #: Chunks deformed ahead of the frames being drawn.
 DEFORM_AHEAD = 1
 
-__all__ = ["CHUNK", "DEFORMERS", "Animation", "AnimationMeshes"]
+__all__ = ["CHUNK", "DEFORMERS", "Animation", "AnimationMeshes", "yuv420p"]
+
+_KR, _KB = 0.2126, 0.0722
+_KG = 1.0 - _KR - _KB
+# BT.709 limited range, RGB -> (Y, Cb, Cr) as an affine map of 0..255 values.
+_YCC = np.array(
+    [
+        [_KR * 219 / 255, _KG * 219 / 255, _KB * 219 / 255, 16.0],
+        [-_KR / (2 * (1 - _KB)) * 224 / 255, -_KG / (2 * (1 - _KB)) * 224 / 255, 112 / 255, 128.0],
+        [112 / 255, -_KG / (2 * (1 - _KR)) * 224 / 255, -_KB / (2 * (1 - _KR)) * 224 / 255, 128.0],
+    ],
+    dtype=np.float32,
+)
+
+
+def yuv420p(rgba: NDArray[np.uint8]) -> NDArray[np.uint8]:
+    """Planar YUV 4:2:0 (BT.709, limited range) of an opaque ``(H, W, 3|4)`` uint8 frame of
+    even size, laid out as :meth:`charanim.render.Renderer.render_yuv420p` lays it out
+    (chroma from each 2x2 block's mean colour); for frames composed in Python (a moving
+    background). Within 0.5 of the exact values before rounding.
+    """
+    import cv2
+
+    rgb = np.ascontiguousarray(np.asarray(rgba)[..., :3])
+    h, w = rgb.shape[:2]
+    out = np.empty((3 * h // 2, w), dtype=np.uint8)
+    out[:h] = cv2.transform(rgb, _YCC[:1])
+    mean = cv2.resize(rgb.astype(np.float32), (w // 2, h // 2), interpolation=cv2.INTER_AREA)
+    chroma = np.clip(np.rint(cv2.transform(mean, _YCC[1:])), 0, 255).astype(np.uint8)
+    flat = out[h:].reshape(-1)
+    q = (h // 2) * (w // 2)
+    flat[:q] = chroma[..., 0].ravel()
+    flat[q:] = chroma[..., 1].ravel()
+    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -94,6 +127,14 @@ class Animation:
     untangle : bool
         Repair triangles the deformer turned over (:class:`~charanim.deform.Untangler`,
         default on); the folds found and left are counted in :attr:`fold_stats`.
+    background_view : (F, 2, 3) float array, optional
+        Per frame, the similarity (picture pixels to picture pixels) that places the
+        background: a following camera's pan and zoom
+        (:func:`~charanim.animate.framing.background_views`). The background is then the
+        picture's extended beyond its borders (:func:`~charanim.animate.framing.
+        extended_background`) and each frame is drawn over its own view of it.
+    notes : list of str, optional
+        One-line notes of what ``animate`` chose for the user (root motion, facing).
     """
 
     def __init__(
@@ -108,6 +149,8 @@ class Animation:
         backend: str = "auto",
         source_frames: F64 | None = None,
         untangle: bool = True,
+        background_view: F64 | None = None,
+        notes: list[str] | None = None,
     ) -> None:
         if deformer not in DEFORMERS:
             raise InputError(f"deformer must be one of {DEFORMERS}, got {deformer!r}")
@@ -137,6 +180,19 @@ class Animation:
         start_lift = self._builder.lift(np.asarray(c.start_pose, np.float64)[None])
         self._start_depth = self._builder.depth(start_lift)[:, c.triangles].mean(axis=-1)
         self.untangle = bool(untangle)
+        self.notes: list[str] = list(notes or [])
+        #: What became of the clip's travel: "keep", "follow" or "in-place" (set by
+        #: :func:`~charanim.animate.animate`; "keep" for poses given as they are).
+        self.root_motion = "keep"
+        self.background_view: F64 | None = None
+        if background_view is not None:
+            view = np.asarray(background_view, dtype=np.float64)
+            if view.shape != (len(X), 2, 3) or not np.isfinite(view).all():
+                raise InputError(
+                    f"background_view must be finite (F, 2, 3) = ({len(X)}, 2, 3), got {view.shape}"
+                )
+            self.background_view = view
+        self._canvas: tuple[NDArray[np.uint8], F64] | None = None
         self._solver: Deformer | None = None
         self._untangler: Untangler | None = None
         self._renderer: Any = None
@@ -261,7 +317,8 @@ class Animation:
         c = self.character
         w, h = self.size
         background = None
-        if not self.transparent:
+        moving = self.background_view is not None and not self.transparent
+        if not self.transparent and not moving:
             background = np.ascontiguousarray(c.background)
             if (w, h) != (c.width, c.height):
                 from PIL import Image
@@ -274,7 +331,7 @@ class Animation:
             h,
             list(c.textures),
             background=background,
-            transparent=self.transparent,
+            transparent=self.transparent or moving,
             backend=self.backend,
         )
         self._uvs = np.ascontiguousarray(c.rest_vertices, dtype=np.float32)
@@ -284,12 +341,13 @@ class Animation:
         ]
         return r
 
-    def draw(self, vertices: F64, vertex_depth: F64) -> NDArray[np.uint8]:
-        """Draw one frame from its ``(V, 2)`` picture-pixel vertices and ``(V,)`` depths."""
-        return next(self._draw_chunk("render", vertices[None], vertex_depth[None]))
+    def draw(self, vertices: F64, vertex_depth: F64, frame: int = 0) -> NDArray[np.uint8]:
+        """Draw one frame from its ``(V, 2)`` picture-pixel vertices and ``(V,)`` depths
+        (over output frame ``frame``'s view of the background, where it moves)."""
+        return next(self._draw_chunk("render", vertices[None], vertex_depth[None], frame))
 
     def _draw_chunk(
-        self, method: str, vertices: F64, vertex_depth: F64
+        self, method: str, vertices: F64, vertex_depth: F64, first: int = 0
     ) -> Iterator[NDArray[np.uint8]]:
         """Draw ``(F, V, 2)`` vertices with ``(F, V)`` depths, frame by frame, with the
         renderer's ``method``; what the frames share (output positions, the layers' triangle
@@ -304,19 +362,82 @@ class Animation:
             for idx in self._order.layer_triangles
         ]
         orders = self._order.layer_order(vertex_depth).tolist()
+        moving = self.background_view is not None and not self.transparent
+        if moving:
+            render = self._renderer.render
         for f, order in enumerate(orders):
             # (texture, ...) tuples: layer k samples texture k, drawn in this frame's order.
-            yield render(
+            frame = render(
                 [(k, pos[f], self._uvs, self._layer_tris[k], layer_depth[k][f]) for k in order]
             )
+            if moving:
+                frame = self._over_background(frame, first + f)
+                if method == "render_yuv420p":
+                    frame = yuv420p(frame)
+            yield frame
+
+    def _background_canvas(self) -> tuple[NDArray[np.uint8], F64]:
+        """The background extended as far as the views reach, and the offset (x, y) of
+        the picture's pixel (0, 0) in it."""
+        if self._canvas is None:
+            from charanim.animate.framing import MAX_ZOOM, extended_background
+
+            assert self.background_view is not None
+            c = self.character
+            w, h = c.width, c.height
+            M = self.background_view
+            corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
+            # Invert u -> s u + t for the output's corners: where each view looks.
+            s = M[:, 0, 0][:, None, None]
+            u = (corners[None] - M[:, None, :, 2]) / s
+            lo, hi = u.reshape(-1, 2).min(axis=0), u.reshape(-1, 2).max(axis=0)
+            limit = MAX_ZOOM * max(w, h)
+            left = int(np.ceil(np.clip(-lo[0], 0, limit)))
+            top = int(np.ceil(np.clip(-lo[1], 0, limit)))
+            right = int(np.ceil(np.clip(hi[0] - (w - 1), 0, limit)))
+            bottom = int(np.ceil(np.clip(hi[1] - (h - 1), 0, limit)))
+            canvas = extended_background(c.background, (left, top, right, bottom))
+            self._canvas = (np.ascontiguousarray(canvas), np.array([left, top], np.float64))
+        return self._canvas
+
+    def _over_background(self, frame: NDArray[np.uint8], index: int) -> NDArray[np.uint8]:
+        """A transparent frame of the figure laid over this frame's view of the background."""
+        import cv2
+
+        canvas, origin = self._background_canvas()
+        assert self.background_view is not None
+        M = self.background_view[index]
+        sx, sy = self.scale
+        # canvas pixel v -> picture pixel u = v - origin -> view s u + t -> output pixels
+        # (o + 0.5) = (view + 0.5) * scale.
+        A = np.zeros((2, 3))
+        A[0, 0], A[1, 1] = M[0, 0] * sx, M[1, 1] * sy
+        A[0, 2] = sx * (M[0, 2] - M[0, 0] * origin[0] + 0.5) - 0.5
+        A[1, 2] = sy * (M[1, 2] - M[1, 1] * origin[1] + 0.5) - 0.5
+        w, h = self.size
+        bg = cv2.warpAffine(
+            canvas, A, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        )
+        alpha = frame[..., 3].astype(np.float32) * np.float32(1 / 255)
+        out = np.empty((h, w, 4), dtype=np.uint8)
+        out[..., :3] = cv2.blendLinear(
+            np.ascontiguousarray(frame[..., :3]),
+            np.ascontiguousarray(bg[..., :3]),
+            alpha,
+            1 - alpha,
+        )
+        out[..., 3] = 255
+        return out
 
     def _chunks_ahead(self) -> Iterator[tuple[F64, F64]]:
         # The next chunk is deformed in a worker thread while this one is drawn.
         return ahead(self._chunks(), DEFORM_AHEAD, name="charanim-deform")
 
     def __iter__(self) -> Iterator[NDArray[np.uint8]]:
+        first = 0
         for vertices, lifted in self._chunks_ahead():
-            yield from self._draw_chunk("render", vertices, self._builder.depth(lifted))
+            yield from self._draw_chunk("render", vertices, self._builder.depth(lifted), first)
+            first += len(vertices)
 
     def yuv420p_frames(self) -> Iterator[NDArray[np.uint8]]:
         """The frames as the video encoders take them: planar YUV 4:2:0, BT.709 limited range.
@@ -340,8 +461,11 @@ class Animation:
             raise InputError("a transparent animation has no yuv420p frames: they carry no alpha")
         if w % 2 or h % 2:
             raise InputError(f"yuv420p frames need an even width and height, not {w}x{h}")
+        first = 0
         for vertices, lifted in self._chunks_ahead():
-            yield from self._draw_chunk("render_yuv420p", vertices, self._builder.depth(lifted))
+            depth = self._builder.depth(lifted)
+            yield from self._draw_chunk("render_yuv420p", vertices, depth, first)
+            first += len(vertices)
 
     def __repr__(self) -> str:
         w, h = self.size

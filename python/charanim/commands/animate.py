@@ -16,6 +16,7 @@ from typing import Any
 import numpy as np
 
 from charanim import data
+from charanim.animate.framing import ROOT_MOTIONS
 from charanim.errors import InputError
 from charanim.video import DEFAULT_H264_PRESET, H264_PRESETS
 
@@ -182,6 +183,11 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
     if args.size is not None:
         output_size(args.size, 1000, 1000)
 
+    root_motion = getattr(args, "root_motion", None)
+    if args.in_place:
+        if root_motion not in (None, "in-place"):
+            raise InputError(f"--in-place contradicts --root-motion {root_motion}")
+        root_motion = "in-place"
     motion = _load_motion(args)
     character = character_from(args, motion)
     fps: Any = args.fps
@@ -195,13 +201,16 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         size=args.size,
         deformer=args.deformer,
         blend_in=args.blend_in,
-        in_place=args.in_place,
+        root_motion=root_motion,
         keep_heading=args.keep_heading,
         anchor=not args.no_anchor,
         transparent=args.transparent,
         backend=args.backend,
         untangle=not getattr(args, "no_untangle", False),
     )
+    if not args.quiet:
+        for note in anim.notes:
+            print(f"note: {note}", file=sys.stderr)
     start = time.perf_counter()
     if args.export_rig:
         rig = _export_rig(args.export_rig, anim)
@@ -231,10 +240,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
     args.joints = args.mask = None
     args.export_rig = getattr(args, "export_rig", None)
     args.sprite_sheet = None
-    args.in_place = not args.root_motion  # the walk would leave the picture otherwise
-    # ... and the zombie walk turns 200 degrees and back, which a drawing cannot show.
-    if args.keep_heading is None:
-        args.keep_heading = not args.root_motion
 
     def character_from(a: argparse.Namespace, motion: Any) -> Any:
         from charanim.adimport import prepare_ad_character
@@ -255,8 +260,23 @@ def _common(p: argparse.ArgumentParser) -> None:
         action=argparse.BooleanOptionalAction,
         default=None,
         help="take the clip's slow turns out, so the figure keeps facing as in the picture "
-        "(a front drawing has no side to turn to: a warning says when a clip turns one; the "
-        "demo keeps the heading unless --root-motion)",
+        "(default: on for a front drawing on a clip that turns it, which it has no side to "
+        "turn to, with a note; off otherwise)",
+    )
+    p.add_argument(
+        "--root-motion",
+        nargs="?",
+        const="keep",
+        choices=ROOT_MOTIONS,
+        help="the clip's travel: keep it, follow the figure with a virtual camera (its place "
+        "and size stay, the background pans and zooms) or pin it in place (default: keep "
+        "while the figure stays in view, else follow, with a note; a bare --root-motion "
+        "keeps it)",
+    )
+    p.add_argument(
+        "--in-place",
+        action="store_true",
+        help="pin the pelvis horizontally (--root-motion in-place)",
     )
     p.add_argument("--frames", metavar="START:STOP[:STEP]", help="clip frames (STOP exclusive)")
     p.add_argument("--size", metavar="WxH|SCALE", help="output size (default: the picture's)")
@@ -286,7 +306,6 @@ def _common(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--blend-in", type=float, default=0.0, metavar="SECONDS", help="ease in from the picture"
     )
-    p.add_argument("--in-place", action="store_true", help="pin the pelvis horizontally")
     p.add_argument(
         "--no-anchor",
         action="store_true",
@@ -336,8 +355,5 @@ def add_parsers(sub: Any) -> None:
     )
     d.add_argument("-o", "--output", default="demo.mp4", metavar="OUT", help="default demo.mp4")
     d.add_argument("--motion", help=f"another bundled clip (default {data.DEFAULT_MOTION})")
-    d.add_argument(
-        "--root-motion", action="store_true", help="let the character travel (default: in place)"
-    )
     _common(d)
     d.set_defaults(run=cmd_demo)
