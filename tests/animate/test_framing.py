@@ -142,6 +142,10 @@ def test_choose_root_motion_keeps_what_stays_in_view():
     assert plan.mode == "follow"
     k = int(np.argmax(shown_share(side, K, R, C, (320, 400)) < 0.9))
     assert f"at clip frame {k + 7}" in plan.note and "leaves the picture" in plan.note
+    # A narrow picture that the raised arms reach out of without any travel: kept.
+    narrow = shown_share(X, K, R, C, (150, 400))
+    assert narrow.min() < 0.9
+    assert choose_root_motion(X, K, R, C, (150, 400), 30.0).mode == "keep"
     away = X + np.linspace(0, 150, 60)[:, None, None] * [0, 0, 1.0]
     plan = choose_root_motion(away, K, R, C, (320, 400), 30.0)
     assert plan.mode == "follow" and "far from the camera" in plan.note

@@ -29,14 +29,16 @@ SIZE = (200, 250)
 JACKS = Case(
     str(motion_path("jumping_jacks_cmu14")), View(yaw_deg=0.0, size=SIZE), n_frames=6, seconds=1.5
 )
-#: With its root motion: the walker comes nearer the camera, which ASAP's scaled targets
-#: follow and ARAP's rest-size triangles cannot.
+#: With its root motion kept (``--root-motion keep``; by default the view would follow the
+#: figure): the walker comes nearer the camera, which ASAP's scaled targets follow and ARAP's
+#: rest-size triangles cannot.
 ZOMBIE = Case(
     str(motion_path("zombie_walk_fair")),
     View(yaw_deg=45.0, size=SIZE),
     n_frames=6,
     seconds=1.5,
     in_place=False,
+    root_motion="keep",
 )
 
 #: Mean IoU floors over the frames after the start frame. Measured when written:

@@ -341,6 +341,15 @@ class Animation:
         ]
         return r
 
+    def frame(self, index: int) -> NDArray[np.uint8]:
+        """Deform and draw output frame ``index`` alone, ``(H, W, 4)`` uint8 (to sample a
+        few frames of a long animation: a gallery strip, a measure)."""
+        i = int(index)
+        if not 0 <= i < self.n_frames:
+            raise InputError(f"frame {index} is outside the animation's 0..{self.n_frames - 1}")
+        vertices, lifted = self.deform(i, i + 1)
+        return self.draw(vertices[0], self._builder.depth(lifted)[0], i)
+
     def draw(self, vertices: F64, vertex_depth: F64, frame: int = 0) -> NDArray[np.uint8]:
         """Draw one frame from its ``(V, 2)`` picture-pixel vertices and ``(V,)`` depths
         (over output frame ``frame``'s view of the background, where it moves)."""

@@ -50,6 +50,9 @@ FOLLOW_WINDOW = 1.0
 #: The default keeps the travel only while, in every frame, at least this share of the
 #: joints and bone midpoints projects inside the output ...
 IN_VIEW_SHARE = 0.9
+#: (a frame counts as out of view only where following the figure would show this much more
+#: of it) ...
+TRAVEL_SHARE = 0.1
 #: ... and the pelvis's depth stays within this factor of the start frame's (nearer or
 #: farther, the figure would grow or shrink by as much).
 DEPTH_FACTOR = 1.6
@@ -64,6 +67,7 @@ __all__ = [
     "IN_VIEW_SHARE",
     "MAX_ZOOM",
     "ROOT_MOTIONS",
+    "TRAVEL_SHARE",
     "RootPlan",
     "background_views",
     "choose_root_motion",
@@ -188,8 +192,9 @@ def choose_root_motion(
     """The default root motion: keep the travel while the figure stays in view, else follow.
 
     Kept only if in every frame at least :data:`IN_VIEW_SHARE` of the joints and bone
-    midpoints project inside the output and the pelvis's depth stays within
-    :data:`DEPTH_FACTOR` of ``start_depth`` (both ways).
+    midpoints project inside the output (or following would show no more than
+    :data:`TRAVEL_SHARE` more of them: the travel is not what takes them out) and the
+    pelvis's depth stays within :data:`DEPTH_FACTOR` of ``start_depth`` (both ways).
 
     Parameters
     ----------
@@ -206,11 +211,15 @@ def choose_root_motion(
     """
     X = np.asarray(poses, dtype=np.float64)
     R, C = np.asarray(R, np.float64), np.asarray(C, np.float64)
+    offsets = follow_offsets(X, fps)
     share = shown_share(X, K, R, C, size)
+    # Out of view because of the travel: a limb that reaches past the picture's border in
+    # place (a tight drawing's raised arms) is no reason to move the camera.
+    followed = shown_share(X - offsets[:, None], K, R, C, size)
     depth = (X[:, INDEX["pelvis"]] - C) @ R[2]
     ref = float(depth[0] if start_depth is None else start_depth)
     ratio = depth / ref
-    bad_view = share < IN_VIEW_SHARE
+    bad_view = (share < IN_VIEW_SHARE) & (share < followed - TRAVEL_SHARE)
     bad_depth = (ratio > DEPTH_FACTOR) | (ratio < 1.0 / DEPTH_FACTOR)
     bad = bad_view | bad_depth
     if not bad.any():
@@ -226,7 +235,7 @@ def choose_root_motion(
         f"the clip's travel {why} at clip frame {frame:.0f}: the view follows the figure "
         "(--root-motion keep to keep the travel, in-place to pin it)"
     )
-    return RootPlan("follow", follow_offsets(X, fps), note)
+    return RootPlan("follow", offsets, note)
 
 
 def background_views(

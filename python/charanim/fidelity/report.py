@@ -154,7 +154,7 @@ def group_table(results: Sequence[CaseResult], key: str) -> str:
             return Path(r.case.clip).stem
         d = DEFAULT_VIEW
         if not r.case.in_place:
-            return "root motion (no --in-place)"
+            return "root motion (no --in-place: kept in view, else followed)"
         if r.case.noise:
             return f"joint noise {r.case.noise:.1%}"
         if v.pitch_deg != d.pitch_deg:
@@ -255,7 +255,9 @@ def summary_table(results: Sequence[CaseResult]) -> str:
     if root:
         parts += [
             "",
-            "**Root motion kept** (no `--in-place`, the truth travels too; every clip and yaw):",
+            "**Root motion by default** (no `--in-place`: the travel kept while the figure "
+            "stays in view, else a camera that follows it, and the truth likewise; every clip "
+            "and yaw):",
             "",
             group_table(root, "yaw"),
             "",

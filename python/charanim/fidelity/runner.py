@@ -11,10 +11,12 @@ Every case goes through the commands a user types, in-process through
 with ``--in-place`` (the pelvis pinned horizontally where it is in the start frame), as in
 the truth (:mod:`charanim.fidelity.scene`): the walks would leave a 320-pixel picture within
 the 2 seconds otherwise, and the IoU would measure what is left in the picture. Cases with
-``in_place=False`` keep the root motion in both (then ``anchor`` leaves the clip where it is,
-since the frames start at the character's start frame). The PNG folder's frame ``k`` is clip
-frame ``S + k STEP``. Each frame's alpha (threshold
-0.5) is compared with the exact silhouette, and so is the do-nothing baseline
+``in_place=False`` run ``animate`` with its default root motion -- the travel kept while the
+figure stays in view, else a camera that follows it (:mod:`charanim.animate.framing`) --
+and the truth follows the same rule with the truth camera (then ``anchor`` leaves the clip
+where it is, since the frames start at the character's start frame). The PNG folder's frame
+``k`` is clip frame ``S + k STEP``. Each frame's alpha (threshold 0.5) is compared with the
+exact silhouette, and so is the do-nothing baseline
 (:func:`~charanim.fidelity.metrics.rigid_baseline`, moved with the pelvis projected by the
 **truth** camera, which favours it).
 """
@@ -87,8 +89,11 @@ class Case:
     seed : int
         Seeds the joint noise.
     in_place : bool
-        Run ``animate --in-place`` and pin the truth's pelvis likewise (default); False keeps
-        the clip's root motion in both.
+        Run ``animate --in-place`` and pin the truth's pelvis likewise (default); False runs
+        the default root motion in both (kept while in view, else followed).
+    root_motion : {"default", "keep"}
+        Without ``in_place``: the default rule, or the travel kept in both
+        (``animate --root-motion keep``; e.g. to see ASAP follow a figure that grows).
     """
 
     clip: str
@@ -99,13 +104,15 @@ class Case:
     start: float = 0.3
     seed: int = 0
     in_place: bool = True
+    root_motion: str = "default"
 
     @property
     def label(self) -> str:
         """A short name: ``clip yaw/pitch/fov noise`` (and ``root`` with root motion)."""
         v = self.view
         name = f"{Path(self.clip).stem} y{v.yaw_deg:g} p{v.pitch_deg:g} f{v.fov_deg:g}"
-        return f"{name} n{self.noise:g}" + ("" if self.in_place else " root")
+        kept = " keep" if self.root_motion == "keep" else ""
+        return f"{name} n{self.noise:g}" + ("" if self.in_place else " root" + kept)
 
     def frames(self, motion: Motion) -> NDArray[np.int64]:
         """The clip frames this case checks (``START + k STEP``)."""
@@ -274,7 +281,9 @@ def run_case(
     motion = load_clip(case.clip)
     frames = case.frames(motion)
     if scene is None:
-        scene = make_scene(motion, frames, case.view, in_place=case.in_place)
+        scene = make_scene(
+            motion, frames, case.view, in_place=case.in_place, root_motion=case.root_motion
+        )
     joints, noise_px = noisy_joints(scene, case.noise, case.seed)
     ious: dict[str, F64] = {}
     misses: dict[str, dict[str, F64]] = {}
@@ -319,6 +328,11 @@ def run_case(
                         # The truth turns with the clip: so must the animation.
                         "--no-keep-heading",
                         *(("--in-place",) if case.in_place else ()),
+                        *(
+                            ("--root-motion", "keep")
+                            if not case.in_place and case.root_motion == "keep"
+                            else ()
+                        ),
                     ]
                 )
                 if code != 0:

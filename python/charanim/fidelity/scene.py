@@ -224,6 +224,9 @@ class Scene:
         The parts of the body (:mod:`charanim.fidelity.body`), in label order.
     in_place : bool
         Whether the pelvis is pinned horizontally.
+    root_motion : {"keep", "follow", "in-place"}
+        What became of the clip's travel (``follow``: the truth's camera follows the figure
+        as ``charanim animate``'s default does, :mod:`charanim.animate.framing`).
     """
 
     motion: Motion
@@ -238,6 +241,7 @@ class Scene:
     labels: NDArray[np.int8]
     part_names: tuple[str, ...]
     in_place: bool
+    root_motion: str = "keep"
 
     @property
     def silhouettes(self) -> NDArray[np.bool_]:
@@ -246,7 +250,12 @@ class Scene:
 
 
 def make_scene(
-    motion: Motion, frames: NDArray[np.int64] | list[int], view: View, *, in_place: bool = True
+    motion: Motion,
+    frames: NDArray[np.int64] | list[int],
+    view: View,
+    *,
+    in_place: bool = True,
+    root_motion: str = "keep",
 ) -> Scene:
     """The ground truth of ``motion`` over clip ``frames`` (the first is the picture's).
 
@@ -258,6 +267,11 @@ def make_scene(
     view : View
     in_place : bool
         Pin the pelvis horizontally where it is in the start frame (``--in-place``).
+    root_motion : {"keep", "default"}
+        Without ``in_place``: ``"keep"`` the clip's travel, or follow the rule of
+        ``charanim animate``'s default (:func:`charanim.animate.framing.choose_root_motion`,
+        applied with the truth camera to the frames' own rate): keep the travel while the
+        figure stays in view, else a camera that follows it.
 
     Raises
     ------
@@ -272,7 +286,18 @@ def make_scene(
     start = int(idx[0])
     pose = np.asarray(motion.positions[start], dtype=np.float64)
     camera = truth_camera(pose, motion.height(), view)
+    if root_motion not in ("keep", "default"):
+        raise InputError(f"root_motion must be 'keep' or 'default', got {root_motion!r}")
     shift = -travel(motion, idx) if in_place else np.zeros((len(idx), 3))
+    mode = "in-place" if in_place else "keep"
+    if not in_place and root_motion == "default" and len(idx) > 1:
+        from charanim.animate.framing import choose_root_motion
+
+        fps = motion.fps / float(idx[1] - idx[0])
+        plan = choose_root_motion(
+            motion.positions[idx], camera.K, camera.R, camera.C, view.size, fps
+        )
+        shift, mode = -plan.offsets, plan.mode
     poses = np.asarray(motion.positions[idx], dtype=np.float64) + shift[:, None, :]
     depth = (poses - camera.C) @ camera.R[2]
     if depth.min() < 0.25 * camera.distance:
@@ -301,6 +326,7 @@ def make_scene(
         labels=np.stack(labels),
         part_names=body.names,
         in_place=bool(in_place),
+        root_motion=mode,
     )
 
 
