@@ -254,3 +254,27 @@ def test_mp4_takes_the_renderers_planes_and_the_bar_counts_every_frame(
     assert code == 0, io.err
     assert counts and set(counts) == {(12, 12)}  # 48 clip frames at 120 fps are 12 at 30
     assert "12 frames, 120x160" in io.out
+
+
+def test_feet_flag_reaches_the_targets(character_dir, tmp_path, capsys):
+    """``--feet`` turns the foot frames on: on the walk, which turns, the frames drawn with
+    it differ from the default's, the start frame does not (a foot frame starts as the shin's),
+    and the pixels that change lie in the lower part of the figure (the feet, and the legs the
+    least-squares fit pulls along)."""
+    folder, _ = character_dir
+    base = ["animate", folder, "--motion", "walk_cmu131_01", "--frames", "0:601:300", "-q"]
+    base += ["--transparent"]
+    frames = {}
+    for tag, extra in (("shins", []), ("feet", ["--feet"])):
+        out = tmp_path / tag
+        code, io = run([*base, *extra, "-o", out], capsys)
+        assert code == 0, io.err
+        frames[tag] = [read_image(p) for p in sorted(out.glob("*.png"))]
+    shins, feet = frames["shins"], frames["feet"]
+    assert len(shins) == len(feet) == 3
+    np.testing.assert_array_equal(shins[0], feet[0])
+    diff = np.abs(shins[-1].astype(int) - feet[-1].astype(int)).max(axis=-1) > 0
+    assert diff.any()
+    rows = np.flatnonzero(diff.any(axis=1))
+    ys = np.flatnonzero((shins[-1][..., 3] > 0).any(axis=1))
+    assert rows.mean() > ys.min() + 0.5 * (ys.max() - ys.min()), (rows, ys)

@@ -11,10 +11,12 @@ from charanim.animate import TargetBuilder, bone_frames
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, guard_targets
 from charanim.camera.model import project
 from charanim.errors import InputError
-from charanim.skeleton import INDEX
+from charanim.skeleton import BONES, INDEX
+
+BONES_INDEX = {b: k for k, b in enumerate(BONES)}
 
 
-def builder(char, inflate="ray", inflation=True):
+def builder(char, inflate="ray", inflation=True, feet=False):
     return TargetBuilder(
         char.start_vertices,
         char.start_pose,
@@ -24,6 +26,7 @@ def builder(char, inflate="ray", inflation=True):
         char.vertex_bone_weights,
         char.inflation if inflation else None,
         inflate=inflate,
+        feet=feet,
     )
 
 
@@ -271,3 +274,54 @@ def test_guard_allows_for_the_change_of_depth():
     f = 3.0 * rest[None]  # 9 times the area
     np.testing.assert_array_equal(guard_targets(f, rest)[0], rest)
     np.testing.assert_array_equal(guard_targets(f, rest, expected=np.full((1, 1), 4.0)), f)
+
+
+def _yaw_about(X, centre, theta):
+    c, s = np.cos(theta), np.sin(theta)
+    M = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])
+    return (X - centre) @ M.T + centre
+
+
+def test_feet_ride_a_flat_frame_that_turns_with_the_heading(figure):
+    """Foot frames (``feet=True``): the start pose lifts as without them; a pose turned
+    rigidly about the vertical carries the vertices at the ankles exactly as the turn does
+    (the shin frames, which face the camera, do not); a shin swung about the knee carries
+    them by the ankle's move alone, flat (the oracles are the rigid motions themselves)."""
+    from charanim.animate.targets import FOOT_RAMP, foot_weights
+
+    X_o = np.asarray(figure.start_pose, np.float64)
+    plain, feet = builder(figure), builder(figure, feet=True)
+    start = feet.lift(X_o[None])[0]
+    np.testing.assert_allclose(start, plain.lift(X_o[None])[0], atol=1e-9)
+    # The vertices carried by the shins alone, all at the ankle end: their foot share is ~1.
+    shin = [BONES_INDEX[(f"{s}_knee", f"{s}_ankle")] for s in ("l", "r")]
+    W = np.asarray(figure.vertex_bone_weights)
+    only = [np.flatnonzero(W[:, k] == 1.0) for k in shin]
+    at_ankle = []
+    for side, verts in zip(("l", "r"), only, strict=True):
+        share = foot_weights(start[verts], X_o, side)
+        at_ankle.append(verts[share > 1 - 1e-6])
+        # ... and the ramp: the shin's upper part keeps its frame.
+        assert (share == 0).any() and (share > 1 - 1e-6).any()
+    at_ankle = np.concatenate(at_ankle)
+    assert len(at_ankle) >= 4
+    pelvis = X_o[INDEX["pelvis"]]
+    theta = np.radians(60.0)
+    turned = _yaw_about(X_o, pelvis, theta)[None]
+    want = _yaw_about(start[at_ankle], pelvis, theta)
+    np.testing.assert_allclose(feet.lift(turned)[0, at_ankle], want, atol=1e-9)
+    px = np.linalg.norm(
+        plain.project(plain.lift(turned)[0, at_ankle]) - plain.project(want), axis=-1
+    )
+    assert px.max() > 1.0, px  # the shin frames do not turn the feet with the body
+    # Swing the left shin forward by 30 degrees about the knee: the foot keeps flat.
+    swung = X_o.copy()
+    knee, ankle = INDEX["l_knee"], INDEX["l_ankle"]
+    axis = X_o[INDEX["l_hip"]] - X_o[INDEX["r_hip"]]
+    rot = Rotation.from_rotvec(np.radians(30.0) * axis / np.linalg.norm(axis))
+    swung[ankle] = X_o[knee] + rot.apply(X_o[ankle] - X_o[knee])
+    left = at_ankle[foot_weights(start[at_ankle], X_o, "l") > 1 - 1e-6]
+    left = left[np.isin(left, only[0])]
+    got = feet.lift(swung[None])[0, left]
+    np.testing.assert_allclose(got, start[left] + swung[ankle] - X_o[ankle], atol=1e-9)
+    assert FOOT_RAMP > 0

@@ -176,6 +176,7 @@ def animate(
     transparent: bool = False,
     backend: str = "auto",
     untangle: bool = True,
+    feet: bool = False,
 ) -> Animation:
     """Animate ``character`` with ``motion`` (paper §7).
 
@@ -234,6 +235,10 @@ def animate(
         Mend the triangles that the deformer turns over where handles crowd (a crease, a
         foreshortened limb) by local vertex moves (:class:`~charanim.deform.Untangler`);
         default on, off shows the raw least-squares solution.
+    feet : bool
+        Drawn feet ride foot frames at the ankles, flat and turning with the clip's
+        heading, instead of the shins (:class:`~charanim.animate.targets.TargetBuilder`).
+        Default off: on the fidelity grid it measured even with the shins (docs/fidelity.md).
 
     Returns
     -------
@@ -346,6 +351,7 @@ def animate(
         untangle=untangle,
         background_view=view,
         notes=notes,
+        feet=feet,
     )
     anim.root_motion = mode
     return anim

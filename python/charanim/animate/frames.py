@@ -135,6 +135,10 @@ class Animation:
         extended_background`) and each frame is drawn over its own view of it.
     notes : list of str, optional
         One-line notes of what ``animate`` chose for the user (root motion, facing).
+    feet : bool
+        Carry the drawn feet by foot frames that stay flat and turn with the clip's heading
+        (:class:`~charanim.animate.targets.TargetBuilder`); default off, the shins carry
+        them (measured against the shins in docs/fidelity.md, "Root motion, facing, feet").
     """
 
     def __init__(
@@ -151,6 +155,7 @@ class Animation:
         untangle: bool = True,
         background_view: F64 | None = None,
         notes: list[str] | None = None,
+        feet: bool = False,
     ) -> None:
         if deformer not in DEFORMERS:
             raise InputError(f"deformer must be one of {DEFORMERS}, got {deformer!r}")
@@ -172,7 +177,14 @@ class Animation:
         )
         c = character
         self._builder = TargetBuilder(
-            c.start_vertices, c.start_pose, c.K, c.R, c.C, c.vertex_bone_weights, c.inflation
+            c.start_vertices,
+            c.start_pose,
+            c.K,
+            c.R,
+            c.C,
+            c.vertex_bone_weights,
+            c.inflation,
+            feet=bool(feet),
         )
         self._order = DepthOrder(c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices))
         self._rest_triangles = np.asarray(c.start_vertices, np.float64)[c.triangles]

@@ -52,6 +52,14 @@ Conventions (documented choices are marked *choice*, departures from the paper
 * Blending (§7, triangles near a joint): a vertex with several bones is lifted, carried
   and averaged in 3D with ``vertex_bone_weights`` (rows sum to 1); this is done per
   *vertex*, and triangle corners are gathered afterwards, since corners share vertices.
+* Feet (*beyond the paper*, ``feet=True``): the 16-joint skeleton ends at the ankle, so
+  the shin's frame carried a drawn foot rigidly -- it pitched with every swing of the shin
+  and kept the picture's heading while the clip turned. With ``feet``, the vertices of a
+  shin's layer at and below the ankle (:func:`foot_weights`, a ramp of :data:`FOOT_RAMP`
+  shin lengths above it) ride a *foot frame* instead: the ankle as origin, turned about the
+  vertical by the body's change of heading since the start pose
+  (:func:`~charanim.animate.clip.heading`, hips and shoulders) and scaled like the pose. The
+  foot stays flat in a stride and turns with the clip.
 * Degenerate frames: a bone pointing at the camera has ``(C - X_i) x b ≈ 0``; its ``x̂``
   falls back to the camera's y axis (then x axis) crossed with ``b``.
 """
@@ -64,6 +72,7 @@ import numpy as np
 import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
+from charanim.animate.clip import heading as _heading
 from charanim.errors import InputError
 from charanim.skeleton import BONES, INDEX, JOINTS
 
@@ -75,6 +84,10 @@ BONE_CHILD = np.array([INDEX[c] for _, c in BONES], dtype=np.int64)
 
 _PARALLEL = 1e-6  # |sin| below which a cross product is taken as degenerate
 _MARGIN = 1.0  # depth clamp beyond the bone ends, in bone lengths
+
+#: The foot frame's share ramps from 0 to 1 over this many shin lengths above the ankle
+#: (along the shin, start pose; :func:`foot_weights`).
+FOOT_RAMP = 0.2
 
 #: Largest angle, in degrees, between an unprojection plane's normal and the direction from
 #: the bone to the camera (90 is the paper's plane through ``l_x, l_y``; see the module doc).
@@ -95,12 +108,14 @@ GUARD_SCALE = 2.5
 __all__ = [
     "BONE_CHILD",
     "BONE_PARENT",
+    "FOOT_RAMP",
     "GUARD_SCALE",
     "INFLATION_CAP",
     "INFLATION_SCALE",
     "MAX_TILT",
     "TargetBuilder",
     "bone_frames",
+    "foot_weights",
     "guard_choice",
     "guard_targets",
 ]
@@ -173,6 +188,43 @@ def bone_frames(
     return frames, origin
 
 
+def _yaw_matrices(theta: F64) -> F64:
+    """``(F, 3, 3)`` turns about +Y by ``theta`` (radians), ``(x, z) -> (c x + s z, -s x +
+    c z)``: the turn that increases :func:`~charanim.animate.clip.heading` by ``theta``."""
+    c, s = np.cos(theta), np.sin(theta)
+    out = np.zeros((len(theta), 3, 3))
+    out[:, 0, 0] = out[:, 2, 2] = c
+    out[:, 0, 2] = s
+    out[:, 2, 0] = -s
+    out[:, 1, 1] = 1.0
+    return out
+
+
+def foot_weights(points: ArrayLike, start_pose: ArrayLike, side: str) -> F64:
+    """The share of the foot frame in carrying each point of a shin (see the module doc).
+
+    Parameters
+    ----------
+    points : (N, 3) float array
+        Lifted start positions of the shin's vertices.
+    start_pose : (J, 3) float array
+    side : {"l", "r"}
+
+    Returns
+    -------
+    (N,) float array
+        0 from :data:`FOOT_RAMP` shin lengths above the ankle up, 1 at the ankle's height
+        along the shin and below it (smoothstep between).
+    """
+    X = np.asarray(start_pose, dtype=np.float64)
+    knee, ankle = X[INDEX[f"{side}_knee"]], X[INDEX[f"{side}_ankle"]]
+    shin = ankle - knee
+    length = float(np.linalg.norm(shin))
+    beyond = (np.asarray(points, dtype=np.float64) - ankle) @ (shin / length)
+    u = np.clip(1.0 + beyond / (FOOT_RAMP * length), 0.0, 1.0)
+    return u * u * (3.0 - 2.0 * u)
+
+
 @dataclass(frozen=True, eq=False)
 class _BoneLift:
     bone: int
@@ -208,6 +260,9 @@ class TargetBuilder:
         Factor on ``inflation``; 1 is the shapes' round cross-section.
     inflation_cap : float
         Largest inflation offset in bone lengths.
+    feet : bool
+        Carry the vertices at the ankles by foot frames (the module doc's *feet*); default
+        off, the paper's shin frames.
     """
 
     def __init__(
@@ -224,6 +279,7 @@ class TargetBuilder:
         max_tilt: float = MAX_TILT,
         inflation_scale: float = INFLATION_SCALE,
         inflation_cap: float = INFLATION_CAP,
+        feet: bool = False,
     ) -> None:
         v2 = np.asarray(start_vertices, dtype=np.float64)
         if v2.ndim != 2 or v2.shape[1] != 2:
@@ -302,6 +358,23 @@ class TargetBuilder:
         )
         self._entry_local = np.concatenate([b.local for b in lifts] or [np.zeros((0, 3))])
         self._entry_flat = np.concatenate([b.flat for b in lifts] or [np.zeros((0, 3))])
+        # Foot frames: per shin entry, its share and its start position from the ankle
+        # (inflated and flat), (n, 3) each.
+        self._feet: list[tuple[NDArray[np.int64], F64, F64, F64, int]] = []
+        self._start_heading = float(_heading(X_o[None])[0])
+        if feet:
+            for side in ("l", "r"):
+                k = BONES.index((f"{side}_knee", f"{side}_ankle"))
+                entries = np.flatnonzero(self._entry_bone == k)
+                L, o = frames_o[k], origin_o[k]
+                V = self._entry_local[entries] @ L.T + o
+                flat = self._entry_flat[entries] @ L.T + o
+                share = foot_weights(V, X_o, side)
+                keep = share > 0
+                if keep.any():
+                    self._feet.append(
+                        (entries[keep], share[keep], V[keep] - o, flat[keep] - o, BONE_CHILD[k])
+                    )
         entry_vertex = np.concatenate([b.vertices for b in lifts] or [np.zeros(0, np.int64)])
         self._entry_sum = scipy.sparse.csr_array(
             (
@@ -334,6 +407,13 @@ class TargetBuilder:
         # L_t V_o + X_i,t per entry, (E, F, 3).
         carried = np.einsum("feij,ej->efi", frames[:, bone], local)
         carried += origins[:, bone].transpose(1, 0, 2)
+        if self._feet:
+            scale = self._lengths(X)[:, 0] / self._start_lengths[0]  # (F,)
+            turn = _yaw_matrices(_heading(X) - self._start_heading) * scale[:, None, None]
+            for entries, share, rel, rel_flat, ankle in self._feet:
+                foot = np.einsum("fij,ej->efi", turn, rel_flat if flat else rel) + X[:, ankle]
+                w = share[:, None, None]
+                carried[entries] = (1.0 - w) * carried[entries] + w * foot
         out = self._entry_sum @ carried.reshape(len(bone), -1)  # (V, F * 3)
         return np.ascontiguousarray(out.reshape(self.n_vertices, len(X), 3).transpose(1, 0, 2))
 

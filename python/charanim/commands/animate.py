@@ -207,6 +207,7 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         transparent=args.transparent,
         backend=args.backend,
         untangle=not getattr(args, "no_untangle", False),
+        feet=getattr(args, "feet", False),
     )
     if not args.quiet:
         for note in anim.notes:
@@ -302,6 +303,12 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--no-untangle",
         action="store_true",
         help="keep the triangles the deformer turns over (default: mend them locally)",
+    )
+    p.add_argument(
+        "--feet",
+        action="store_true",
+        help="drawn feet stay flat and turn with the clip's heading (default: they ride the "
+        "shins, as in the paper)",
     )
     p.add_argument(
         "--blend-in", type=float, default=0.0, metavar="SECONDS", help="ease in from the picture"
