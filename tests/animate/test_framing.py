@@ -151,6 +151,37 @@ def test_choose_root_motion_keeps_what_stays_in_view():
     assert plan.mode == "follow" and "far from the camera" in plan.note
 
 
+def test_a_walk_that_would_float_up_the_picture_is_followed():
+    """A camera looking 30 degrees down (as the fits of drawings often do) sees a walk away
+    along the floor rise up the picture: here it stays in view and within the depth factor,
+    yet the pelvis rises by more than FLOAT_SHARE of the figure's height, so the default
+    follows it and says why; the same walk seen level is kept."""
+    from charanim.animate.framing import DEPTH_FACTOR, FLOAT_SHARE
+
+    jacks = clip("jumping_jacks_cmu14").positions[:60]
+    X = jacks - jacks[0, PELVIS]
+    tall = float(np.ptp(X[0, :, 1]))
+    a = np.radians(30.0)
+    # World-to-camera rotation of a camera whose optical axis points along +z, 30 deg down.
+    R = np.array([[1.0, 0, 0], [0, np.cos(a), np.sin(a)], [0, -np.sin(a), np.cos(a)]])
+    C = -2.6 * tall * R[2]  # 2.6 heights back along the optical axis from the pelvis
+    K = np.array([[400.0, 0, 159.5], [0, 400.0, 199.5], [0, 0, 1]])
+    away = X + np.linspace(0, 1.2 * tall, 60)[:, None, None] * [0, 0, 1.0]
+    size = (320, 400)
+    assert shown_share(away, K, R, C, size).min() > 0.95
+    depth = (away[:, PELVIS] - C) @ R[2]
+    assert depth.max() / depth[0] < DEPTH_FACTOR
+    rows = (away[:, PELVIS] - C) @ R.T
+    rows = 400.0 * rows[:, 1] / rows[:, 2] + 199.5
+    q0 = (X[0] - C) @ R.T
+    height_px = np.ptp(400.0 * q0[:, 1] / q0[:, 2])
+    assert np.ptp(rows) > FLOAT_SHARE * height_px  # it rises on the picture
+    plan = choose_root_motion(away, K, R, C, size, 30.0)
+    assert plan.mode == "follow" and "lifts the figure off its floor" in plan.note
+    level, C_level = np.eye(3), np.array([0.0, 0.0, -2.6 * tall])
+    assert choose_root_motion(away, K, level, C_level, size, 30.0).mode == "keep"
+
+
 def test_follow_draws_the_picture_then_moves_the_background(walk, figure):
     """Frame 0 of a followed clip is the kept clip's frame 0 (the picture); later, the
     figure's pixels are where the follow poses put them and the background has moved."""

@@ -24,8 +24,8 @@ Three modes (:data:`ROOT_MOTIONS`):
 ``in-place``
     The pelvis pinned horizontally (:func:`~charanim.animate.clip.pin_root`).
 
-The default (:func:`choose_root_motion`) keeps the travel while the figure stays in view and
-follows otherwise, with a one-line note.
+The default (:func:`choose_root_motion`) keeps the travel while the figure stays in view, near
+its start depth and on its floor, and follows otherwise, with a one-line note.
 
 All functions work on whole ``(F, J, 3)`` arrays; none loops over frames in Python.
 """
@@ -56,6 +56,10 @@ TRAVEL_SHARE = 0.1
 #: ... and the pelvis's depth stays within this factor of the start frame's (nearer or
 #: farther, the figure would grow or shrink by as much).
 DEPTH_FACTOR = 1.6
+#: ... and the travel moves the pelvis up or down the picture by at most this share of the
+#: figure's height there (a camera fitted looking up or down turns travel along the floor
+#: into a rise or fall on the picture: the figure would float off its floor).
+FLOAT_SHARE = 0.25
 #: The background's zoom is held within [1 / MAX_ZOOM, MAX_ZOOM].
 MAX_ZOOM = 3.0
 #: Pixels of the picture's longer side the extension beyond its borders is completed at.
@@ -63,6 +67,7 @@ EXTEND_AT_PX = 240
 
 __all__ = [
     "DEPTH_FACTOR",
+    "FLOAT_SHARE",
     "FOLLOW_WINDOW",
     "IN_VIEW_SHARE",
     "MAX_ZOOM",
@@ -193,8 +198,11 @@ def choose_root_motion(
 
     Kept only if in every frame at least :data:`IN_VIEW_SHARE` of the joints and bone
     midpoints project inside the output (or following would show no more than
-    :data:`TRAVEL_SHARE` more of them: the travel is not what takes them out) and the
-    pelvis's depth stays within :data:`DEPTH_FACTOR` of ``start_depth`` (both ways).
+    :data:`TRAVEL_SHARE` more of them: the travel is not what takes them out), the
+    pelvis's depth stays within :data:`DEPTH_FACTOR` of ``start_depth`` (both ways), and
+    the travel moves the pelvis up or down the picture by at most :data:`FLOAT_SHARE` of
+    the figure's height in frame 0 (the camera a drawing is fitted with is free in pitch,
+    so a walk away from it rises on the picture; a jump's own rise is not travel).
 
     Parameters
     ----------
@@ -221,16 +229,22 @@ def choose_root_motion(
     ratio = depth / ref
     bad_view = (share < IN_VIEW_SHARE) & (share < followed - TRAVEL_SHARE)
     bad_depth = (ratio > DEPTH_FACTOR) | (ratio < 1.0 / DEPTH_FACTOR)
-    bad = bad_view | bad_depth
+    K = np.asarray(K, np.float64)
+    pelvis = INDEX["pelvis"]
+    rows = _pixels(_camera_coords(X, R, C), K)[..., 1]  # (F, J) picture rows
+    moved = rows[:, pelvis] - _pixels(_camera_coords(X - offsets[:, None], R, C), K)[:, pelvis, 1]
+    bad_float = np.abs(moved) > FLOAT_SHARE * float(np.ptp(rows[0]))
+    bad = bad_view | bad_depth | bad_float
     if not bad.any():
         return RootPlan("keep", np.zeros((len(X), 3)), None)
     k = int(np.argmax(bad))
     frame = k if source_frames is None else float(np.asarray(source_frames)[k])
-    why = (
-        "leaves the picture"
-        if bad_view[k]
-        else ("comes near the camera" if ratio[k] < 1 else "walks far from the camera")
-    )
+    if bad_view[k]:
+        why = "leaves the picture"
+    elif bad_depth[k]:
+        why = "comes near the camera" if ratio[k] < 1 else "walks far from the camera"
+    else:
+        why = "lifts the figure off its floor on the picture"
     note = (
         f"the clip's travel {why} at clip frame {frame:.0f}: the view follows the figure "
         "(--root-motion keep to keep the travel, in-place to pin it)"
