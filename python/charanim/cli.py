@@ -165,6 +165,9 @@ def build_parser() -> argparse.ArgumentParser:
     from charanim.commands import edit as edit_command
 
     edit_command.add_parser(sub)
+    from charanim.commands import batch as batch_command
+
+    batch_command.add_parser(sub)
     return parser
 
 
