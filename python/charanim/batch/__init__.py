@@ -201,9 +201,11 @@ def batch(
     for output, (state, _key) in finished.items():
         (result.skipped if state == "done" else result.skipped_failed).append(output)
 
-    for output, (job, _pkey, key) in work.todo.items():
+    for output, (job, pkey, key) in work.todo.items():
         clean_partials(folder / output)
-        manifest.update(output, **job.to_json(), key=key, state="running", error=None)
+        manifest.update(
+            output, **job.to_json(), key=key, character=pkey, state="running", error=None
+        )
     manifest.save()
 
     from tqdm import tqdm

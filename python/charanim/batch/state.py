@@ -40,7 +40,7 @@ MANIFEST: Final[str] = "batch.json"
 STATES: Final[tuple[str, ...]] = ("running", "done", "failed")
 
 _CHUNK = 1 << 20
-_hashes: dict[tuple[str, int, int], str] = {}
+_hashes: dict[tuple[str, int, int, int, int], str] = {}
 
 
 def atomic_write_bytes(path: str | os.PathLike[str], data: bytes) -> None:
@@ -64,10 +64,10 @@ def atomic_write_text(path: str | os.PathLike[str], text: str) -> None:
 
 
 def file_hash(path: str | os.PathLike[str]) -> str:
-    """The SHA-256 of a file's bytes (hex), remembered while its size and mtime stay."""
+    """The SHA-256 of a file's bytes (hex), remembered while its inode, size and times stay."""
     p = Path(path)
     st = p.stat()
-    memo = (os.fspath(p.resolve()), st.st_size, st.st_mtime_ns)
+    memo = (os.fspath(p.resolve()), st.st_ino, st.st_size, st.st_mtime_ns, st.st_ctime_ns)
     if memo not in _hashes:
         h = hashlib.sha256()
         with open(p, "rb") as f:
