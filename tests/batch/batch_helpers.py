@@ -58,7 +58,7 @@ def frames_of(path: Path) -> list[np.ndarray]:
         return out
 
 
-def check_output(path: Path) -> None:
+def check_output(path: Path, n_frames: int = N_FRAMES) -> None:
     """A complete output of a job: the size asked, the frames asked (a GIF may merge
     identical neighbours), readable to its end."""
     frames = frames_of(path)
@@ -66,9 +66,9 @@ def check_output(path: Path) -> None:
     for f in frames:
         assert f.shape[:2] == (SIZE[1], SIZE[0]), (path, f.shape)
     if path.suffix == ".gif":
-        assert 1 <= len(frames) <= N_FRAMES, (path, len(frames))
+        assert 1 <= len(frames) <= n_frames, (path, len(frames))
     else:
-        assert len(frames) == N_FRAMES, (path, len(frames))
+        assert len(frames) == n_frames, (path, len(frames))
 
 
 def partials(folder: Path) -> list[Path]:
