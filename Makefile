@@ -14,9 +14,9 @@ system-deps: ## Mesa's software Vulkan (lavapipe) so the wgpu renderer runs with
 		apt-get update -qq && apt-get install -y -qq --no-install-recommends mesa-vulkan-drivers libvulkan1 chromium >/dev/null; \
 	fi
 
-install: ## build and install charanim (Rust extension included) with its test tools
+install: ## build and install charanim (Rust extension included) with its test tools and Ray
 	$(PIP) install --quiet --upgrade pip
-	$(PIP) install --quiet -e ".[test]"
+	$(PIP) install --quiet -e ".[test,ray]"
 
 lint: ## cargo fmt --check, clippy -D warnings, ruff check and ruff format --check
 	cargo fmt --all -- --check

@@ -33,6 +33,7 @@ __all__ = [
     "LayeredMesh",
     "__version__",
     "animate_frames",
+    "batch",
     "errors",
     "fit_camera",
     "load_motion",
@@ -41,3 +42,12 @@ __all__ = [
     "triangulate_layers",
     "write_joints",
 ]
+
+
+def __getattr__(name: str) -> object:
+    # charanim.batch (a callable module: charanim.batch(jobs, out)) is imported on first use.
+    if name == "batch":
+        import charanim.batch
+
+        return charanim.batch
+    raise AttributeError(f"module 'charanim' has no attribute {name!r}")

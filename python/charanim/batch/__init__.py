@@ -225,7 +225,8 @@ def batch(
 
     def record(output: str, rec: dict[str, Any]) -> None:
         nonlocal n_failed
-        entry = {k: rec.get(k) for k in ("state", "seconds", "error", "warnings", "bytes")}
+        keys = ("state", "seconds", "error", "warnings", "bytes", "pid")
+        entry = {k: rec.get(k) for k in keys}
         entry["preview"] = rec.get("preview")
         entry["engine"] = engine
         manifest.update(output, **entry)
@@ -248,6 +249,10 @@ def batch(
                 from charanim.batch.ray import run_ray
 
                 run_ray(work, folder, record, address=address, threads=threads)
+        for output in work.todo:
+            # Every task has ended: what a killed writer left (a retried Ray task's first
+            # try) is no one's any more.
+            clean_partials(folder / output)
         for output in work.todo:  # a job an engine lost is no job done
             if output not in result.done and output not in result.failed:
                 record(output, {"state": "failed", "seconds": 0.0, "error": "not run"})
