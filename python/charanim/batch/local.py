@@ -3,10 +3,10 @@
 The pool has ``workers`` processes of ``threads`` cores each: on Linux every worker is
 pinned to its own ``threads`` cores (``sched_setaffinity``), so that the threads a job
 starts by itself -- the renderer's bands (one per core, at most 4), FFmpeg's encoder
-threads, OpenCV's -- are sized to the worker's share and not to the whole machine. A job
-runs its three stages (deform, draw, encode) in overlapping threads, so two cores per
-worker keep it busy; :func:`pool_shape` chooses the shape from the core count (see
-``docs/batch.md`` for the measurements behind it).
+threads, OpenCV's -- are sized to the worker's share and not to the whole machine (64
+workers each starting 64 encoder threads would only add switching). :func:`pool_shape`
+chooses the shape from the cores and the jobs (see ``docs/batch.md`` for the
+measurements behind it).
 
 Pictures are prepared first, each once, by the pool; a prepared character is saved under
 ``OUT/.batch/characters/KEY/`` (so a rerun does not prepare it again) and each worker
@@ -26,11 +26,19 @@ from typing import Any, Final
 from charanim.batch.jobs import Job
 from charanim.batch.work import BATCH_DIR, PictureSpec, Plan, animate_job, run_recorded
 
-__all__ = ["MAX_ATTEMPTS", "MEMORY_PER_WORKER", "pool_shape", "run_local"]
+__all__ = [
+    "MAX_ATTEMPTS",
+    "MAX_THREADS_PER_WORKER",
+    "MEMORY_PER_WORKER",
+    "pool_shape",
+    "run_local",
+]
 
 #: Memory a worker may need (a 4k photo being prepared; a 480p job needs ~0.3 GB): the pool
 #: has no more workers than the machine's memory holds at this much each.
 MEMORY_PER_WORKER: Final[int] = 1 << 30
+#: Most cores a worker is given (the renderer draws a frame with at most 4 threads).
+MAX_THREADS_PER_WORKER: Final[int] = 4
 #: How many times a job is tried when its worker process dies under it.
 MAX_ATTEMPTS: Final[int] = 2
 
@@ -51,30 +59,34 @@ def _memory() -> int | None:
 
 
 def pool_shape(
-    cores: int, *, workers: int | None = None, threads: int | None = None
+    cores: int, n_jobs: int | None = None, *, workers: int | None = None, threads: int | None = None
 ) -> tuple[int, int]:
-    """The pool's ``(workers, threads)`` for a machine with ``cores`` cores.
+    """The pool's ``(workers, threads)`` for ``n_jobs`` jobs on ``cores`` cores.
 
-    Two cores per worker from 4 cores up, one per worker below (on 2 cores, two
-    single-core jobs side by side beat one job spread over both: a job's stages do not
-    overlap perfectly, two jobs fill each other's gaps), and never more workers than the
-    memory holds at :data:`MEMORY_PER_WORKER` each.
+    One core per worker when there are at least as many jobs as cores: a job costs the
+    same CPU pinned to one core as spread over two (measured, ``docs/batch.md``), and
+    single-core workers leave no core idle while a job waits on its own stages. With fewer
+    jobs than cores, each worker gets ``cores // n_jobs`` cores (at most 4, the renderer's
+    most threads) so that the job's stages run side by side. Never more workers than the
+    memory holds at :data:`MEMORY_PER_WORKER` each, nor than the jobs.
 
     Parameters
     ----------
     cores : int
         The cores this process may use.
+    n_jobs : int, optional
+        The jobs to run (default: many).
     workers, threads : int, optional
         Either or both fixed by the user; the other follows.
     """
     cores = max(1, int(cores))
+    jobs = max(1, int(n_jobs)) if n_jobs is not None else cores
     if threads is None:
-        threads = 1 if (workers is None and cores < 4) else 2
-        if workers is not None:
-            threads = max(1, cores // max(1, workers))
+        share = cores // workers if workers is not None else cores // min(jobs, cores)
+        threads = min(MAX_THREADS_PER_WORKER, max(1, share))
     threads = max(1, int(threads))
     if workers is None:
-        workers = max(1, cores // threads)
+        workers = max(1, min(cores // threads, jobs))
         memory = _memory()
         if memory is not None:
             workers = max(1, min(workers, memory // MEMORY_PER_WORKER))
@@ -151,8 +163,7 @@ def run_local(
     from charanim.character import is_character_folder
 
     cores = _cores()
-    n_workers, n_threads = pool_shape(len(cores), workers=workers, threads=threads)
-    n_workers = max(1, min(n_workers, len(plan.todo)))
+    n_workers, n_threads = pool_shape(len(cores), len(plan.todo), workers=workers, threads=threads)
     cache = out / BATCH_DIR / "characters"
     cache.mkdir(parents=True, exist_ok=True)
 
