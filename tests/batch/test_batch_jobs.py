@@ -153,7 +153,7 @@ def test_the_manifest_says_which_jobs_are_finished(tmp_path):
     (tmp_path / "a.gif").write_bytes(b"x")
     m.update("a.gif", key="k1", state="done")
     m.update("b.gif", key="k2", state="failed", error="boom")
-    m.update("c.gif", key="k3", state="running")
+    m.update("c.gif", key="k3", state="pending")
     m.save()
     again = Manifest(tmp_path)
     assert again.jobs["b.gif"]["error"] == "boom"

@@ -20,6 +20,7 @@ from batch_helpers import (
     manifest,
     partials,
 )
+from PIL import Image
 
 import charanim
 from charanim import data
@@ -57,7 +58,25 @@ def test_every_output_is_written_and_recorded(first_run):
     page = (out / "index.html").read_text()
     for output in outputs:
         assert f'href="{output}"' in page
+        assert f'<img src="{jobs[output]["preview"]}"' in page
     assert "6 jobs, 6 done, 0 failed" in page
+
+
+def test_each_preview_is_a_strip_of_the_outputs_frames(first_run):
+    _root, _jobs, outputs, out, _result, _stamps, jobs = first_run
+    for output in outputs:
+        strip = np.asarray(Image.open(out / jobs[output]["preview"]).convert("RGB"))
+        # Five frames (first to last) of the output, each 96 high: 160x120 -> 128x96.
+        assert strip.shape == (96, 5 * 128, 3), (output, strip.shape)
+        frames = frames_of(out / output)
+        first = np.asarray(
+            Image.fromarray(frames[0]).convert("RGB").resize((128, 96), Image.BILINEAR)
+        )
+        # The strip's first thumbnail is the output's first frame (scalers differ a little).
+        assert np.abs(strip[:, :128].astype(int) - first.astype(int)).mean() < 12, output
+        # The character moves: the thumbnails are not all one picture.
+        tiles = strip.reshape(96, 5, 128, 3).transpose(1, 0, 2, 3).astype(int)
+        assert np.abs(tiles[0] - tiles[4]).max() > 20, output
 
 
 def test_each_picture_is_prepared_once_and_reused(first_run):
@@ -128,10 +147,17 @@ def test_a_failing_job_never_stops_the_others(tmp_path, capsys):
         f" size: {SIZE[0]}x{SIZE[1]}}}\n"
     )
     out = tmp_path / "out"
-    code = main(["batch", str(jobs), "-o", str(out), "--workers", "1", "--no-progress"])
+    code = main(["batch", str(jobs), "-o", str(out), "--workers", "1", "--progress"])
     io = capsys.readouterr()
     assert code == 1
     assert "batch: 3 jobs: 1 done, 2 failed" in io.out
+    # The progress bar over the jobs: its last state counts them all, with the ETA
+    # (tqdm's "elapsed<remaining") and the done and failed counts.
+    last = io.err.replace("\r", "\n").split("\n")
+    bars = [line for line in last if line.startswith("batch: ") and "/3" in line]
+    assert bars, io.err
+    assert "3/3" in bars[-1] and "<00:00" in bars[-1], bars[-1]
+    assert "done=1" in bars[-1] and "failed=2" in bars[-1], bars[-1]
     assert "failed: a.gif" in io.err and "failed: b.gif" in io.err
     entries = manifest(out)
     assert (

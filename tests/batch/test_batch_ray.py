@@ -28,18 +28,32 @@ def test_ray_makes_the_outputs_of_the_local_engine(ray_session, tmp_path):
     jobs, outputs = jobs_csv(tmp_path, kinds=(".gif", ""))
     local = charanim.batch(jobs, tmp_path / "local", workers=2, threads=1)
     remote = charanim.batch(jobs, tmp_path / "ray", engine="ray")
+    # The tasks return the outputs' bytes and this process writes them.
+    driver = charanim.batch(jobs, tmp_path / "driver", engine="ray", ray_outputs="driver")
     assert sorted(remote.done) == sorted(local.done) == sorted(outputs)
-    by_ray = manifest(tmp_path / "ray")
-    for output in outputs:
-        check_output(tmp_path / "ray" / output)
-        a, b = frames_of(tmp_path / "local" / output), frames_of(tmp_path / "ray" / output)
-        assert len(a) == len(b)
-        for fa, fb in zip(a, b, strict=True):
-            np.testing.assert_array_equal(fa, fb)
-        assert by_ray[output]["engine"] == "ray"
-        assert by_ray[output]["key"] == manifest(tmp_path / "local")[output]["key"]
-    # Ray's preparation goes through the object store, not the batch's character cache.
-    assert not (tmp_path / "ray" / ".batch" / "characters").exists()
+    assert sorted(driver.done) == sorted(outputs)
+    by_local = manifest(tmp_path / "local")
+    for folder in ("ray", "driver"):
+        by_ray = manifest(tmp_path / folder)
+        for output in outputs:
+            check_output(tmp_path / folder / output)
+            a = frames_of(tmp_path / "local" / output)
+            b = frames_of(tmp_path / folder / output)
+            assert len(a) == len(b)
+            for fa, fb in zip(a, b, strict=True):
+                np.testing.assert_array_equal(fa, fb)
+            assert by_ray[output]["engine"] == "ray"
+            assert by_ray[output]["key"] == by_local[output]["key"]
+            assert by_ray[output]["bytes"] == by_local[output]["bytes"]
+            preview = tmp_path / folder / by_ray[output]["preview"]
+            assert (
+                preview.read_bytes()
+                == (tmp_path / "local" / by_local[output]["preview"]).read_bytes()
+            )
+            assert by_ray[output]["pid"] != os.getpid()  # made in a Ray worker
+        # Ray's preparation goes through the object store, not the batch's character cache.
+        assert not (tmp_path / folder / ".batch" / "characters").exists()
+        assert partials(tmp_path / folder) == []
     again = charanim.batch(jobs, tmp_path / "ray", engine="ray")
     assert again.done == [] and sorted(again.skipped) == sorted(outputs)
 

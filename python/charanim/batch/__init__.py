@@ -136,6 +136,7 @@ def batch(
     workers: int | None = None,
     threads: int | None = None,
     address: str | None = None,
+    ray_outputs: str = "shared",
     progress: bool | None = None,
     report: bool = True,
 ) -> BatchResult:
@@ -160,6 +161,10 @@ def batch(
     address : str, optional
         The Ray cluster to join (``"auto"``, ``"ray://head:10001"``); default a local Ray
         unless one is already initialised.
+    ray_outputs : {"shared", "driver"}
+        With Ray: ``"shared"``, the tasks write the outputs under ``out``, a path every
+        node sees; ``"driver"``, the tasks return the outputs' bytes and this process
+        writes them (a cluster without a shared file system).
     progress : bool, optional
         A progress bar over the jobs on stderr (default: when stderr is a terminal).
     report : bool
@@ -190,8 +195,12 @@ def batch(
     if folder.exists() and not folder.is_dir():
         raise InputError(f"{folder}: the batch folder is a file")
     if engine == "ray":
-        from charanim.batch.ray import require_ray
+        from charanim.batch.ray import OUTPUTS, require_ray
 
+        if ray_outputs not in OUTPUTS:
+            raise InputError(
+                f"ray_outputs must be one of {', '.join(OUTPUTS)}, got {ray_outputs!r}"
+            )
         require_ray()
     folder.mkdir(parents=True, exist_ok=True)
     (folder / BATCH_DIR).mkdir(exist_ok=True)
@@ -204,7 +213,7 @@ def batch(
     for output, (job, pkey, key) in work.todo.items():
         clean_partials(folder / output)
         manifest.update(
-            output, **job.to_json(), key=key, character=pkey, state="running", error=None
+            output, **job.to_json(), key=key, character=pkey, state="pending", error=None
         )
     manifest.save()
 
@@ -248,7 +257,7 @@ def batch(
             else:
                 from charanim.batch.ray import run_ray
 
-                run_ray(work, folder, record, address=address, threads=threads)
+                run_ray(work, folder, record, address=address, threads=threads, outputs=ray_outputs)
         for output in work.todo:
             # Every task has ended: what a killed writer left (a retried Ray task's first
             # try) is no one's any more.

@@ -2,9 +2,10 @@
 atomic writes.
 
 ``batch.json`` (format ``charanim.batch/1``) maps every output name to its job, its state
-(``done``, ``failed``, ``running`` while it runs: a ``running`` entry read back means the
-batch was stopped during the job), the key of its inputs (a SHA-256 over the bytes of the
-picture, joints, mask and clip files and the job's options), its seconds and its error.
+(``pending`` from the start of a run until the job ends, so a ``pending`` entry read back
+means the run was stopped before the job finished; then ``done`` or ``failed``), the key
+of its inputs (a SHA-256 over the bytes of the picture, joints, mask and clip files and
+the job's options), its seconds, its error and the warnings it logged.
 It is rewritten whole after each job, through a temporary file renamed over it, so a
 batch killed at any moment leaves the manifest of the jobs finished before.
 """
@@ -37,7 +38,7 @@ FORMAT: Final[str] = "charanim.batch/1"
 #: The manifest's name inside the batch folder.
 MANIFEST: Final[str] = "batch.json"
 #: The states a job can be in.
-STATES: Final[tuple[str, ...]] = ("running", "done", "failed")
+STATES: Final[tuple[str, ...]] = ("pending", "done", "failed")
 
 _CHUNK = 1 << 20
 _hashes: dict[tuple[str, int, int, int, int], str] = {}

@@ -59,7 +59,8 @@ def run(args: argparse.Namespace) -> int:
             workers=args.workers,
             threads=args.threads,
             address=args.address,
-            progress=None if not args.no_progress else False,
+            ray_outputs=args.ray_outputs,
+            progress=args.progress,
         )
     except KeyboardInterrupt:
         print(
@@ -127,6 +128,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "--address", help="with --engine ray: the cluster to join (auto, ray://HEAD:10001)"
     )
     p.add_argument(
+        "--ray-outputs",
+        choices=["shared", "driver"],
+        default="shared",
+        help="with --engine ray: shared, the tasks write under OUT/ (a path every node sees; "
+        "default); driver, the tasks return the outputs and this process writes them",
+    )
+    p.add_argument(
         "--workers", type=_positive, help="local engine: processes (default: from the cores)"
     )
     p.add_argument(
@@ -137,6 +145,12 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
     p.add_argument(
         "--retry-failed", action="store_true", help="run again the jobs that failed before"
     )
-    p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    p.add_argument(
+        "--progress",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="a progress bar over the jobs (done, failed, ETA) on stderr (default: when "
+        "stderr is a terminal)",
+    )
     p.set_defaults(run=run)
     return p
