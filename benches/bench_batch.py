@@ -16,7 +16,8 @@ default preset). The three ways, each into a fresh folder:
 
 Run as ``nice python benches/bench_batch.py [--characters a,b] [--clips a,b] [--seconds S]
 [--height H] [--modes sequential,local,ray] [--shapes 1x2,2x1]``. Wall-clock and CPU
-(user + system of this process and its children) are printed; on a shared machine the
+(user + system of this process and all its descendants, Ray's daemons and workers
+included) are printed; on a shared machine the
 wall clock also counts time spent waiting for a core. :func:`main` returns the rows.
 """
 
@@ -35,10 +36,36 @@ from pathlib import Path
 from typing import Any
 
 
+def _live_children_cpu() -> float:
+    """CPU seconds of this process's live descendants (Ray's daemons and workers, which are
+    not reaped by us and so not in ``RUSAGE_CHILDREN``), with their own reaped children."""
+    tick = os.sysconf("SC_CLK_TCK")
+    parent, cpu = {}, {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        pid = int(entry.name)
+        parent[pid] = int(fields[1])
+        cpu[pid] = sum(int(v) for v in fields[11:15]) / tick  # utime stime cutime cstime
+    me, total = os.getpid(), 0.0
+    for pid in cpu:
+        p = parent.get(pid)
+        while p not in (None, 0, 1, me):
+            p = parent.get(p)
+        if p == me and pid != me:
+            total += cpu[pid]
+    return total
+
+
 def _cpu() -> float:
     me = resource.getrusage(resource.RUSAGE_SELF)
     kids = resource.getrusage(resource.RUSAGE_CHILDREN)
-    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime
+    live = _live_children_cpu() if Path("/proc/self/stat").exists() else 0.0
+    return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime + live
 
 
 def jobs_for(characters: Sequence[str], clips: Sequence[str], seconds: float, height: int):
@@ -131,6 +158,13 @@ def main(argv: Sequence[str] = ()) -> list[dict[str, object]]:
             else:
                 result = batch(records, out, engine=mode, workers=w, threads=t, progress=False)
                 failed = result.failed
+                import json
+
+                entries = json.loads((out / "batch.json").read_text())["jobs"].values()
+                secs = [e["seconds"] for e in entries if e.get("state") == "done"]
+                if secs:  # each job's own time in its worker (animation, not preparation)
+                    job_s = f"job {sum(secs) / len(secs):.1f} s mean in a worker"
+                    extra = f"{extra}; {job_s}" if extra else job_s
             wall, cpu = time.perf_counter() - t0, _cpu() - cpu0
             if mode == "ray":
                 ray.shutdown()
