@@ -7,7 +7,7 @@ import json
 import pytest
 
 from charanim.batch.jobs import Job, cross_product, jobs_from_records, read_jobs
-from charanim.batch.state import Manifest, atomic_write_text, file_hash
+from charanim.batch.state import FORMAT, Manifest, atomic_write_text, file_hash
 from charanim.errors import InputError
 
 RECORDS = [
@@ -165,6 +165,23 @@ def test_the_manifest_says_which_jobs_are_finished(tmp_path):
     (tmp_path / "a.gif").unlink()
     assert again.finished("a.gif", "k1", retry_failed=False) is None  # output gone
     assert [p.name for p in tmp_path.iterdir() if p.name.startswith(".")] == []
+
+
+def test_the_manifest_file_is_json_with_one_job_a_line_and_follows_every_update(tmp_path):
+    m = Manifest(tmp_path)
+    for k in range(3):
+        m.update(f"d/{k}.gif", key=f"k{k}", state="pending", options=["--size", "2"])
+    m.save()
+    m.update("d/1.gif", state="done", error=None, seconds=1.5)  # changed after a save
+    m.update('a "quoted" name.gif', key="q", state="failed", error="line\nbreak")
+    m.save()
+    text = (tmp_path / "batch.json").read_text()
+    doc = json.loads(text)  # the oracle: Python's JSON reader
+    assert doc["format"] == FORMAT and doc["jobs"] == m.jobs
+    assert list(doc["jobs"]) == sorted(m.jobs)
+    assert doc["jobs"]["d/1.gif"]["state"] == "done" and doc["jobs"]["d/1.gif"]["seconds"] == 1.5
+    assert len(text.splitlines()) == 2 + len(m.jobs)  # the header, a line per job, the end
+    assert Manifest(tmp_path).jobs == m.jobs
 
 
 @pytest.mark.parametrize("text", ["{", '{"format": "other/1", "jobs": {}}', '{"format": 1}'])
