@@ -199,3 +199,17 @@ def test_atomic_writes_and_hashes(tmp_path):
     atomic_write_text(p, "two")
     assert p.read_text() == "two" and file_hash(p) != h1
     assert sorted(x.name for x in tmp_path.iterdir()) == ["f.txt"]
+
+
+def test_without_ray_the_ray_engine_says_how_to_install_it(tmp_path, monkeypatch):
+    import charanim
+
+    jobs = [{"picture": "ad_char1", "motion": "jump_fair", "output": "a.gif"}]
+    monkeypatch.setitem(__import__("sys").modules, "ray", None)  # as if not installed
+    with pytest.raises(InputError, match=r'pip install "charanim\[ray\]"'):
+        charanim.batch(jobs, tmp_path / "out", engine="ray")
+    assert not (tmp_path / "out").exists()  # refused before anything was made
+    with pytest.raises(InputError, match=r"engine must be one of local, ray"):
+        charanim.batch(jobs, tmp_path / "out", engine="dask")
+    with pytest.raises(InputError, match=r"ray_outputs must be one of shared, driver"):
+        charanim.batch(jobs, tmp_path / "out", engine="ray", ray_outputs="nfs")
