@@ -68,7 +68,13 @@ def _cpu() -> float:
     return me.ru_utime + me.ru_stime + kids.ru_utime + kids.ru_stime + live
 
 
-def jobs_for(characters: Sequence[str], clips: Sequence[str], seconds: float, height: int):
+def jobs_for(
+    characters: Sequence[str],
+    clips: Sequence[str],
+    seconds: float,
+    height: int,
+    in_place: bool = False,
+):
     """The benchmark's jobs as records, and the seconds of video they make."""
     from charanim import data
     from charanim.image import image_size
@@ -90,6 +96,7 @@ def jobs_for(characters: Sequence[str], clips: Sequence[str], seconds: float, he
                     "output": f"{char}_{clip}.mp4",
                     "frames": f"0:{n}",
                     "size": f"{width}x{height}",
+                    **({"in_place": True} if in_place else {}),
                 }
             )
     return records, video
@@ -100,6 +107,7 @@ def _sequential(records: list[dict[str, Any]], out: Path) -> list[str]:
     for r in records:
         cmd = [sys.executable, "-m", "charanim", "animate", r["picture"], "--motion"]
         cmd += [r["motion"], "--frames", r["frames"], "--size", r["size"], "-q"]
+        cmd += ["--in-place"] if r.get("in_place") else []
         done = subprocess.run([*cmd, "-o", str(out / r["output"])], capture_output=True)
         if done.returncode != 0:
             failed.append(f"{r['output']}: {done.stderr.strip()[-200:]}")
@@ -118,12 +126,18 @@ def main(argv: Sequence[str] = ()) -> list[dict[str, object]]:
     ap.add_argument("--height", type=int, default=480, help="output height (pixels)")
     ap.add_argument("--modes", default="sequential,local,ray")
     ap.add_argument(
+        "--in-place",
+        action="store_true",
+        help="every job --in-place (a batch prepares a picture with its first clip, whose "
+        "camera a walk of another clip may come too near)",
+    )
+    ap.add_argument(
         "--shapes", default="", help="local pool shapes WORKERSxTHREADS to time (default: one)"
     )
     args = ap.parse_args(list(argv))
     characters = [c for c in args.characters.split(",") if c]
     clips = [c for c in args.clips.split(",") if c]
-    records, video = jobs_for(characters, clips, args.seconds, args.height)
+    records, video = jobs_for(characters, clips, args.seconds, args.height, args.in_place)
     modes = [m for m in args.modes.split(",") if m]
     default = pool_shape(len(_cores()))
     shapes = [tuple(int(v) for v in s.split("x")) for s in args.shapes.split(",") if s] or [default]
