@@ -270,7 +270,7 @@ def run_recorded(fn: Callable[[], Any]) -> tuple[Any, dict[str, Any]]:
 
 def clean_partials(final: Path) -> None:
     """Remove the temporaries a killed writer left beside ``final`` (``.NAME.partial-*``)."""
-    from charanim.video import _remove_frame_folder
+    from charanim.writers.temp import _remove_frame_folder
 
     stem = final.name if not final.suffix else final.stem
     if not final.parent.is_dir():
