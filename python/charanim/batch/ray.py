@@ -98,7 +98,7 @@ def _unpack(out: Path, output: str, record: dict[str, Any]) -> dict[str, Any]:
     renamed into place; the record without its bytes."""
     from charanim._fs import swap_in_folder
     from charanim.batch.state import atomic_write_bytes
-    from charanim.video import _remove_frame_folder
+    from charanim.writers.temp import _remove_frame_folder
 
     files = record.pop("files")
     final = out / output
