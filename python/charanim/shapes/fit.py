@@ -28,6 +28,7 @@ from charanim.deform import Deformer
 from charanim.errors import CharanimError, GeometryError, InputError, NumericalError
 from charanim.mesh import LayeredMesh
 from charanim.shapes.foldfree import folded, untangle_region
+from charanim.shapes.limbs import LIMB_LAYER_MODES, front_layers, limb_behind_margin
 from charanim.shapes.select import select_template
 from charanim.shapes.silhouette import (
     clean_silhouette,
@@ -833,7 +834,9 @@ _WIDTH_BONES = {
 }
 
 
-def measure_widths(silhouette: NDArray[np.float32], joints: F64) -> dict[str, float]:
+def measure_widths(
+    silhouette: NDArray[np.float32], joints: F64, apart: tuple[str, ...] = ()
+) -> dict[str, float]:
     """Part radii measured on the silhouette, as fractions of the figure height.
 
     The half-width of a part is the median distance to the silhouette's edge along the
@@ -845,6 +848,11 @@ def measure_widths(silhouette: NDArray[np.float32], joints: F64) -> dict[str, fl
     ----------
     silhouette : (H, W) float32 array
     joints : (16, 2) float array
+    apart : tuple of str
+        Arms with a layer of their own (``"l_arm"``, ``"r_arm"``,
+        :func:`charanim.shapes.limbs.front_layers`): the trunk is measured on the
+        silhouette less their capsules, so an arm pressed against the trunk does not widen
+        it (the trunk's outline under the arm then follows the arm's inner edge).
 
     Returns
     -------
@@ -878,6 +886,30 @@ def measure_widths(silhouette: NDArray[np.float32], joints: F64) -> dict[str, fl
     out["head"] = float(np.clip(head, 0.3 * PART_RADIUS["head"], 3.0 * PART_RADIUS["head"]))
     out["hand"] = out["forearm"] * PART_RADIUS["hand"] / PART_RADIUS["forearm"]
     out["foot"] = out["shin"] * PART_RADIUS["foot"] / PART_RADIUS["shin"]
+    arms = [k for k in "lr" if f"{k}_arm" in apart]
+    if arms:
+        cover = np.zeros(fg.shape, dtype=np.uint8)
+        for k in arms:
+            for (p, c), part in (
+                ((f"{k}_shoulder", f"{k}_elbow"), "upper_arm"),
+                ((f"{k}_elbow", f"{k}_wrist"), "forearm"),
+            ):
+                a16 = np.round(joints[INDEX[p]] * 16).astype(np.int64)
+                c16 = np.round(joints[INDEX[c]] * 16).astype(np.int64)
+                thick = max(1, round(2 * out[part] * h))
+                cv2.line(cover, tuple(map(int, a16)), tuple(map(int, c16)), 1, thick, cv2.LINE_8, 4)
+        edt_trunk = ndimage.distance_transform_edt(fg & (cover == 0))
+        bones = [b for b, (_, c) in enumerate(BONES) if c in _WIDTH_BONES["torso"]]
+        a, b = joints[_PARENT_IDX[bones]], joints[_CHILD_IDX[bones]]
+        pts = (a[:, None] + t[None, :, None] * (b - a)[:, None]).reshape(-1, 2)
+        ij = np.round(pts).astype(np.int64)
+        ok = (ij[:, 0] >= 0) & (ij[:, 0] < wid) & (ij[:, 1] >= 0) & (ij[:, 1] < hgt)
+        ij = ij[ok]
+        d = edt_trunk[ij[:, 1], ij[:, 0]]
+        if (d > 0).any():
+            r = float(np.median(d[d > 0])) / h
+            lo, hi = 0.3 * PART_RADIUS["torso"], 3.0 * PART_RADIUS["torso"]
+            out["torso"] = float(np.clip(r, lo, hi))
     return out
 
 
@@ -986,7 +1018,9 @@ def supported_toes(toes: dict[str, F64], joints: F64, silhouette: ArrayLike) -> 
     return out
 
 
-def _build_and_fit(choice, candidates, joints, widths=None, toes=None) -> tuple[Template, F64, str]:
+def _build_and_fit(
+    choice, candidates, joints, widths=None, toes=None, layers=None
+) -> tuple[Template, F64, str]:
     """The first candidate skeleton whose template fits the joints without folding."""
     best = None
     last_error: Exception | None = None
@@ -994,12 +1028,21 @@ def _build_and_fit(choice, candidates, joints, widths=None, toes=None) -> tuple[
         # The generic front template has its limbs apart (paper Fig. 3a): built on the
         # candidate with the arms and legs spread, the outline runs between arm and trunk
         # and the ARAP fit moves the arms back onto the joints (no web under the arms).
-        spread = [(f"{label}_spread", spread_limbs(sk, widths)) for label, sk in candidates]
+        # A limb with a layer of its own stays: nothing of its layer lies by the trunk.
+        keep = tuple(n for n in (layers or ()) if n != "body")
+        spread = [
+            (f"{label}_spread", spread_limbs(sk, widths, keep=keep)) for label, sk in candidates
+        ]
         candidates = spread + list(candidates)
     for label, skeleton in candidates:
         try:
             tmpl = build_template(
-                choice.template, skeleton, foremost=choice.foremost, widths=widths, toes=toes
+                choice.template,
+                skeleton,
+                foremost=choice.foremost,
+                widths=widths,
+                toes=toes,
+                layers=layers,
             )
             fitted = fit_template(tmpl, joints)
         except (GeometryError, NumericalError) as exc:
@@ -1032,6 +1075,7 @@ def fit_shape(
     template: str | None = None,
     snake: bool = True,
     passes: int = 3,
+    limb_layers: str = "auto",
 ) -> FittedShape:
     """Fit a shape template to a picture (paper §6): T -> D -> T' -> T_o.
 
@@ -1053,6 +1097,10 @@ def fit_shape(
         Refine the snapping with an active contour.
     passes : int
         Snapping passes (each starts from the previous T').
+    limb_layers : {"auto", "none", "all"}
+        ``front`` only: which arms and legs get a layer of their own over the body
+        (:func:`charanim.shapes.limbs.front_layers`): those that overlap the rest of the
+        figure in the picture (``"auto"``), none (the paper's one layer) or all.
 
     Returns
     -------
@@ -1081,13 +1129,31 @@ def fit_shape(
     h = figure_height(j2)
     if sil is not None:
         _check_on_silhouette(j2, sil, h)
+    if limb_layers not in LIMB_LAYER_MODES:
+        raise InputError(
+            f"limb_layers must be one of {', '.join(LIMB_LAYER_MODES)}, got {limb_layers!r}"
+        )
     choice = select_template(fit.R, fit.C, X, template=template)
     widths = None if sil is None else measure_widths(sil, j2)
+    radii = part_radii(j2, widths)
+    depth = (X - np.asarray(fit.C, dtype=np.float64)) @ np.asarray(fit.R, dtype=np.float64)[2]
+    margin = limb_behind_margin(X)
+
+    def choose_layers(sil_now, radii_now) -> tuple[str, ...] | None:
+        if choice.template != "front":
+            return None
+        return front_layers(
+            j2, radii_now, silhouette=sil_now, depth=depth, margin=margin, mode=limb_layers
+        )
+
+    layers = choose_layers(sil, radii)
+    if sil is not None and layers is not None and len(layers) > 1:
+        widths = measure_widths(sil, j2, layers)
+        radii = part_radii(j2, widths)
     # Two bones of one layer crossing beside a joint (a side view's near thigh over the
     # pelvis) would fold any mesh fitted to them: that joint moves off the other bone.
-    radii = part_radii(j2, widths)
     r_min = min(radii["forearm"], radii["upper_arm"], radii["shin"], radii["thigh"])
-    j2 = uncross_bones(j2, layer_bones(choice.template, choice.foremost), r_min)
+    j2 = uncross_bones(j2, layer_bones(choice.template, choice.foremost, layers), r_min)
     candidates = [("start_pose", fit.project(X)), ("joints", j2)]
     # From the side or half-profile the feet point forward, away from the shins' line.
     # (Where the silhouette has them: without one yet, after the segmentation.)
@@ -1095,7 +1161,7 @@ def fit_shape(
     if toes is not None and sil is not None:
         toes = supported_toes(toes, j2, sil)
     tmpl, fitted, built_on = _build_and_fit(
-        choice, candidates, j2, widths, None if sil is None else toes
+        choice, candidates, j2, widths, None if sil is None else toes, layers
     )
     mesh = tmpl.mesh
     seeds = _bones_mask(j2, (hgt, wid), max(1, round(0.01 * h)))
@@ -1110,9 +1176,11 @@ def fit_shape(
         sil = sil_b.astype(np.float32)
         # Rebuild the template with the proportions of the segmented character.
         toes = None if toes is None else supported_toes(toes, j2, sil)
-        tmpl, fitted, built_on = _build_and_fit(
-            choice, candidates, j2, measure_widths(sil, j2), toes
-        )
+        widths = measure_widths(sil, j2)
+        layers = choose_layers(sil, part_radii(j2, widths))
+        if layers is not None and len(layers) > 1:
+            widths = measure_widths(sil, j2, layers)
+        tmpl, fitted, built_on = _build_and_fit(choice, candidates, j2, widths, toes, layers)
         mesh = tmpl.mesh
     else:
         cleaned = clean_silhouette(sil, seeds)

@@ -44,6 +44,7 @@ from charanim.skeleton import BONES, INDEX, JOINTS
 
 __all__ = [
     "BONE_INDEX",
+    "FRONT_LIMBS",
     "LAYERS",
     "PART_RADIUS",
     "TEMPLATES",
@@ -120,6 +121,17 @@ LAYERS: Final[dict[str, tuple[tuple[str, tuple[tuple[str, str], ...]], ...]]] = 
 }
 LAYERS["side"] = LAYERS["half"]  # type: ignore[index]
 
+#: The limbs the ``front`` template can give a layer of their own, and their bones: each
+#: is stitched to ``body`` at its root joint (the shoulder, the hip), like ``front_arm``.
+FRONT_LIMBS: Final[dict[str, tuple[tuple[str, str], ...]]] = {
+    f"{k}_{limb}": ((f"{k}_{a}", f"{k}_{b}"), (f"{k}_{b}", f"{k}_{c}"))
+    for limb, (a, b, c) in (
+        ("arm", ("shoulder", "elbow", "wrist")),
+        ("leg", ("hip", "knee", "ankle")),
+    )
+    for k in "lr"
+}
+
 #: Points of the stitch ring around a limb layer's root joint (fewer where a bone passes).
 STITCH_POINTS: Final[int] = 8
 
@@ -153,7 +165,9 @@ _CLEARANCE = 1.0
 _OUTLINE_STEP = 2.0
 
 
-def layer_bones(template: str, foremost: str = "l") -> list[tuple[str, list[int]]]:
+def layer_bones(
+    template: str, foremost: str = "l", layers: tuple[str, ...] | None = None
+) -> list[tuple[str, list[int]]]:
     """The layers of a template and the bones (indices into BONES) of each.
 
     Parameters
@@ -161,6 +175,10 @@ def layer_bones(template: str, foremost: str = "l") -> list[tuple[str, list[int]
     template : {"front", "half", "side"}
     foremost : {"l", "r"}
         The character's side nearer the camera (ignored by ``front``).
+    layers : tuple of str, optional
+        ``front`` only: its layers front to back, ``"body"`` and any of
+        :data:`FRONT_LIMBS` (e.g. ``("l_arm", "r_arm", "body")``); each limb named has a
+        layer of its own and ``body`` keeps every other bone. Default ``("body",)``.
 
     Returns
     -------
@@ -171,6 +189,23 @@ def layer_bones(template: str, foremost: str = "l") -> list[tuple[str, list[int]
         raise InputError(f"template must be one of {TEMPLATES}, got {template!r}")
     if foremost not in ("l", "r"):
         raise InputError(f"foremost must be 'l' or 'r', got {foremost!r}")
+    if layers is not None and tuple(layers) != ("body",):
+        layers = tuple(layers)
+        if template != "front":
+            raise InputError(
+                f"layers can be chosen for the 'front' template only, not {template!r}"
+            )
+        unknown = [n for n in layers if n != "body" and n not in FRONT_LIMBS]
+        if unknown or layers.count("body") != 1 or len(set(layers)) != len(layers):
+            raise InputError(
+                f"layers must name 'body' once and distinct limbs of {list(FRONT_LIMBS)}, "
+                f"got {list(layers)}"
+            )
+        own = {BONE_INDEX[b] for n in layers if n != "body" for b in FRONT_LIMBS[n]}
+        body = [b for b in range(len(BONES)) if b not in own]
+        return [
+            (n, body if n == "body" else [BONE_INDEX[b] for b in FRONT_LIMBS[n]]) for n in layers
+        ]
     back = "r" if foremost == "l" else "l"
     out = []
     for name, bones in LAYERS[template]:
@@ -584,6 +619,7 @@ def build_template(
     bone_spacing: float | None = None,
     widths: dict[str, float] | None = None,
     toes: dict[str, F64] | None = None,
+    layers: tuple[str, ...] | None = None,
 ) -> Template:
     """Build the shape template ``name`` around a 2D skeleton (paper §6, Fig. 3).
 
@@ -612,6 +648,11 @@ def build_template(
         no toe, so without it a foot is a disc just beyond the ankle, which covers a foot
         seen from the front; from the side a foot points forward, and the outline takes a
         capsule from the ankle to the toe as well.
+    layers : tuple of str, optional
+        ``front`` only: the layers front to back, ``"body"`` and the limbs of
+        :data:`FRONT_LIMBS` that get a layer of their own (see :func:`layer_bones`;
+        :func:`charanim.shapes.limbs.front_layers` chooses them for a picture). Default
+        one layer, ``body``.
 
     Returns
     -------
@@ -625,7 +666,7 @@ def build_template(
     GeometryError
         Bones of one layer cross, or the parts cannot be triangulated.
     """
-    layers = layer_bones(name, foremost)
+    layers = layer_bones(name, foremost, layers)
     sk = np.asarray(skeleton, dtype=np.float64)
     if sk.shape != (len(JOINTS), 2) or not np.isfinite(sk).all():
         raise InputError(f"skeleton must be a finite ({len(JOINTS)}, 2) array, got {sk.shape}")
@@ -1123,7 +1164,12 @@ def polygon_self_intersects(ring: F64) -> bool:
     return bool((d < 1e-9).any())
 
 
-def spread_limbs(skeleton: F64, widths: dict[str, float] | None = None, margin: float = 1.0) -> F64:
+def spread_limbs(
+    skeleton: F64,
+    widths: dict[str, float] | None = None,
+    margin: float = 1.0,
+    keep: tuple[str, ...] = (),
+) -> F64:
     """The skeleton with its limbs apart from the body: the rest pose of the ``front`` template.
 
     The paper's generic templates have the limbs apart (Fig. 3a: arms abducted, legs
@@ -1143,6 +1189,10 @@ def spread_limbs(skeleton: F64, widths: dict[str, float] | None = None, margin: 
         Part radii as fractions of the figure height (see :func:`part_radii`).
     margin : float
         Clearance as a fraction of the limb radius.
+    keep : tuple of str
+        Limbs of :data:`FRONT_LIMBS` left where they are (those with a layer of their own:
+        nothing of the body's layer lies between them and the trunk). The legs are turned
+        together, so naming either leg keeps both.
 
     Returns
     -------
@@ -1172,6 +1222,8 @@ def spread_limbs(skeleton: F64, widths: dict[str, float] | None = None, margin: 
         return float((a + np.pi) % (2 * np.pi) - np.pi)
 
     for k in "lr":
+        if f"{k}_arm" in keep:
+            continue
         sh, el, wr = (INDEX[f"{k}_{n}"] for n in ("shoulder", "elbow", "wrist"))
         up, fore = sk[el] - sk[sh], sk[wr] - sk[el]
         l_up, l_fore = float(np.linalg.norm(up)), float(np.linalg.norm(fore))
@@ -1207,6 +1259,8 @@ def spread_limbs(skeleton: F64, widths: dict[str, float] | None = None, margin: 
         ok = clear.reshape(4, len(steps)).all(axis=0) & ~crosses
         i = int(np.argmax(ok)) if ok.any() else len(steps) - 1
         sk[el], sk[wr] = elbow[i], wrist[i]
+    if "l_leg" in keep or "r_leg" in keep:
+        return sk
     # Legs: turn each about its hip, away from the other, until the two clear each other.
     hips = [INDEX["l_hip"], INDEX["r_hip"]]
     r_leg = radii["thigh"]
