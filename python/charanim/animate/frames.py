@@ -19,7 +19,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from charanim._threads import ahead
-from charanim.animate.order import DepthOrder
+from charanim.animate.order import DepthOrder, layer_offset
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, guard_targets
 from charanim.character import Character
 from charanim.deform import Deformer, Untangler
@@ -131,7 +131,9 @@ class Animation:
         self._builder = TargetBuilder(
             c.start_vertices, c.start_pose, c.K, c.R, c.C, c.vertex_bone_weights, c.inflation
         )
-        self._order = DepthOrder(c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices))
+        self._order = DepthOrder(
+            c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices), layer_offset(c)
+        )
         self._rest_triangles = np.asarray(c.start_vertices, np.float64)[c.triangles]
         self._inflated = bool(np.any(np.asarray(c.inflation) != 0))
         start_lift = self._builder.lift(np.asarray(c.start_pose, np.float64)[None])
