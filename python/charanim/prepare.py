@@ -194,6 +194,7 @@ def prepare_character(
     *,
     mask: str | os.PathLike[str] | np.ndarray | None = None,
     template: str | None = None,
+    limb_layers: str = "auto",
     fov_deg: float | None = None,
     progress: bool = True,
     debug_dir: str | os.PathLike[str] | None = None,
@@ -215,6 +216,9 @@ def prepare_character(
         Without it the picture's alpha is used when it has any transparency, else GrabCut.
     template : {"front", "half", "side"}, optional
         Force a shape template; by default it is chosen from the camera and the start pose.
+    limb_layers : {"auto", "none", "all"}
+        ``front`` template: which arms and legs get a layer of their own over the body
+        (:func:`charanim.shapes.limbs.front_layers`).
     fov_deg : float, optional
         Fix the camera's field of view (degrees) instead of fitting the focal factor.
     progress : bool
@@ -270,13 +274,25 @@ def prepare_character(
         with steps.step("shape"):
             from charanim.shapes import fit_shape
 
-            shape = fit_shape(image, full, fit, start_pose, mask=silhouette_mask, template=template)
+            shape = fit_shape(
+                image,
+                full,
+                fit,
+                start_pose,
+                mask=silhouette_mask,
+                template=template,
+                limb_layers=limb_layers,
+            )
         with steps.step("layers"):
             coverage = layer_coverage(shape, size)
         with steps.step("textures"):
             from charanim.textures import cut_layers
 
-            textures, background = cut_layers(image, coverage, shape.silhouette)
+            # The layered front template guesses its body's outline under the limbs.
+            layered = shape.template == "front" and len(shape.layer_names) > 1
+            textures, background = cut_layers(
+                image, coverage, shape.silhouette, trim_hidden=layered
+            )
             background = np.array(background, dtype=np.uint8)
             background[..., 3] = 255
         with steps.step("assemble"):

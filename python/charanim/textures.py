@@ -156,6 +156,20 @@ def _owner(alpha: NDArray[np.float32], nearest: NDArray[np.int64]) -> NDArray[np
     return owner
 
 
+def _nearer_visible(
+    visible: NDArray[np.bool_], gap: NDArray[np.bool_], hidden: NDArray[np.bool_]
+) -> NDArray[np.bool_]:
+    """(H, W) bool: pixels nearer ``visible`` than ``gap`` (everywhere where ``gap`` is
+    empty), computed in the box around ``hidden`` grown by the distance to ``visible``."""
+    out = np.ones(visible.shape, dtype=bool)
+    if not gap.any():
+        return out
+    d_vis = ndi.distance_transform_edt(~visible)
+    d_gap = ndi.distance_transform_edt(~gap)
+    out[hidden] = d_vis[hidden] <= d_gap[hidden]
+    return out
+
+
 def cut_layers(
     picture: Any,
     layer_coverage: Sequence[Any],
@@ -165,6 +179,7 @@ def cut_layers(
     matte: str = "auto",
     method: str = "auto",
     layer_method: str = "telea",
+    trim_hidden: bool = False,
 ) -> tuple[list[NDArray[np.uint8]], NDArray[np.uint8]]:
     """Per-layer RGBA textures and the completed background of a picture (paper §6).
 
@@ -191,6 +206,13 @@ def cut_layers(
         are seen only when the layer moves and are mostly smooth body and clothing, and
         there the hole is the whole layer's surroundings, which Telea fills in a fraction of
         a second.
+    trim_hidden : bool
+        Keep of a layer's hidden part only the pixels nearer its visible part than the
+        picture's background (alpha 0) inside its coverage. A layer's coverage under a
+        front layer is only a guess (the layered front template's trunk under an arm that
+        is pressed against it or has a gap beside it); beyond a gap the picture shows the
+        background, not more of the layer, and opaque texture there would leave a hole
+        between the two when the front layer moves away.
 
     Returns
     -------
@@ -254,6 +276,8 @@ def cut_layers(
     for k, ck in enumerate(cov):
         visible = owner == k
         hidden = ck & (owner >= 0) & (owner < k)
+        if trim_hidden and hidden.any() and visible.any():
+            hidden &= _nearer_visible(visible, ck & (owner < 0), hidden)
         layer_alpha = np.where(visible, alpha, 0.0)
         layer_alpha = np.where(hidden, np.maximum(layer_alpha, cov_f[k]), layer_alpha)
         tex = np.zeros((*shape, 4), np.uint8)

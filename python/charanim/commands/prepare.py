@@ -3,7 +3,8 @@
 ::
 
     charanim prepare PICTURE --joints FILE --motion CLIP.bvh [--mask M.png]
-        [--template front|half|side] [--fov DEG] [--debug DIR] [--overwrite] -o CHARACTER/
+        [--template front|half|side] [--limb-layers auto|none|all] [--fov DEG]
+        [--debug DIR] [--overwrite] -o CHARACTER/
 
 ``PICTURE`` may also be an AnimatedDrawings character folder (``texture.png``,
 ``mask.png``, ``char_cfg.yaml``) or a bundled character's name (``ad_char1``,
@@ -116,6 +117,7 @@ def run(args: argparse.Namespace) -> int:
             motion,
             mask=inputs.mask,
             template=args.template,
+            limb_layers=args.limb_layers,
             fov_deg=args.fov,
             progress=not args.no_progress,
             debug_dir=args.debug,
@@ -184,6 +186,13 @@ def add_parser(sub: Any) -> argparse.ArgumentParser:
         "the picture's alpha, or GrabCut)",
     )
     p.add_argument("--template", choices=TEMPLATES, help="force a shape template")
+    p.add_argument(
+        "--limb-layers",
+        choices=("auto", "none", "all"),
+        default="auto",
+        help="front template: which arms and legs get a layer of their own over the body "
+        "(auto: those overlapping the rest of the figure; none: the paper's one layer)",
+    )
     p.add_argument("--fov", type=float, metavar="DEG", help="fix the camera's field of view")
     p.add_argument("--debug", metavar="DIR", help="write pictures of every step into DIR")
     p.add_argument(
