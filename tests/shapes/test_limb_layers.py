@@ -88,14 +88,15 @@ def test_legs_over_each_other_get_layers():
 def test_picture_order_from_the_start_pose_depth():
     _, j, radii = _joints(POSE_CROSSED)
     depth = np.zeros(len(JOINTS))
-    margin = 0.12
-    # The left arm 0.3 behind the trunk, the right one 0.2 in front: r_arm, body, l_arm.
+    # Limbs nearest first; all in front of the body, even one the start pose has behind it
+    # (in the picture the arm over the trunk is what is seen).
     depth[[INDEX[n] for n in ("l_shoulder", "l_elbow", "l_wrist")]] = 0.3
     depth[[INDEX[n] for n in ("r_shoulder", "r_elbow", "r_wrist")]] = -0.2
-    assert front_layers(j, radii, depth=depth, margin=margin) == ("r_arm", "body", "l_arm")
-    # Beside the trunk (less than the margin behind it) an arm stays in front.
-    depth[[INDEX[n] for n in ("l_shoulder", "l_elbow", "l_wrist")]] = 0.1
-    assert front_layers(j, radii, depth=depth, margin=margin) == ("r_arm", "l_arm", "body")
+    assert front_layers(j, radii, depth=depth) == ("r_arm", "l_arm", "body")
+    depth[[INDEX[n] for n in ("l_shoulder", "l_elbow", "l_wrist")]] = -0.3
+    assert front_layers(j, radii, depth=depth) == ("l_arm", "r_arm", "body")
+    with pytest.raises(InputError, match="depth"):
+        front_layers(j, radii, depth=np.zeros(3))
 
 
 @pytest.mark.parametrize("pose", [POSE_CROSSED, POSE_HIPS])

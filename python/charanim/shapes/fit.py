@@ -28,7 +28,7 @@ from charanim.deform import Deformer
 from charanim.errors import CharanimError, GeometryError, InputError, NumericalError
 from charanim.mesh import LayeredMesh
 from charanim.shapes.foldfree import folded, untangle_region
-from charanim.shapes.limbs import LIMB_LAYER_MODES, front_layers, limb_behind_margin
+from charanim.shapes.limbs import LIMB_LAYER_MODES, front_layers
 from charanim.shapes.select import select_template
 from charanim.shapes.silhouette import (
     clean_silhouette,
@@ -1137,14 +1137,11 @@ def fit_shape(
     widths = None if sil is None else measure_widths(sil, j2)
     radii = part_radii(j2, widths)
     depth = (X - np.asarray(fit.C, dtype=np.float64)) @ np.asarray(fit.R, dtype=np.float64)[2]
-    margin = limb_behind_margin(X)
 
     def choose_layers(sil_now, radii_now) -> tuple[str, ...] | None:
         if choice.template != "front":
             return None
-        return front_layers(
-            j2, radii_now, silhouette=sil_now, depth=depth, margin=margin, mode=limb_layers
-        )
+        return front_layers(j2, radii_now, silhouette=sil_now, depth=depth, mode=limb_layers)
 
     layers = choose_layers(sil, radii)
     if sil is not None and layers is not None and len(layers) > 1:

@@ -201,7 +201,6 @@ def front_layers(
     *,
     silhouette: NDArray | None = None,
     depth: F64 | None = None,
-    margin: float = 0.0,
     mode: str = "auto",
 ) -> tuple[str, ...]:
     """The layers of the ``front`` template for a picture, front to back.
@@ -215,12 +214,10 @@ def front_layers(
     silhouette : (H, W) array, optional
         The character's silhouette (see :func:`limb_overlaps`).
     depth : (16,) float array, optional
-        Camera-space depth of every joint of the start pose X_o. A limb whose mean joint
-        depth is more than ``margin`` behind the trunk's (pelvis, spine, neck) is put behind
-        the body; limbs in front are ordered nearest first. Without it every limb is in
-        front, arms before legs.
-    margin : float
-        See :func:`limb_behind_margin`.
+        Camera-space depth of every joint of the start pose X_o: the limbs are ordered
+        nearest first (which forearm of folded arms is on top). Without it arms come
+        before legs. Every limb is in front of the body: where a limb overlaps the trunk in
+        the picture and its joints could be placed, it is the limb that is seen.
     mode : str
         One of :data:`LIMB_LAYER_MODES`.
 
@@ -247,12 +244,9 @@ def front_layers(
     z = np.asarray(depth, dtype=np.float64)
     if z.shape != (len(JOINTS),) or not np.isfinite(z).all():
         raise InputError(f"depth must be a finite ({len(JOINTS)},) array, got {z.shape}")
-    trunk = float(z[[INDEX["pelvis"], INDEX["spine"], INDEX["neck"]]].mean())
 
     def limb_depth(n: str) -> float:
         names = {b for bone in FRONT_LIMBS[n] for b in bone}
         return float(z[[INDEX[b] for b in names]].mean())
 
-    front = sorted((n for n in own if limb_depth(n) - trunk <= margin), key=limb_depth)
-    back = sorted((n for n in own if limb_depth(n) - trunk > margin), key=limb_depth)
-    return (*front, "body", *back)
+    return (*sorted(own, key=limb_depth), "body")
