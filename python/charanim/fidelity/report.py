@@ -64,6 +64,7 @@ def load_results(path: str | Path) -> list[CaseResult]:
                 joint_noise_px=float(d["joint_noise_px"]),
                 error=d["error"],
                 seconds=float(d["seconds"]),
+                parts={k: np.asarray(x, dtype=np.float64) for k, x in d.get("parts", {}).items()},
             )
         )
     return out
@@ -82,6 +83,8 @@ def _is_main(r: CaseResult) -> bool:
         )
         and r.case.noise == 0.0
         and r.case.in_place
+        and r.case.picture_pose == "clip"
+        and r.case.limb_layers == "auto"
     )
 
 
@@ -144,7 +147,8 @@ def _mean(results: Sequence[CaseResult], method: str) -> float:
 
 
 def group_table(results: Sequence[CaseResult], key: str) -> str:
-    """Mean IoU per method, grouped by ``"yaw"``, ``"clip"`` or ``"variation"``."""
+    """Mean IoU per method, grouped by ``"yaw"``, ``"clip"``, ``"variation"`` or
+    ``"pose"`` (the picture's arm pose and the yaw)."""
 
     def group(r: CaseResult) -> str:
         v = r.case.view
@@ -152,6 +156,8 @@ def group_table(results: Sequence[CaseResult], key: str) -> str:
             return f"{v.yaw_deg:g}°"
         if key == "clip":
             return Path(r.case.clip).stem
+        if key == "pose":
+            return f"{r.case.picture_pose} ({v.yaw_deg:g}°)"
         d = DEFAULT_VIEW
         if not r.case.in_place:
             return "root motion (no --in-place)"
@@ -223,8 +229,10 @@ def summary_table(results: Sequence[CaseResult]) -> str:
     focus clips), and every case."""
     main = [r for r in results if _is_main(r)]
     root = [r for r in results if not r.case.in_place]
-    focus_clips = {r.case.clip for r in results if not _is_main(r) and r.case.in_place}
-    focus = [r for r in results if r.case.clip in focus_clips and r.case.in_place]
+    posed = [r for r in results if r.case.picture_pose != "clip" and r.case.limb_layers == "auto"]
+    plain = [r for r in results if r.case.picture_pose == "clip" and r.case.limb_layers == "auto"]
+    focus_clips = {r.case.clip for r in plain if not _is_main(r) and r.case.in_place}
+    focus = [r for r in plain if r.case.clip in focus_clips and r.case.in_place]
     failed = [r for r in results if r.error]
     parts = [
         f"{len(results)} cases, {len(failed)} refused by a command. Mean IoU over the frames "
@@ -261,6 +269,14 @@ def summary_table(results: Sequence[CaseResult]) -> str:
             "",
             group_table(root, "clip"),
         ]
+    if posed:
+        parts += [
+            "",
+            "**Arms posed** (every clip's start frame with its arms hanging against the trunk, "
+            "crossed or on the hips; default view):",
+            "",
+            group_table(posed, "pose"),
+        ]
     if focus:
         parts += [
             "",
@@ -271,6 +287,31 @@ def summary_table(results: Sequence[CaseResult]) -> str:
         ]
     parts += ["", "**Every case:**", "", case_table(results)]
     return "\n".join(parts)
+
+
+def parts_table(results: Sequence[CaseResult]) -> str:
+    """The part-label measure per case (:func:`~charanim.fidelity.metrics.part_accuracy`):
+    mean part accuracy and IoU of ASAP and ARAP, frame 0 left out, and the means of every
+    ``limb_layers`` setting over the cases that have it."""
+    lines = [
+        "| case | limb layers | parts ASAP | parts ARAP | IoU ASAP | IoU ARAP |",
+        "|------|-------------|-----------:|-----------:|---------:|---------:|",
+    ]
+    by_mode: dict[str, list[CaseResult]] = {}
+    for r in results:
+        name = r.case.label.replace(f" layers={r.case.limb_layers}", "")
+        if r.error:
+            lines.append(f"| {_md(name)} | {r.case.limb_layers} | {_md(r.error[:60])} | | | |")
+            continue
+        by_mode.setdefault(r.case.limb_layers, []).append(r)
+        cells = [_fmt(r.mean_parts(m)) for m in ("asap", "arap")]
+        cells += [_fmt(r.mean_iou(m)) for m in ("asap", "arap")]
+        lines.append(f"| {_md(name)} | {r.case.limb_layers} | " + " | ".join(cells) + " |")
+    for mode, rs in by_mode.items():
+        cells = [_fmt(float(np.nanmean([r.mean_parts(m) for r in rs]))) for m in ("asap", "arap")]
+        cells += [_fmt(float(np.nanmean([r.mean_iou(m) for r in rs]))) for m in ("asap", "arap")]
+        lines.append(f"| **mean** ({len(rs)} cases) | {mode} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def iou_plot_svg(

@@ -39,10 +39,12 @@ from charanim.fidelity.metrics import (
     camera_error,
     coverage,
     frame_iou,
+    label_picture,
     missed_by_group,
+    part_accuracy,
     rigid_baseline,
 )
-from charanim.fidelity.scene import Scene, View, make_scene
+from charanim.fidelity.scene import ARM_POSES, Scene, View, make_scene
 from charanim.motion import Motion, load_motion
 from charanim.skeleton import JOINTS
 
@@ -89,6 +91,11 @@ class Case:
     in_place : bool
         Run ``animate --in-place`` and pin the truth's pelvis likewise (default); False keeps
         the clip's root motion in both.
+    limb_layers : {"auto", "none", "all"}
+        ``prepare --limb-layers``: which limbs of a front view get layers of their own.
+    picture_pose : {"clip", "arms_in"}
+        What the picture shows (:func:`~charanim.fidelity.scene.make_scene`): the start
+        frame, or it with the arms hanging against the trunk.
     """
 
     clip: str
@@ -99,13 +106,19 @@ class Case:
     start: float = 0.3
     seed: int = 0
     in_place: bool = True
+    limb_layers: str = "auto"
+    picture_pose: str = "clip"
 
     @property
     def label(self) -> str:
-        """A short name: ``clip yaw/pitch/fov noise`` (and ``root`` with root motion)."""
+        """A short name: ``clip yaw/pitch/fov noise`` (and ``root`` with root motion, the
+        start unless 0.3, ``layers=X`` unless ``auto``)."""
         v = self.view
         name = f"{Path(self.clip).stem} y{v.yaw_deg:g} p{v.pitch_deg:g} f{v.fov_deg:g}"
-        return f"{name} n{self.noise:g}" + ("" if self.in_place else " root")
+        name += f" n{self.noise:g}" + ("" if self.in_place else " root")
+        name += "" if self.start == 0.3 else f" s{self.start:.3g}"
+        name += "" if self.picture_pose == "clip" else f" {self.picture_pose}"
+        return name + ("" if self.limb_layers == "auto" else f" layers={self.limb_layers}")
 
     def frames(self, motion: Motion) -> NDArray[np.int64]:
         """The clip frames this case checks (``START + k STEP``)."""
@@ -145,6 +158,9 @@ class CaseResult:
         Why a command refused the case (then ``iou`` holds what was measured).
     seconds : float
         Wall time of the case (scene, commands, comparison).
+    parts : dict of str to (N,) float array
+        With ``run_case(parts=True)``, per deformer, the part-label accuracy of every frame
+        (:func:`~charanim.fidelity.metrics.part_accuracy`); empty otherwise.
     """
 
     case: Case
@@ -155,6 +171,15 @@ class CaseResult:
     joint_noise_px: float
     error: str | None = None
     seconds: float = 0.0
+    parts: dict[str, F64] = field(default_factory=dict)
+
+    def mean_parts(self, method: str, *, skip_first: bool = True) -> float:
+        """Mean part-label accuracy of ``method`` over the frames (as :meth:`mean_iou`)."""
+        v = self.parts.get(method)
+        if v is None or len(v) == 0:
+            return float("nan")
+        v = v[1:] if skip_first and len(v) > 1 else v
+        return float(np.nanmean(v)) if np.isfinite(v).any() else float("nan")
 
     def mean_iou(self, method: str, *, skip_first: bool = True) -> float:
         """Mean IoU of ``method`` over the frames (without the picture's own by default),
@@ -178,6 +203,7 @@ class CaseResult:
             "joint_noise_px": self.joint_noise_px,
             "error": self.error,
             "seconds": self.seconds,
+            "parts": {k: _json_floats(v) for k, v in self.parts.items()},
         }
 
 
@@ -217,8 +243,17 @@ def cli(args: Sequence[str | Path]) -> tuple[int, str, str]:
     return code, out.getvalue(), err.getvalue()
 
 
-def write_inputs(scene: Scene, folder: Path, joints: F64) -> tuple[Path, Path, Path]:
-    """The picture, mask and joints files a user would hand to ``charanim``."""
+#: The joints a picture with posed arms (``Case.picture_pose`` other than ``clip``) marks
+#: inactive: the clip has no frame with these arms, so the camera is fitted to the trunk,
+#: head and legs (paper §5), and the arms keep the picture's positions.
+POSED_INACTIVE = ("l_elbow", "l_wrist", "r_elbow", "r_wrist")
+
+
+def write_inputs(
+    scene: Scene, folder: Path, joints: F64, inactive: Sequence[str] = ()
+) -> tuple[Path, Path, Path]:
+    """The picture, mask and joints files a user would hand to ``charanim`` (``inactive``:
+    the joints the camera fit is to ignore)."""
     from charanim.image import write_png
     from charanim.joints import Joints2D, write_joints
 
@@ -227,7 +262,7 @@ def write_inputs(scene: Scene, folder: Path, joints: F64) -> tuple[Path, Path, P
     write_png(picture, scene.picture)
     write_png(mask, np.repeat(scene.mask[..., None], 3, axis=2).astype(np.uint8) * 255)
     placed = {n: (float(x), float(y)) for n, (x, y) in zip(JOINTS, joints, strict=True)}
-    write_joints(jfile, Joints2D(w, h, placed), overwrite=True)
+    write_joints(jfile, Joints2D(w, h, placed, frozenset(inactive)), overwrite=True)
     return picture, mask, jfile
 
 
@@ -254,6 +289,7 @@ def run_case(
     deformers: Iterable[str] = ("asap", "arap"),
     scene: Scene | None = None,
     backend: str = "auto",
+    parts: bool = False,
 ) -> CaseResult:
     """Make the case's scene, run ``charanim fit``, ``prepare`` and ``animate`` on it and
     compare every frame with the truth.
@@ -269,14 +305,23 @@ def run_case(
         A ready scene (tests pass a tampered one); by default :func:`make_scene` of the case.
     backend : {"auto", "gpu", "cpu", "reference"}
         The renderer ``charanim animate`` uses.
+    parts : bool
+        Also measure the part-label accuracy: the picture with every body part painted a
+        flat colour (:func:`~charanim.fidelity.metrics.label_picture`) is prepared with the
+        same joints, mask and camera and animated with every deformer, and each frame is
+        compared with the truth's labels (``parts.png``, ``parts_char/``,
+        ``parts_<deformer>/``).
     """
     t0 = time.perf_counter()
     motion = load_clip(case.clip)
     frames = case.frames(motion)
     if scene is None:
-        scene = make_scene(motion, frames, case.view, in_place=case.in_place)
+        scene = make_scene(
+            motion, frames, case.view, in_place=case.in_place, picture_pose=case.picture_pose
+        )
     joints, noise_px = noisy_joints(scene, case.noise, case.seed)
     ious: dict[str, F64] = {}
+    accuracy: dict[str, F64] = {}
     misses: dict[str, dict[str, F64]] = {}
     cam: CameraError | None = None
     error: str | None = None
@@ -286,7 +331,8 @@ def run_case(
         else:
             folder = Path(workdir)
             folder.mkdir(parents=True, exist_ok=True)
-        picture, mask, jfile = write_inputs(scene, folder, joints)
+        inactive = POSED_INACTIVE if case.picture_pose != "clip" else ()
+        picture, mask, jfile = write_inputs(scene, folder, joints, inactive)
         clip = clip_path(case.clip)
         base = rigid_baseline(scene.mask, scene.camera.P, scene.poses)
         ious["baseline"] = frame_iou(base, scene.silhouettes)
@@ -299,18 +345,19 @@ def run_case(
             cam = camera_error(
                 fit, motion.positions, scene.start_frame, scene.camera, motion.height()
             )
-            char = folder / "char"
-            code, _, err = cli(
-                [
-                    *("prepare", picture, "--joints", jfile, "--mask", mask),
-                    *("--motion", clip, "-o", char, "--no-progress", "--overwrite"),
-                ]
-            )
-            if code != 0:
-                error = f"prepare: {err.strip()}"
             spec = f"{int(frames[0])}:{int(frames[-1]) + 1}:{int(frames[1] - frames[0])}"
-            for d in deformers if error is None else ():
-                out_dir = folder / d
+
+            def prepare(pic: Path, char: Path) -> str | None:
+                code, _, err = cli(
+                    [
+                        *("prepare", pic, "--joints", jfile, "--mask", mask),
+                        *("--motion", clip, "-o", char, "--no-progress", "--overwrite"),
+                        *("--limb-layers", case.limb_layers),
+                    ]
+                )
+                return None if code == 0 else f"prepare: {err.strip()}"
+
+            def run_animate(char: Path, out_dir: Path, d: str) -> str | None:
                 code, _, err = cli(
                     [
                         *("animate", char, "--motion", clip, "-o", f"{out_dir}/"),
@@ -321,8 +368,29 @@ def run_case(
                         *(("--in-place",) if case.in_place else ()),
                     ]
                 )
-                if code != 0:
-                    error = f"animate --deformer {d}: {err.strip()}"
+                return None if code == 0 else f"animate --deformer {d}: {err.strip()}"
+
+            char = folder / "char"
+            error = prepare(picture, char)
+            if parts and error is None:
+                from charanim.image import write_png
+
+                labelled = folder / "parts.png"
+                write_png(labelled, label_picture(scene.labels[0], scene.part_names, scene.picture))
+                error = prepare(labelled, folder / "parts_char")
+                for d in deformers if error is None else ():
+                    error = run_animate(folder / "parts_char", folder / f"parts_{d}", d)
+                    if error is not None:
+                        break
+                    drawn = read_frames(folder / f"parts_{d}")
+                    if drawn.shape[:3] != scene.labels.shape:
+                        error = f"animate --deformer {d}: {drawn.shape[:3]} frames (parts)"
+                        break
+                    accuracy[d] = part_accuracy(drawn, scene.labels, scene.part_names)
+            for d in deformers if error is None else ():
+                out_dir = folder / d
+                error = run_animate(char, out_dir, d)
+                if error is not None:
                     break
                 rendered = coverage(read_frames(out_dir))
                 if rendered.shape != scene.silhouettes.shape:
@@ -341,6 +409,7 @@ def run_case(
         joint_noise_px=noise_px,
         error=error,
         seconds=time.perf_counter() - t0,
+        parts=accuracy,
     )
 
 
@@ -365,10 +434,14 @@ def grid(clips: Sequence[str] = GRID_CLIPS, *, focus: Sequence[str] | None = Non
     20° horizontal field of view, exact joints, pelvis pinned), and again with its root
     motion; the ``focus`` clips (default the first two) are also seen from every yaw with one
     factor changed at a time: pitch -10° and 30°, a 45° field of view, and joint noise of 1 %
-    and 2.5 % of the figure's height.
+    and 2.5 % of the figure's height. Every clip is also seen from the front with the
+    picture's arms posed otherwise (:data:`~charanim.fidelity.scene.ARM_POSES`: hanging
+    against the trunk, crossed, hands on the hips), the pictures a layered front template
+    is for.
     """
     focus = list(clips[:2] if focus is None else focus)
     cases = [Case(c, View(yaw_deg=y)) for c in clips for y in GRID_YAWS]
+    cases += [Case(c, View(yaw_deg=0.0), picture_pose=p) for c in clips for p in ARM_POSES]
     cases += [Case(c, View(yaw_deg=y), in_place=False) for c in clips for y in GRID_YAWS]
     for c in focus:
         for y in GRID_YAWS:
@@ -378,6 +451,48 @@ def grid(clips: Sequence[str] = GRID_CLIPS, *, focus: Sequence[str] | None = Non
     return cases
 
 
+#: The part-label subset: the arm-raising clips, seen from the front (issue 18).
+PART_CLIPS = ("jumping_jacks_cmu14", "wave_hello_fair", "dab_fair")
+
+
+def arms_down_start(clip: str, n_frames: int = 10, seconds: float = 2.0, steps: int = 41) -> float:
+    """The :class:`Case` ``start`` whose picture has the arms down and whose frames raise
+    them most: of ``steps`` even fractions, the one with the smallest mean height of the
+    wrists above the pelvis in the first frame less the highest wrist over the frames (the
+    clip's up axis is +Y)."""
+    motion = load_clip(clip)
+    wrists = [JOINTS.index("l_wrist"), JOINTS.index("r_wrist")]
+    pelvis = JOINTS.index("pelvis")
+    best, best_score = 0.3, np.inf
+    for start in np.linspace(0.0, 1.0, steps):
+        case = Case(clip, n_frames=n_frames, seconds=seconds, start=float(start))
+        X = motion.positions[case.frames(motion)]
+        h = X[:, wrists, 1] - X[:, [pelvis], 1]  # (N, 2)
+        score = float(h[0].mean() - h.max())
+        if score < best_score - 1e-9:
+            best, best_score = float(start), score
+    return round(best, 3)
+
+
+def part_cases(clips: Sequence[str] = PART_CLIPS, picture_pose: str = "arms_in") -> list[Case]:
+    """The part-label subset: every clip from the front (default view), from the start
+    that raises the arms most (:func:`arms_down_start`), with the layered front template
+    (``limb_layers="auto"``) and with the paper's one layer (``"none"``).
+
+    ``picture_pose`` is what the picture shows (:class:`Case`): by default the start frame
+    with the arms hanging against the trunk, where one layer paints them on it (their
+    elbows and wrists inactive for the camera fit: :data:`POSED_INACTIVE`).
+    """
+    out = []
+    for clip in clips:
+        start = arms_down_start(clip)
+        out += [
+            Case(clip, View(yaw_deg=0.0), start=start, limb_layers=m, picture_pose=picture_pose)
+            for m in ("auto", "none")
+        ]
+    return out
+
+
 def run_grid(
     cases: Sequence[Case],
     *,
@@ -385,6 +500,7 @@ def run_grid(
     keep: str | Path | None = None,
     on_result: Callable[[CaseResult], None] | None = None,
     backend: str = "auto",
+    parts: bool = False,
 ) -> list[CaseResult]:
     """Run every case, with a progress bar on stderr.
 
@@ -397,6 +513,8 @@ def run_grid(
     on_result : callable, optional
         Called with each result as it comes (e.g. to save partial results).
     backend : {"auto", "gpu", "cpu", "reference"}
+    parts : bool
+        Also measure the part-label accuracy (:func:`run_case`).
     """
     import sys
 
@@ -408,7 +526,7 @@ def run_grid(
         bar.set_postfix_str(case.label)
         workdir = None if keep is None else Path(keep) / case.label.replace(" ", "_")
         try:
-            result = run_case(case, workdir=workdir, backend=backend)
+            result = run_case(case, workdir=workdir, backend=backend, parts=parts)
         except InputError as exc:  # the truth itself cannot be made (e.g. a pose at the camera)
             motion = load_clip(case.clip)
             frames = case.frames(motion)
@@ -423,14 +541,18 @@ __all__ = [
     "GRID_CLIPS",
     "GRID_YAWS",
     "METHODS",
+    "PART_CLIPS",
+    "POSED_INACTIVE",
     "Case",
     "CaseResult",
+    "arms_down_start",
     "cli",
     "clip_path",
     "grid",
     "load_clip",
     "motions_dir",
     "noisy_joints",
+    "part_cases",
     "read_frames",
     "run_case",
     "run_grid",

@@ -22,7 +22,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-from numpy.typing import NDArray
+from numpy.typing import ArrayLike, NDArray
 
 from charanim.camera.model import base_focal, camera_matrices, rotation
 from charanim.camera.model import project as project_points
@@ -160,6 +160,89 @@ def pose_body(motion: Motion, frame: int, shift: F64 | None = None) -> Body:
     return body_from_pose(motion.positions[frame] + d, motion.height(), extras)
 
 
+#: Arm poses a picture can show instead of the clip's (:func:`pose_arms`): per side, the
+#: directions of the upper arm and of the forearm in the body's frame ``(out, up, forward)``
+#: (``out`` away from the body on that side), scaled to the bone lengths. ``arms_in``: both
+#: arms hanging against the trunk, a little in front of it; ``arms_crossed``: the forearms
+#: folded across the chest, the left over the right; ``hands_on_hips``: elbows out, the
+#: hands on the hips.
+ARM_POSES: dict[str, dict[str, tuple[tuple[float, float, float], tuple[float, float, float]]]] = {
+    "arms_in": {
+        s: (
+            (-np.tan(np.radians(10.0)), -1.0, np.tan(np.radians(12.0))),
+            (-np.tan(np.radians(20.0)), -1.0, np.tan(np.radians(14.0))),
+        )
+        for s in "lr"
+    },
+    "arms_crossed": {
+        "l": ((0.05, -1.0, 0.6), (-1.0, 0.12, 0.3)),
+        "r": ((0.05, -1.0, 0.45), (-1.0, 0.0, 0.12)),
+    },
+    "hands_on_hips": {s: ((0.6, -1.0, -0.15), (-1.3, -0.9, 0.25)) for s in "lr"},
+}
+
+#: The picture poses :func:`make_scene` can show: the clip's start frame (``clip``), or that
+#: frame with the arms of :data:`ARM_POSES`.
+PICTURE_POSES = ("clip", *ARM_POSES)
+
+
+def pose_arms(pose: ArrayLike, name: str) -> F64:
+    """The pose with both arms put as :data:`ARM_POSES` ``[name]`` says, bone lengths kept.
+
+    Each elbow turns about its shoulder, each wrist about its elbow; the rest of the body
+    stays. In a front view ``arms_in`` lays the arms over the sides of the chest and the
+    abdomen, ``arms_crossed`` and ``hands_on_hips`` the forearms across the trunk (the
+    pictures a layered front template is for: issue 18).
+
+    Parameters
+    ----------
+    pose : (16, 3) float array
+        Y up.
+    name : str
+        A key of :data:`ARM_POSES`.
+
+    Returns
+    -------
+    (16, 3) float array
+
+    Raises
+    ------
+    InputError
+        An unknown ``name``.
+    """
+    if name not in ARM_POSES:
+        raise InputError(f"arm pose must be one of {tuple(ARM_POSES)}, got {name!r}")
+    X = np.array(pose, dtype=np.float64)
+    up = np.array([0.0, 1.0, 0.0])
+    left = X[INDEX["l_shoulder"]] - X[INDEX["r_shoulder"]]
+    left[1] = 0.0
+    left /= max(float(np.linalg.norm(left)), 1e-12)
+    forward = np.cross(left, up)  # a body facing +Z has its left towards +X
+    for k, out in (("l", left), ("r", -left)):
+        frame = np.stack([out, up, forward])  # (3, 3): rows out, up, forward
+        sh, el, wr = (INDEX[f"{k}_{n}"] for n in ("shoulder", "elbow", "wrist"))
+        lengths = np.linalg.norm(X[[el, wr]] - X[[sh, el]], axis=1)  # before either moves
+        for j, base, d, length in zip((el, wr), (sh, el), ARM_POSES[name][k], lengths, strict=True):
+            v = np.asarray(d, dtype=np.float64) @ frame
+            X[j] = X[base] + float(length) * v / np.linalg.norm(v)
+    return X
+
+
+def arms_against_body(pose: ArrayLike) -> F64:
+    """The pose with both arms hanging down against the trunk (``pose_arms(pose, "arms_in")``).
+
+    Parameters
+    ----------
+    pose : (16, 3) float array
+        Y up.
+
+    Returns
+    -------
+    (16, 3) float array
+    """
+    return pose_arms(pose, "arms_in")
+
+
 def _background(width: int, height: int) -> F64:
     """(H, W, 3) float: a soft gradient with faint diagonal bands (not the body's colours)."""
     yy, xx = np.mgrid[0:height, 0:width].astype(np.float64)
@@ -246,7 +329,12 @@ class Scene:
 
 
 def make_scene(
-    motion: Motion, frames: NDArray[np.int64] | list[int], view: View, *, in_place: bool = True
+    motion: Motion,
+    frames: NDArray[np.int64] | list[int],
+    view: View,
+    *,
+    in_place: bool = True,
+    picture_pose: str = "clip",
 ) -> Scene:
     """The ground truth of ``motion`` over clip ``frames`` (the first is the picture's).
 
@@ -258,6 +346,9 @@ def make_scene(
     view : View
     in_place : bool
         Pin the pelvis horizontally where it is in the start frame (``--in-place``).
+    picture_pose : str
+        One of :data:`PICTURE_POSES`: what the picture (and its joints, mask and labels)
+        shows; the frames after it are the clip's.
 
     Raises
     ------
@@ -281,8 +372,14 @@ def make_scene(
             f"{motion.name} frame {int(idx[k])} comes within a quarter of the truth camera's "
             "distance: choose other frames or a narrower field of view"
         )
+    if picture_pose not in PICTURE_POSES:
+        raise InputError(f"picture_pose must be one of {PICTURE_POSES}, got {picture_pose!r}")
     w, h = view.size
     body = pose_body(motion, start)
+    if picture_pose != "clip":
+        pose = pose_arms(pose, picture_pose)
+        extras = {k: v[start] for k, v in motion.extras.items() if not k.endswith("_hand")}
+        body = body_from_pose(pose, motion.height(), extras)
     picture, labels0 = render_picture(body, camera, view.size)
     labels = [labels0] + [
         part_labels(pose_body(motion, int(f), d), camera.K, camera.R, camera.C, w, h)
@@ -305,11 +402,15 @@ def make_scene(
 
 
 __all__ = [
+    "ARM_POSES",
+    "PICTURE_POSES",
     "Scene",
     "TruthCamera",
     "View",
+    "arms_against_body",
     "facing_yaw",
     "make_scene",
+    "pose_arms",
     "pose_body",
     "render_picture",
     "travel",
