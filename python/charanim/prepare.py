@@ -286,12 +286,18 @@ def prepare_character(
         with steps.step("layers"):
             coverage = layer_coverage(shape, size)
         with steps.step("textures"):
+            from charanim.shapes.silhouette import GRABCUT_UNCERTAINTY
+            from charanim.shapes.templates import figure_height
             from charanim.textures import cut_layers
 
             # The layered front template guesses its body's outline under the limbs.
             layered = shape.template == "front" and len(shape.layer_names) > 1
+            # A segmentation may miss parts of the figure: complete the background beyond.
+            unsure = 0.0
+            if shape.silhouette_source == "grabcut":
+                unsure = GRABCUT_UNCERTAINTY * figure_height(shape.joints)
             textures, background = cut_layers(
-                image, coverage, shape.silhouette, trim_hidden=layered
+                image, coverage, shape.silhouette, trim_hidden=layered, uncertainty_px=unsure
             )
             background = np.array(background, dtype=np.uint8)
             background[..., 3] = 255

@@ -180,6 +180,7 @@ def cut_layers(
     method: str = "auto",
     layer_method: str = "telea",
     trim_hidden: bool = False,
+    uncertainty_px: float = 0.0,
 ) -> tuple[list[NDArray[np.uint8]], NDArray[np.uint8]]:
     """Per-layer RGBA textures and the completed background of a picture (paper §6).
 
@@ -195,7 +196,8 @@ def cut_layers(
         it and the picture's alpha decide the matte.
     band_px : float, optional
         Half-width of the matting band (default :func:`default_band_px`); the background's
-        hole is the character grown by this much (at least 3 pixels).
+        hole is the character (every pixel of alpha above 0.5/255, and the silhouette)
+        grown by this much, at least 3 pixels and at least ``uncertainty_px``.
     matte : str
         How the character's matte is made (:func:`character_matte`): ``"auto"``,
         ``"poisson"`` or ``"mask"`` (the silhouette as it is, e.g. a curated drawing mask).
@@ -213,6 +215,12 @@ def cut_layers(
         is pressed against it or has a gap beside it); beyond a gap the picture shows the
         background, not more of the layer, and opaque texture there would leave a hole
         between the two when the front layer moves away.
+    uncertainty_px : float
+        How far the silhouette's outline may miss the character (pixels): a segmentation's
+        error (:data:`charanim.shapes.silhouette.GRABCUT_UNCERTAINTY`), 0 for a mask the
+        user gives. The background's hole is grown by at least this much, so that no part
+        of the character a tight silhouette left out (a beanie against the snow) stays
+        on the completed background.
 
     Returns
     -------
@@ -241,6 +249,8 @@ def cut_layers(
     ]
     sil = _check_mask("silhouette", silhouette, shape, nonempty=True)
     band = default_band_px(*shape) if band_px is None else _check_band(band_px)
+    if not (np.isfinite(uncertainty_px) and uncertainty_px >= 0):
+        raise InputError(f"uncertainty_px must be a non-negative number, got {uncertainty_px!r}")
     cov = [c > 0.5 for c in cov_f]
     rgb = np.ascontiguousarray(img[..., :3])
 
@@ -256,7 +266,7 @@ def cut_layers(
 
     # 3. The background: the character grown by the band, completed.
     character = (alpha > 0.5 / 255.0) | (sil > 0.5)
-    grow = max(3.0, band)
+    grow = max(3.0, band, float(uncertainty_px))
     hole = cv2.dilate(character.astype(np.uint8), _disc(grow)) > 0
     if hole.all():
         raise InputError("the character covers the whole picture: no background to complete")

@@ -17,9 +17,21 @@ from scipy import ndimage
 
 from charanim.errors import ImageError, InputError
 
-__all__ = ["clean_silhouette", "grabcut_silhouette", "rasterize_triangles", "silhouette_source"]
+__all__ = [
+    "GRABCUT_UNCERTAINTY",
+    "clean_silhouette",
+    "grabcut_silhouette",
+    "rasterize_triangles",
+    "silhouette_source",
+]
 
 F32 = NDArray[np.float32]
+
+#: How far a GrabCut outline may miss the figure, as a share of the figure's height: parts
+#: whose colours the background shares (a striped beanie against the snow, a white sleeve
+#: on a white wall) fall outside it by up to this much. The completed background's hole is
+#: grown by it (:func:`charanim.textures.cut_layers`), so that they do not stay there.
+GRABCUT_UNCERTAINTY = 0.04
 
 #: GrabCut works on a crop around the figure, downscaled so its longer side is at most this.
 GRABCUT_SIDE = 600
