@@ -14,7 +14,8 @@ Prints the summary table; ``--docs`` also rewrites the generated table of
 report from an earlier run's results without running the pipeline. About 3 s a case on 2
 cores (68 cases).
 
-``--parts`` runs the part-label subset instead (:func:`charanim.fidelity.runner.part_cases`:
+``--parts`` runs the part-label subset instead (with ``--keep --docs`` it also draws
+``docs/images/fidelity_parts_*_front.png``) (:func:`charanim.fidelity.runner.part_cases`:
 the arm-raising clips from the front, the picture's arms hanging against the trunk, the
 layered front template and the paper's one layer) and prints the part accuracy next to the
 IoU (:func:`charanim.fidelity.report.parts_table`); results go to ``parts.json``. About 15 s
@@ -37,6 +38,30 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 
 
+def parts_strips(results, cases: Path) -> list[str]:
+    """Write ``docs/images/fidelity_parts_<clip>_front.png`` for every clip of the
+    part-label results run with ``--keep`` (:func:`charanim.fidelity.report.parts_strip`)."""
+    import cv2
+
+    from charanim.fidelity.report import parts_strip
+    from charanim.fidelity.runner import load_clip
+    from charanim.fidelity.scene import make_scene
+
+    written = []
+    for r in results:
+        c = r.case
+        single = cases / (c.label.replace(" ", "_") + "_layers=none")
+        if c.limb_layers != "auto" or r.error or not single.is_dir():
+            continue
+        m = load_clip(c.clip)
+        scene = make_scene(m, c.frames(m), c.view, picture_pose=c.picture_pose)
+        sheet = parts_strip(cases / c.label.replace(" ", "_"), single, scene)
+        path = ROOT / "docs" / "images" / f"fidelity_parts_{c.clip.split('_')[0]}_front.png"
+        cv2.imwrite(str(path), cv2.cvtColor(sheet, cv2.COLOR_RGB2BGR))
+        written.append(str(path.relative_to(ROOT)))
+    return written
+
+
 def main(argv: list[str] | None = None) -> None:
     from charanim.fidelity.report import load_results, parts_table, write_docs, write_results
     from charanim.fidelity.report import summary_table as summary
@@ -57,6 +82,8 @@ def main(argv: list[str] | None = None) -> None:
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     name = "parts.json" if args.parts else "results.json"
+    if args.from_json:
+        out, name = Path(args.from_json).parent, Path(args.from_json).name
     if args.from_json:
         results = load_results(args.from_json)
     else:
@@ -84,6 +111,8 @@ def main(argv: list[str] | None = None) -> None:
         print(f"{len(results)} cases in {took:.0f} s ({took / max(len(results), 1):.1f} s a case)")
     if args.parts or any(r.parts for r in results):
         print(parts_table(results))
+        if args.docs and args.keep:
+            print("written: " + ", ".join(parts_strips(results, out / "cases")))
         print(json.dumps({"results": str(out / name)}))
         return
     print(summary(results))

@@ -22,7 +22,7 @@ from charanim.fidelity.runner import (
     read_frames,
     run_case,
 )
-from charanim.fidelity.scene import View, make_scene
+from charanim.fidelity.scene import Scene, View, make_scene
 
 #: The view every clip of the grid is seen with (the yaw aside).
 DEFAULT_VIEW = View()
@@ -131,6 +131,8 @@ def case_table(results: Sequence[CaseResult]) -> str:
             reason = r.error.splitlines()[-1].split("error: ")[-1].split("fits these joints: ")[-1]
             note = f" (**{step} refused**: {_md(reason[:110])})"
         motion = "" if c.in_place else " (root motion)"
+        motion += "" if c.picture_pose == "clip" else f" ({c.picture_pose})"
+        motion += "" if c.limb_layers == "auto" else f" (limb layers {c.limb_layers})"
         rows.append(
             f"| {Path(c.clip).stem}{motion}{note} | {v.yaw_deg:g} | {v.pitch_deg:g} | "
             f"{v.fov_deg:g} | "
@@ -455,6 +457,40 @@ def strip(case: Case, folder: Path, n_columns: int = 6) -> np.ndarray:
     return sheet
 
 
+def parts_strip(layered: Path, single: Path, scene: Scene, n_columns: int = 6) -> np.ndarray:
+    """A picture of one part-label case (:func:`parts_table`): the truth's labels (top row,
+    the label picture first), the layered front template's ASAP frames (middle) and the
+    one layer's (bottom), over white, ``n_columns`` frames.
+
+    Parameters
+    ----------
+    layered, single : Path
+        The case folders (``run_case(parts=True, workdir=...)``) of ``limb_layers="auto"``
+        and ``"none"``.
+    scene : Scene
+        Their ground truth.
+    """
+    from charanim.fidelity.metrics import label_picture
+
+    white = np.full(scene.picture.shape, 255, np.uint8)
+    pick = np.unique(np.linspace(0, len(scene.frames) - 1, n_columns).round().astype(int))
+    truth = [label_picture(scene.labels[k], scene.part_names, white) for k in pick]
+    rows = [truth]
+    for folder in (layered, single):
+        f = read_frames(folder / "parts_asap").astype(np.float64)
+        a = f[..., 3:] / 255.0
+        over = np.clip(np.rint(f[..., :3] * a + 255.0 * (1 - a)), 0, 255).astype(np.uint8)
+        rows.append([over[k] for k in pick])
+    h, w = scene.picture.shape[:2]
+    pad = 4
+    sheet = np.full((len(rows) * (h + pad) + pad, len(pick) * (w + pad) + pad, 3), 200, np.uint8)
+    for i, row in enumerate(rows):
+        for j, img in enumerate(row):
+            y, x = pad + i * (h + pad), pad + j * (w + pad)
+            sheet[y : y + h, x : x + w] = img
+    return sheet
+
+
 #: Cases drawn as strips in the docs (name, case).
 STRIP_CASES = (
     ("jacks_front", Case("jumping_jacks_cmu14", View(yaw_deg=0.0))),
@@ -510,6 +546,7 @@ __all__ = [
     "load_results",
     "miss_table",
     "overlay",
+    "parts_strip",
     "strip",
     "summary_table",
     "turn_deg",
