@@ -213,7 +213,8 @@ def test_bundled_character_prepares_and_loads_back(prepared, name) -> None:
 def test_photos_have_no_mask_so_grabcut_cuts_them(prepared) -> None:
     for name in ("photo_skier_coco785", "photo_street_man_usgov"):
         c, _ = prepared[name]
-        alpha = c.textures[0][..., 3]
+        # Every layer together (a front photo's arms may have layers of their own).
+        alpha = np.max([t[..., 3] for t in c.textures], axis=0)
         # Much less than the whole picture is the character.
         assert 0.01 < (alpha > 127).mean() < 0.5, name
 
@@ -249,7 +250,9 @@ def test_picture_as_an_array(ad1, motion) -> None:
     rgb = read_image(ad1.picture)[..., :3]
     mask = read_mask(ad1.mask) > 0.5
     c = prepare_character(rgb, ad1.joints, motion, mask=mask, template="front", progress=False)
-    assert c.template == "front" and c.n_layers == 1
+    # The drawing's arms overlap its trunk: each gets a layer over the body (issue 18).
+    assert c.template == "front" and c.n_layers == len(c.layer_names) >= 1
+    assert "body" in c.layer_names
 
 
 def test_progress_bar_follows_the_steps(capsys) -> None:
