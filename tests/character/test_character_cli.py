@@ -98,6 +98,8 @@ def test_options_reach_the_pipeline(tmp_path, fake_prepare, capsys) -> None:
             "side",
             "--fov",
             "30",
+            "--limb-layers",
+            "none",
             "--mask",
             str(tmp_path / "m.png"),
             "--debug",
@@ -114,6 +116,7 @@ def test_options_reach_the_pipeline(tmp_path, fake_prepare, capsys) -> None:
         "mask": tmp_path / "m.png",
         "template": "side",
         "fov_deg": 30.0,
+        "limb_layers": "none",
         "progress": False,
         "debug_dir": str(tmp_path / "dbg"),
     }
