@@ -157,3 +157,35 @@ def test_posed_arms_keep_the_bones_and_cross_the_trunk(name):
     with pytest.raises(InputError, match="arm pose must be one of"):
         pose_arms(X, "arms_up")
     assert set(ARM_POSES) == {"arms_in", "arms_crossed", "hands_on_hips"}
+
+
+def test_the_grid_shows_every_clip_from_the_front_with_posed_arms():
+    from charanim.fidelity.report import _is_main
+    from charanim.fidelity.runner import GRID_CLIPS, grid
+
+    posed = [c for c in grid() if c.picture_pose != "clip"]
+    assert {(c.clip, c.picture_pose) for c in posed} == {
+        (clip, p) for clip in GRID_CLIPS for p in ARM_POSES
+    }
+    assert all(c.view.yaw_deg == 0.0 and c.limb_layers == "auto" for c in posed)
+    assert len({c.label for c in grid()}) == len(grid())  # every case has its own name
+    # Posed pictures stay out of the main tables, and their arm joints are inactive.
+    from charanim.fidelity.runner import POSED_INACTIVE, CaseResult
+
+    r = CaseResult(posed[0], np.arange(2), {}, {}, None, 0.0)
+    assert not _is_main(r)
+    assert set(POSED_INACTIVE) == {"l_elbow", "l_wrist", "r_elbow", "r_wrist"}
+
+
+def test_posed_pictures_mark_their_arm_joints_inactive(scene, tmp_path):
+    from charanim.fidelity.runner import POSED_INACTIVE, write_inputs
+    from charanim.joints import read_joints
+
+    _, _, jfile = write_inputs(scene, tmp_path, scene.joints, POSED_INACTIVE)
+    j = read_joints(jfile)
+    assert j.inactive == frozenset(POSED_INACTIVE)
+    # Placed all the same: the shape keeps the picture's arms.
+    assert set(POSED_INACTIVE) <= set(j.joints)
+    (tmp_path / "plain").mkdir()
+    _, _, plain = write_inputs(scene, tmp_path / "plain", scene.joints)
+    assert read_joints(plain).inactive == frozenset()
