@@ -26,7 +26,7 @@ import logging
 import os
 import sys
 import time
-from collections.abc import Iterator, Mapping
+from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 from typing import Any, Final
@@ -152,6 +152,51 @@ def complete_joints(joints: Joints2D, reprojected: Mapping[str, tuple[float, flo
                 float(np.clip(y, -MARGIN * h, (1 + MARGIN) * h)),
             )
     return Joints2D(w, h, placed, joints.inactive)
+
+
+def _body_parts(shape: Any, size_hw: tuple[int, int]) -> list[np.ndarray | None]:
+    """The layered front template's part maps for :func:`~charanim.textures.cut_layers`:
+    the body layer's (its trunk and the limbs it keeps), None for the limb layers."""
+    names = list(shape.layer_names)
+    keep = [n for n in names if n != "body"]
+    body = nearest_parts(shape.joints, size_hw, without=keep)
+    return [body if n == "body" else None for n in names]
+
+
+def nearest_parts(joints: Any, shape: tuple[int, int], without: Sequence[str] = ()) -> np.ndarray:
+    """For every pixel, the body part whose bones are nearest: 0 the trunk and head, then
+    each limb of :data:`charanim.shapes.templates.FRONT_LIMBS` in its order (1..4).
+
+    Parameters
+    ----------
+    joints : (16, 2) float array
+        Picture pixels in :data:`charanim.skeleton.JOINTS` order.
+    shape : (H, W)
+    without : sequence of str
+        Limbs left out (their layers are others): no pixel is theirs.
+
+    Returns
+    -------
+    (H, W) int64 array
+    """
+    import cv2
+    from scipy import ndimage
+
+    from charanim.shapes.templates import FRONT_LIMBS
+    from charanim.skeleton import BONES, INDEX
+
+    j = np.asarray(joints, dtype=np.float64)
+    limb_bones = [set(b) for b in FRONT_LIMBS.values()]
+    groups = [[b for b in BONES if not any(b in lb for lb in limb_bones)]]
+    groups += [[] if k in without else list(b) for k, b in FRONT_LIMBS.items()]
+    dist = np.empty((len(groups), *shape), dtype=np.float64)
+    for g, bones in enumerate(groups):
+        lines = np.zeros(shape, np.uint8)
+        for a, b in bones:
+            p, q = (tuple(int(v) for v in np.rint(j[INDEX[n]])) for n in (a, b))
+            cv2.line(lines, p, q, 1, 1)
+        dist[g] = ndimage.distance_transform_edt(lines == 0) if lines.any() else np.inf
+    return np.argmin(dist, axis=0).astype(np.int64)
 
 
 def layer_coverage(shape: Any, size: tuple[int, int]) -> list[np.ndarray]:
@@ -297,7 +342,12 @@ def prepare_character(
             if shape.silhouette_source == "grabcut":
                 unsure = GRABCUT_UNCERTAINTY * figure_height(shape.joints)
             textures, background = cut_layers(
-                image, coverage, shape.silhouette, trim_hidden=layered, uncertainty_px=unsure
+                image,
+                coverage,
+                shape.silhouette,
+                trim_hidden=layered,
+                uncertainty_px=unsure,
+                parts=_body_parts(shape, (size[1], size[0])) if layered else None,
             )
             background = np.array(background, dtype=np.uint8)
             background[..., 3] = 255
@@ -446,6 +496,7 @@ __all__ = [
     "checkerboard",
     "complete_joints",
     "layer_coverage",
+    "nearest_parts",
     "over_checkerboard",
     "prepare_character",
     "write_debug",

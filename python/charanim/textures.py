@@ -170,6 +170,26 @@ def _nearer_visible(
     return out
 
 
+def _complete_by_part(
+    colours: NDArray[np.uint8],
+    source: NDArray[np.bool_],
+    hidden: NDArray[np.bool_],
+    parts: NDArray[np.integer],
+    method: str,
+) -> NDArray[np.uint8]:
+    """``colours`` with the ``hidden`` pixels of every part completed from the ``source``
+    pixels of that part alone (a part without any keeps its colours)."""
+    out = colours.copy()
+    for p in np.unique(parts[hidden]):
+        own = source & (parts == p)
+        if not own.any():
+            continue
+        filled = complete(colours, ~own, method=method, dilate_px=0)
+        where = hidden & (parts == p)
+        out[where] = filled[where]
+    return out
+
+
 def cut_layers(
     picture: Any,
     layer_coverage: Sequence[Any],
@@ -181,6 +201,7 @@ def cut_layers(
     layer_method: str = "telea",
     trim_hidden: bool = False,
     uncertainty_px: float = 0.0,
+    parts: Any = None,
 ) -> tuple[list[NDArray[np.uint8]], NDArray[np.uint8]]:
     """Per-layer RGBA textures and the completed background of a picture (paper §6).
 
@@ -221,6 +242,13 @@ def cut_layers(
         user gives. The background's hole is grown by at least this much, so that no part
         of the character a tight silhouette left out (a beanie against the snow) stays
         on the completed background.
+    parts : sequence of (H, W) int arrays or None, optional
+        Per layer (None: not for that layer), for every pixel the part of the layer it is
+        nearest to (e.g. the trunk and each leg of the body layer:
+        :func:`charanim.prepare.nearest_parts`). A layer's hidden pixels of part ``p`` are
+        then completed from its visible pixels of part ``p`` alone, so the thigh under a
+        hanging forearm is completed with the thigh's colours, not the trunk's. A part
+        with no visible pixels keeps the layer's completion from all of them.
 
     Returns
     -------
@@ -252,6 +280,16 @@ def cut_layers(
     if not (np.isfinite(uncertainty_px) and uncertainty_px >= 0):
         raise InputError(f"uncertainty_px must be a non-negative number, got {uncertainty_px!r}")
     cov = [c > 0.5 for c in cov_f]
+    part_maps: list[NDArray[np.integer] | None] = [None] * len(cov)
+    if parts is not None:
+        if len(parts) != len(cov):
+            raise InputError(f"parts must give one map (or None) per layer, got {len(parts)}")
+        for k, m in enumerate(parts):
+            if m is not None:
+                m = np.asarray(m)
+                if m.shape != shape or m.dtype.kind not in "iu":
+                    raise InputError(f"parts[{k}] must be an {shape} int array, got {m.shape}")
+                part_maps[k] = m
     rgb = np.ascontiguousarray(img[..., :3])
 
     # The depth peeling of step 2 needs the matte only at its end: its search for the
@@ -309,6 +347,9 @@ def cut_layers(
             # Fill everything in the box that is not the layer's own colour: the hidden
             # part and the margin, from the layer's visible pixels alone.
             colours = complete(colours, ~source, method=layer_method, dilate_px=0)
+        part_map = part_maps[k]
+        if part_map is not None and hidden.any():
+            colours = _complete_by_part(colours, source, hidden[box], part_map[box], layer_method)
         tex[box][..., :3] = colours
         tex[..., 3] = np.clip(np.rint(layer_alpha * 255.0), 0, 255).astype(np.uint8)
         textures.append(tex)
