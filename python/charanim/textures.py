@@ -156,6 +156,40 @@ def _owner(alpha: NDArray[np.float32], nearest: NDArray[np.int64]) -> NDArray[np
     return owner
 
 
+def _nearer_visible(
+    visible: NDArray[np.bool_], gap: NDArray[np.bool_], hidden: NDArray[np.bool_]
+) -> NDArray[np.bool_]:
+    """(H, W) bool: pixels nearer ``visible`` than ``gap`` (everywhere where ``gap`` is
+    empty), computed in the box around ``hidden`` grown by the distance to ``visible``."""
+    out = np.ones(visible.shape, dtype=bool)
+    if not gap.any():
+        return out
+    d_vis = ndi.distance_transform_edt(~visible)
+    d_gap = ndi.distance_transform_edt(~gap)
+    out[hidden] = d_vis[hidden] <= d_gap[hidden]
+    return out
+
+
+def _complete_by_part(
+    colours: NDArray[np.uint8],
+    source: NDArray[np.bool_],
+    hidden: NDArray[np.bool_],
+    parts: NDArray[np.integer],
+    method: str,
+) -> NDArray[np.uint8]:
+    """``colours`` with the ``hidden`` pixels of every part completed from the ``source``
+    pixels of that part alone (a part without any keeps its colours)."""
+    out = colours.copy()
+    for p in np.unique(parts[hidden]):
+        own = source & (parts == p)
+        if not own.any():
+            continue
+        filled = complete(colours, ~own, method=method, dilate_px=0)
+        where = hidden & (parts == p)
+        out[where] = filled[where]
+    return out
+
+
 def cut_layers(
     picture: Any,
     layer_coverage: Sequence[Any],
@@ -165,6 +199,9 @@ def cut_layers(
     matte: str = "auto",
     method: str = "auto",
     layer_method: str = "telea",
+    trim_hidden: bool = False,
+    uncertainty_px: float = 0.0,
+    parts: Any = None,
 ) -> tuple[list[NDArray[np.uint8]], NDArray[np.uint8]]:
     """Per-layer RGBA textures and the completed background of a picture (paper §6).
 
@@ -180,7 +217,8 @@ def cut_layers(
         it and the picture's alpha decide the matte.
     band_px : float, optional
         Half-width of the matting band (default :func:`default_band_px`); the background's
-        hole is the character grown by this much (at least 3 pixels).
+        hole is the character (every pixel of alpha above 0.5/255, and the silhouette)
+        grown by this much, at least 3 pixels and at least ``uncertainty_px``.
     matte : str
         How the character's matte is made (:func:`character_matte`): ``"auto"``,
         ``"poisson"`` or ``"mask"`` (the silhouette as it is, e.g. a curated drawing mask).
@@ -191,6 +229,26 @@ def cut_layers(
         are seen only when the layer moves and are mostly smooth body and clothing, and
         there the hole is the whole layer's surroundings, which Telea fills in a fraction of
         a second.
+    trim_hidden : bool
+        Keep of a layer's hidden part only the pixels nearer its visible part than the
+        picture's background (alpha 0) inside its coverage. A layer's coverage under a
+        front layer is only a guess (the layered front template's trunk under an arm that
+        is pressed against it or has a gap beside it); beyond a gap the picture shows the
+        background, not more of the layer, and opaque texture there would leave a hole
+        between the two when the front layer moves away.
+    uncertainty_px : float
+        How far the silhouette's outline may miss the character (pixels): a segmentation's
+        error (:data:`charanim.shapes.silhouette.GRABCUT_UNCERTAINTY`), 0 for a mask the
+        user gives. The background's hole is grown by at least this much, so that no part
+        of the character a tight silhouette left out (a beanie against the snow) stays
+        on the completed background.
+    parts : sequence of (H, W) int arrays or None, optional
+        Per layer (None: not for that layer), for every pixel the part of the layer it is
+        nearest to (e.g. the trunk and each leg of the body layer:
+        :func:`charanim.prepare.nearest_parts`). A layer's hidden pixels of part ``p`` are
+        then completed from its visible pixels of part ``p`` alone, so the thigh under a
+        hanging forearm is completed with the thigh's colours, not the trunk's. A part
+        with no visible pixels keeps the layer's completion from all of them.
 
     Returns
     -------
@@ -219,7 +277,19 @@ def cut_layers(
     ]
     sil = _check_mask("silhouette", silhouette, shape, nonempty=True)
     band = default_band_px(*shape) if band_px is None else _check_band(band_px)
+    if not (np.isfinite(uncertainty_px) and uncertainty_px >= 0):
+        raise InputError(f"uncertainty_px must be a non-negative number, got {uncertainty_px!r}")
     cov = [c > 0.5 for c in cov_f]
+    part_maps: list[NDArray[np.integer] | None] = [None] * len(cov)
+    if parts is not None:
+        if len(parts) != len(cov):
+            raise InputError(f"parts must give one map (or None) per layer, got {len(parts)}")
+        for k, m in enumerate(parts):
+            if m is not None:
+                m = np.asarray(m)
+                if m.shape != shape or m.dtype.kind not in "iu":
+                    raise InputError(f"parts[{k}] must be an {shape} int array, got {m.shape}")
+                part_maps[k] = m
     rgb = np.ascontiguousarray(img[..., :3])
 
     # The depth peeling of step 2 needs the matte only at its end: its search for the
@@ -234,7 +304,7 @@ def cut_layers(
 
     # 3. The background: the character grown by the band, completed.
     character = (alpha > 0.5 / 255.0) | (sil > 0.5)
-    grow = max(3.0, band)
+    grow = max(3.0, band, float(uncertainty_px))
     hole = cv2.dilate(character.astype(np.uint8), _disc(grow)) > 0
     if hole.all():
         raise InputError("the character covers the whole picture: no background to complete")
@@ -254,6 +324,8 @@ def cut_layers(
     for k, ck in enumerate(cov):
         visible = owner == k
         hidden = ck & (owner >= 0) & (owner < k)
+        if trim_hidden and hidden.any() and visible.any():
+            hidden &= _nearer_visible(visible, ck & (owner < 0), hidden)
         layer_alpha = np.where(visible, alpha, 0.0)
         layer_alpha = np.where(hidden, np.maximum(layer_alpha, cov_f[k]), layer_alpha)
         tex = np.zeros((*shape, 4), np.uint8)
@@ -275,6 +347,9 @@ def cut_layers(
             # Fill everything in the box that is not the layer's own colour: the hidden
             # part and the margin, from the layer's visible pixels alone.
             colours = complete(colours, ~source, method=layer_method, dilate_px=0)
+        part_map = part_maps[k]
+        if part_map is not None and hidden.any():
+            colours = _complete_by_part(colours, source, hidden[box], part_map[box], layer_method)
         tex[box][..., :3] = colours
         tex[..., 3] = np.clip(np.rint(layer_alpha * 255.0), 0, 255).astype(np.uint8)
         textures.append(tex)

@@ -20,7 +20,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from charanim._threads import ahead
-from charanim.animate.order import DepthOrder
+from charanim.animate.order import DepthOrder, layer_offset
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, guard_targets
 from charanim.character import Character
 from charanim.deform import Deformer, Untangler
@@ -194,7 +194,9 @@ class Animation(Playback):
             c.inflation,
             feet=bool(feet),
         )
-        self._order = DepthOrder(c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices))
+        self._order = DepthOrder(
+            c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices), layer_offset(c)
+        )
         self._rest_triangles = np.asarray(c.start_vertices, np.float64)[c.triangles]
         self._inflated = bool(np.any(np.asarray(c.inflation) != 0))
         start_lift = self._builder.lift(np.asarray(c.start_pose, np.float64)[None])

@@ -151,6 +151,7 @@ def cache_key(picture: Path, joints: Any, args: argparse.Namespace, mask: Any) -
         mask=mask,
         options={
             "template": getattr(args, "template", None),
+            "limb_layers": getattr(args, "limb_layers", None) or "auto",
             "fov": getattr(args, "fov", None),
             "up_axis": getattr(args, "up_axis", None),
             "mapping": Path(mapping) if mapping else None,

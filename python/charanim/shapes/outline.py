@@ -289,6 +289,19 @@ def _cross_pairs(a: F64, b: F64, c: F64, d: F64) -> NDArray[np.bool_]:
     return (o1 * o2 < 0) & (o3 * o4 < 0)
 
 
+def _segments_cross(a: F64, b: F64) -> bool:
+    """Whether any two of the segments ``a[i] - b[i]`` cross at interior points."""
+    d = b - a
+    cr = d[:, None, 0] * d[None, :, 1] - d[:, None, 1] * d[None, :, 0]
+    w = a[None] - a[:, None]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = (w[..., 0] * d[None, :, 1] - w[..., 1] * d[None, :, 0]) / cr
+        u = (w[..., 0] * d[:, None, 1] - w[..., 1] * d[:, None, 0]) / cr
+    eps = 1e-6
+    hit = (np.abs(cr) > 1e-12) & (t > eps) & (t < 1 - eps) & (u > eps) & (u < 1 - eps)
+    return bool(hit.any())
+
+
 def polygon_self_intersects(ring: F64) -> bool:
     """Whether two non-adjacent edges of a closed polygon cross (or it repeats a point)."""
     n = len(ring)

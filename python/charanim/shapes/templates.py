@@ -44,11 +44,11 @@ from charanim.mesh import Layer, LayeredMesh, triangulate_layers
 # ``X as X`` names included) still comes from here.
 from charanim.shapes.figure import (
     BONE_INDEX,
+    FRONT_LIMBS,
     LAYERS,
     PART_RADIUS,
     TEMPLATES,
     _layer_outline,
-    _segments_cross,
     bone_radius,
     layer_bones,
     part_radii,
@@ -63,6 +63,7 @@ from charanim.shapes.outline import (
     _bones_cross,
     _closest_on_segments,
     _inside,
+    _segments_cross,
     boundary_loop,
     clear_ring,
     densify_ring,
@@ -74,6 +75,7 @@ from charanim.skeleton import BONES, INDEX, JOINTS
 
 __all__ = [
     "BONE_INDEX",
+    "FRONT_LIMBS",
     "LAYERS",
     "PART_RADIUS",
     "TEMPLATES",
@@ -180,6 +182,7 @@ def build_template(
     bone_spacing: float | None = None,
     widths: dict[str, float] | None = None,
     toes: dict[str, F64] | None = None,
+    layers: tuple[str, ...] | None = None,
 ) -> Template:
     """Build the shape template ``name`` around a 2D skeleton (paper §6, Fig. 3).
 
@@ -208,6 +211,11 @@ def build_template(
         no toe, so without it a foot is a disc just beyond the ankle, which covers a foot
         seen from the front; from the side a foot points forward, and the outline takes a
         capsule from the ankle to the toe as well.
+    layers : tuple of str, optional
+        ``front`` only: the layers front to back, ``"body"`` and the limbs of
+        :data:`FRONT_LIMBS` that get a layer of their own (see :func:`layer_bones`;
+        :func:`charanim.shapes.limbs.front_layers` chooses them for a picture). Default
+        one layer, ``body``.
 
     Returns
     -------
@@ -221,7 +229,7 @@ def build_template(
     GeometryError
         Bones of one layer cross, or the parts cannot be triangulated.
     """
-    layers = layer_bones(name, foremost)
+    layers = layer_bones(name, foremost, layers)
     sk = np.asarray(skeleton, dtype=np.float64)
     if sk.shape != (len(JOINTS), 2) or not np.isfinite(sk).all():
         raise InputError(f"skeleton must be a finite ({len(JOINTS)}, 2) array, got {sk.shape}")
