@@ -21,9 +21,9 @@ system-deps: ## Mesa's software Vulkan (lavapipe) so the wgpu renderer runs with
 		echo "system-deps: cannot install $(SYSTEM_PACKAGES) (needs Debian's apt-get as root); the browser tests skip without Chromium, and fail with CI set"; \
 	fi
 
-install: ## build and install charanim (Rust extension included) with its test tools
+install: ## build and install charanim (Rust extension included) with its test tools and Ray
 	$(PIP) install --quiet --upgrade pip
-	$(PIP) install --quiet -e ".[test]"
+	$(PIP) install --quiet -e ".[test,ray]"
 
 lint: ## cargo fmt --check, clippy -D warnings, ruff check and ruff format --check
 	cargo fmt --all -- --check

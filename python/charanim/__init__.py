@@ -82,6 +82,7 @@ __all__ = [
     "SceneAnimation",
     "__version__",
     "animate_frames",
+    "batch",
     "detect",
     "errors",
     "fit_camera",
@@ -93,3 +94,12 @@ __all__ = [
     "triangulate_layers",
     "write_joints",
 ]
+
+
+def __getattr__(name: str) -> object:
+    # charanim.batch (a callable module: charanim.batch(jobs, out)) is imported on first use.
+    if name == "batch":
+        import charanim.batch
+
+        return charanim.batch
+    raise AttributeError(f"module 'charanim' has no attribute {name!r}")

@@ -198,6 +198,10 @@ def build_parser() -> argparse.ArgumentParser:
     from charanim.commands import scene as scene_command
 
     scene_command.add_parser(sub)
+
+    from charanim.commands import batch as batch_command
+
+    batch_command.add_parser(sub)
     return parser
 
 

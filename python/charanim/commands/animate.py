@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 
 from charanim import data
+from charanim.animate.framing import ROOT_MOTIONS
 from charanim.errors import InputError
 from charanim.video import DEFAULT_H264_PRESET, H264_PRESETS
 
@@ -150,6 +151,7 @@ def cache_key(picture: Path, joints: Any, args: argparse.Namespace, mask: Any) -
         mask=mask,
         options={
             "template": getattr(args, "template", None),
+            "limb_layers": getattr(args, "limb_layers", None) or "auto",
             "fov": getattr(args, "fov", None),
             "up_axis": getattr(args, "up_axis", None),
             "mapping": Path(mapping) if mapping else None,
@@ -245,6 +247,11 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
 
     inputs = _inputs(args)
     refuse_clashes(_outputs(args), inputs)
+    root_motion = getattr(args, "root_motion", None)
+    if args.in_place:
+        if root_motion not in (None, "in-place"):
+            raise InputError(f"--in-place contradicts --root-motion {root_motion}")
+        root_motion = "in-place"
     motion = _load_motion(args)
     character = character_from(args, motion)
     fps: Any = args.fps
@@ -258,14 +265,18 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         size=args.size,
         deformer=args.deformer,
         blend_in=args.blend_in,
-        in_place=args.in_place,
+        root_motion=root_motion,
         keep_heading=args.keep_heading,
         anchor=not args.no_anchor,
         transparent=args.transparent,
         backend=args.backend,
         untangle=not getattr(args, "no_untangle", False),
+        feet=getattr(args, "feet", False),
     )
     refuse_clashes(_outputs(args, anim), inputs)
+    if not args.quiet:
+        for note in anim.notes:
+            print(f"note: {note}", file=sys.stderr)
     start = time.perf_counter()
     if args.export_rig:
         rig = anim.rig(args.export_rig)
@@ -295,10 +306,6 @@ def cmd_demo(args: argparse.Namespace) -> int:
     args.joints = args.mask = None
     args.export_rig = getattr(args, "export_rig", None)
     args.sprite_sheet = None
-    args.in_place = not args.root_motion  # the walk would leave the picture otherwise
-    # ... and the zombie walk turns 200 degrees and back, which a drawing cannot show.
-    if args.keep_heading is None:
-        args.keep_heading = not args.root_motion
 
     def character_from(a: argparse.Namespace, motion: Any) -> Any:
         from charanim.adimport import prepare_ad_character
@@ -319,8 +326,23 @@ def _common(p: argparse.ArgumentParser) -> None:
         action=argparse.BooleanOptionalAction,
         default=None,
         help="take the clip's slow turns out, so the figure keeps facing as in the picture "
-        "(a front drawing has no side to turn to: a warning says when a clip turns one; the "
-        "demo keeps the heading unless --root-motion)",
+        "(default: on for a front drawing on a clip that turns it, which it has no side to "
+        "turn to, with a note; off otherwise)",
+    )
+    p.add_argument(
+        "--root-motion",
+        nargs="?",
+        const="keep",
+        choices=ROOT_MOTIONS,
+        help="the clip's travel: keep it, follow the figure with a virtual camera (its place "
+        "and size stay, the background pans and zooms) or pin it in place (default: keep "
+        "while the figure stays in view, else follow, with a note; a bare --root-motion "
+        "keeps it)",
+    )
+    p.add_argument(
+        "--in-place",
+        action="store_true",
+        help="pin the pelvis horizontally (--root-motion in-place)",
     )
     p.add_argument("--frames", metavar="START:STOP[:STEP]", help="clip frames (STOP exclusive)")
     p.add_argument("--size", metavar="WxH|SCALE", help="output size (default: the picture's)")
@@ -348,9 +370,14 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="keep the triangles the deformer turns over (default: mend them locally)",
     )
     p.add_argument(
+        "--feet",
+        action="store_true",
+        help="drawn feet stay flat and turn with the clip's heading (default: they ride the "
+        "shins, as in the paper)",
+    )
+    p.add_argument(
         "--blend-in", type=float, default=0.0, metavar="SECONDS", help="ease in from the picture"
     )
-    p.add_argument("--in-place", action="store_true", help="pin the pelvis horizontally")
     p.add_argument(
         "--no-anchor",
         action="store_true",
@@ -415,8 +442,5 @@ def add_parsers(sub: Any) -> None:
     )
     d.add_argument("-o", "--output", default="demo.mp4", metavar="OUT", help="default demo.mp4")
     d.add_argument("--motion", help=f"another bundled clip (default {data.DEFAULT_MOTION})")
-    d.add_argument(
-        "--root-motion", action="store_true", help="let the character travel (default: in place)"
-    )
     _common(d)
     d.set_defaults(run=cmd_demo)

@@ -22,7 +22,7 @@ from charanim.fidelity.runner import (
     read_frames,
     run_case,
 )
-from charanim.fidelity.scene import View, make_scene
+from charanim.fidelity.scene import Scene, View, make_scene
 
 #: The view every clip of the grid is seen with (the yaw aside).
 DEFAULT_VIEW = View()
@@ -64,6 +64,7 @@ def load_results(path: str | Path) -> list[CaseResult]:
                 joint_noise_px=float(d["joint_noise_px"]),
                 error=d["error"],
                 seconds=float(d["seconds"]),
+                parts={k: np.asarray(x, dtype=np.float64) for k, x in d.get("parts", {}).items()},
             )
         )
     return out
@@ -82,6 +83,8 @@ def _is_main(r: CaseResult) -> bool:
         )
         and r.case.noise == 0.0
         and r.case.in_place
+        and r.case.picture_pose == "clip"
+        and r.case.limb_layers == "auto"
     )
 
 
@@ -128,6 +131,8 @@ def case_table(results: Sequence[CaseResult]) -> str:
             reason = r.error.splitlines()[-1].split("error: ")[-1].split("fits these joints: ")[-1]
             note = f" (**{step} refused**: {_md(reason[:110])})"
         motion = "" if c.in_place else " (root motion)"
+        motion += "" if c.picture_pose == "clip" else f" ({c.picture_pose})"
+        motion += "" if c.limb_layers == "auto" else f" (limb layers {c.limb_layers})"
         rows.append(
             f"| {Path(c.clip).stem}{motion}{note} | {v.yaw_deg:g} | {v.pitch_deg:g} | "
             f"{v.fov_deg:g} | "
@@ -144,7 +149,8 @@ def _mean(results: Sequence[CaseResult], method: str) -> float:
 
 
 def group_table(results: Sequence[CaseResult], key: str) -> str:
-    """Mean IoU per method, grouped by ``"yaw"``, ``"clip"`` or ``"variation"``."""
+    """Mean IoU per method, grouped by ``"yaw"``, ``"clip"``, ``"variation"`` or
+    ``"pose"`` (the picture's arm pose and the yaw)."""
 
     def group(r: CaseResult) -> str:
         v = r.case.view
@@ -152,9 +158,11 @@ def group_table(results: Sequence[CaseResult], key: str) -> str:
             return f"{v.yaw_deg:g}°"
         if key == "clip":
             return Path(r.case.clip).stem
+        if key == "pose":
+            return f"{r.case.picture_pose} ({v.yaw_deg:g}°)"
         d = DEFAULT_VIEW
         if not r.case.in_place:
-            return "root motion (no --in-place)"
+            return "root motion (no --in-place: kept in view, else followed)"
         if r.case.noise:
             return f"joint noise {r.case.noise:.1%}"
         if v.pitch_deg != d.pitch_deg:
@@ -223,8 +231,10 @@ def summary_table(results: Sequence[CaseResult]) -> str:
     focus clips), and every case."""
     main = [r for r in results if _is_main(r)]
     root = [r for r in results if not r.case.in_place]
-    focus_clips = {r.case.clip for r in results if not _is_main(r) and r.case.in_place}
-    focus = [r for r in results if r.case.clip in focus_clips and r.case.in_place]
+    posed = [r for r in results if r.case.picture_pose != "clip" and r.case.limb_layers == "auto"]
+    plain = [r for r in results if r.case.picture_pose == "clip" and r.case.limb_layers == "auto"]
+    focus_clips = {r.case.clip for r in plain if not _is_main(r) and r.case.in_place}
+    focus = [r for r in plain if r.case.clip in focus_clips and r.case.in_place]
     failed = [r for r in results if r.error]
     parts = [
         f"{len(results)} cases, {len(failed)} refused by a command. Mean IoU over the frames "
@@ -255,11 +265,21 @@ def summary_table(results: Sequence[CaseResult]) -> str:
     if root:
         parts += [
             "",
-            "**Root motion kept** (no `--in-place`, the truth travels too; every clip and yaw):",
+            "**Root motion by default** (no `--in-place`: the travel kept while the figure "
+            "stays in view, else a camera that follows it, and the truth likewise; every clip "
+            "and yaw):",
             "",
             group_table(root, "yaw"),
             "",
             group_table(root, "clip"),
+        ]
+    if posed:
+        parts += [
+            "",
+            "**Arms posed** (every clip's start frame with its arms hanging against the trunk, "
+            "crossed or on the hips; default view):",
+            "",
+            group_table(posed, "pose"),
         ]
     if focus:
         parts += [
@@ -271,6 +291,31 @@ def summary_table(results: Sequence[CaseResult]) -> str:
         ]
     parts += ["", "**Every case:**", "", case_table(results)]
     return "\n".join(parts)
+
+
+def parts_table(results: Sequence[CaseResult]) -> str:
+    """The part-label measure per case (:func:`~charanim.fidelity.metrics.part_accuracy`):
+    mean part accuracy and IoU of ASAP and ARAP, frame 0 left out, and the means of every
+    ``limb_layers`` setting over the cases that have it."""
+    lines = [
+        "| case | limb layers | parts ASAP | parts ARAP | IoU ASAP | IoU ARAP |",
+        "|------|-------------|-----------:|-----------:|---------:|---------:|",
+    ]
+    by_mode: dict[str, list[CaseResult]] = {}
+    for r in results:
+        name = r.case.label.replace(f" layers={r.case.limb_layers}", "")
+        if r.error:
+            lines.append(f"| {_md(name)} | {r.case.limb_layers} | {_md(r.error[:60])} | | | |")
+            continue
+        by_mode.setdefault(r.case.limb_layers, []).append(r)
+        cells = [_fmt(r.mean_parts(m)) for m in ("asap", "arap")]
+        cells += [_fmt(r.mean_iou(m)) for m in ("asap", "arap")]
+        lines.append(f"| {_md(name)} | {r.case.limb_layers} | " + " | ".join(cells) + " |")
+    for mode, rs in by_mode.items():
+        cells = [_fmt(float(np.nanmean([r.mean_parts(m) for r in rs]))) for m in ("asap", "arap")]
+        cells += [_fmt(float(np.nanmean([r.mean_iou(m) for r in rs]))) for m in ("asap", "arap")]
+        lines.append(f"| **mean** ({len(rs)} cases) | {mode} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
 
 
 def iou_plot_svg(
@@ -414,6 +459,40 @@ def strip(case: Case, folder: Path, n_columns: int = 6) -> np.ndarray:
     return sheet
 
 
+def parts_strip(layered: Path, single: Path, scene: Scene, n_columns: int = 6) -> np.ndarray:
+    """A picture of one part-label case (:func:`parts_table`): the truth's labels (top row,
+    the label picture first), the layered front template's ASAP frames (middle) and the
+    one layer's (bottom), over white, ``n_columns`` frames.
+
+    Parameters
+    ----------
+    layered, single : Path
+        The case folders (``run_case(parts=True, workdir=...)``) of ``limb_layers="auto"``
+        and ``"none"``.
+    scene : Scene
+        Their ground truth.
+    """
+    from charanim.fidelity.metrics import label_picture
+
+    white = np.full(scene.picture.shape, 255, np.uint8)
+    pick = np.unique(np.linspace(0, len(scene.frames) - 1, n_columns).round().astype(int))
+    truth = [label_picture(scene.labels[k], scene.part_names, white) for k in pick]
+    rows = [truth]
+    for folder in (layered, single):
+        f = read_frames(folder / "parts_asap").astype(np.float64)
+        a = f[..., 3:] / 255.0
+        over = np.clip(np.rint(f[..., :3] * a + 255.0 * (1 - a)), 0, 255).astype(np.uint8)
+        rows.append([over[k] for k in pick])
+    h, w = scene.picture.shape[:2]
+    pad = 4
+    sheet = np.full((len(rows) * (h + pad) + pad, len(pick) * (w + pad) + pad, 3), 200, np.uint8)
+    for i, row in enumerate(rows):
+        for j, img in enumerate(row):
+            y, x = pad + i * (h + pad), pad + j * (w + pad)
+            sheet[y : y + h, x : x + w] = img
+    return sheet
+
+
 #: Cases drawn as strips in the docs (name, case).
 STRIP_CASES = (
     ("jacks_front", Case("jumping_jacks_cmu14", View(yaw_deg=0.0))),
@@ -469,6 +548,7 @@ __all__ = [
     "load_results",
     "miss_table",
     "overlay",
+    "parts_strip",
     "strip",
     "summary_table",
     "turn_deg",
