@@ -19,7 +19,6 @@ MAX_LINES = 550
 #: Modules allowed over MAX_LINES, and why. Each entry must still be over the limit: split a
 #: module, and its entry goes.
 LONG_MODULES = {
-    "charanim.character": "edited on other branches when the rest was split; split after merging",
     "charanim.shapes.fit": "edited on other branches when the rest was split; split after merging",
 }
 

@@ -559,7 +559,7 @@ def test_validated_texture_dtype() -> None:
 
 
 def test_mesh_arrays_over_the_limit_are_refused_unread(saved: Path, monkeypatch) -> None:
-    import charanim.character as mod
+    import charanim.character_folder as mod  # where mesh.npz is read
 
     monkeypatch.setattr(mod, "MAX_MESH_BYTES", 1000)
     with pytest.raises(InputError, match=r"mesh\.npz: the arrays take \d+ bytes, over 1000"):
