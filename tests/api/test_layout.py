@@ -18,9 +18,7 @@ MAX_LINES = 550
 
 #: Modules allowed over MAX_LINES, and why. Each entry must still be over the limit: split a
 #: module, and its entry goes.
-LONG_MODULES = {
-    "charanim.shapes.fit": "edited on other branches when the rest was split; split after merging",
-}
+LONG_MODULES: dict[str, str] = {}
 
 
 def _modules() -> dict[str, Path]:
@@ -125,7 +123,7 @@ def _lines(path: Path) -> int:
 
 def test_no_module_is_over_the_limit():
     sizes = {name: _lines(path) for name, path in _modules().items()}
-    assert sizes["charanim.video"] < MAX_LINES < sizes["charanim.shapes.fit"]  # the count is real
+    assert 400 < sizes["charanim.shapes.fit"] <= MAX_LINES  # the count is real
     long = {name: n for name, n in sizes.items() if n > MAX_LINES and name not in LONG_MODULES}
     assert long == {}, f"modules over {MAX_LINES} lines: split them by idea"
 

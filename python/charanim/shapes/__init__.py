@@ -5,7 +5,11 @@
 * :mod:`~charanim.shapes.select`: the template for a view, from the fitted camera;
 * :mod:`~charanim.shapes.silhouette`: the character's silhouette (mask, alpha or GrabCut);
 * :mod:`~charanim.shapes.snap`: snapping an outline to the silhouette (active contours);
-* :mod:`~charanim.shapes.fit`: T -> D -> T' -> T_o and :class:`FittedShape`;
+* :mod:`~charanim.shapes.fit`: T -> D -> T' -> T_o and :class:`FittedShape`, from
+  :mod:`~charanim.shapes.measure` (part widths and toes on the silhouette),
+  :mod:`~charanim.shapes.arap` (the ARAP steps on the handles), :mod:`~charanim.shapes.folds`
+  (folded triangles), :mod:`~charanim.shapes.align` (T': the outline snapped) and
+  :mod:`~charanim.shapes.weights` (bone weights and inflation);
 * :mod:`~charanim.shapes.draw`: debug pictures.
 """
 
