@@ -221,8 +221,10 @@ def prepare_picture(spec: PictureSpec) -> Any:
 
         return load_character(spec.picture)
     motion = _load_motion(_motion_args(spec))
-    args = argparse.Namespace(character=spec.picture, joints=spec.joints, mask=spec.mask)
-    args.quiet = True
+    # The batch keeps its prepared characters under OUT/.batch: not in the user's cache too.
+    args = argparse.Namespace(
+        character=spec.picture, joints=spec.joints, mask=spec.mask, no_cache=True, quiet=True
+    )
     return _character(args, motion)
 
 

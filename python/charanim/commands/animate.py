@@ -111,7 +111,8 @@ def _character(args: argparse.Namespace, motion: Any) -> Any:
     if resolved.detection is not None and not args.quiet:
         print(f"charanim: {resolved.origin}", file=sys.stderr)
     key = None
-    if not getattr(args, "no_cache", False):
+    # Cached by the clip's file: a caller that hands over only a loaded clip is not cached.
+    if not getattr(args, "no_cache", False) and getattr(args, "motion", None) is not None:
         key = cache_key(picture, resolved.joints, args, mask)
         cached = load_cached(key, warn=_warn)
         if cached is not None:
