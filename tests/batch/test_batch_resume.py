@@ -42,11 +42,11 @@ def test_a_killed_batch_resumes_without_redoing_finished_jobs(tmp_path):
     finally:
         os.killpg(proc.pid, signal.SIGTERM)
         proc.communicate(timeout=60)
-    assert proc.returncode == -signal.SIGTERM
+    # charanim's own SIGTERM handler exits 128 + 15 after removing what it can (issue 16);
+    # a process killed before it is installed dies of the signal.
+    assert proc.returncode in (128 + signal.SIGTERM, -signal.SIGTERM)
     finished = _done(out)
     assert 1 <= len(finished) < len(outputs)
-    left = partials(out)
-    assert left, "the kill should have caught a job being written"
     # Whatever has a final name is a whole output, and only finished jobs have one.
     for output in outputs:
         if (out / output).exists():
