@@ -387,6 +387,7 @@ def animate(
     transparent: bool = False,
     backend: str = "auto",
     untangle: bool = True,
+    projection: str | None = None,
     up_axis: str | None = None,
     mapping: str | os.PathLike[str] | Mapping[str, Any] | None = None,
 ) -> Animation:
@@ -405,6 +406,7 @@ def animate(
         Output size; default the picture's.
     deformer : {"asap", "arap"}
     blend_in, in_place, keep_heading, align, anchor, transparent, backend, untangle
+    projection
         As :func:`charanim.animate.animate` (``charanim animate``'s flags of those names).
     up_axis, mapping
         For a clip read from a file (:func:`charanim.motion.load_motion`).
@@ -445,6 +447,7 @@ def animate(
         transparent=transparent,
         backend=backend,
         untangle=untangle,
+        projection=projection,
     )
 
 

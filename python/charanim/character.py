@@ -317,7 +317,7 @@ class Character:
         **options
             ``frames``, ``fps``, ``size``, ``deformer`` (``"asap"``), ``blend_in``,
             ``in_place``, ``keep_heading``, ``align``, ``anchor``, ``transparent``,
-            ``backend``, ``untangle``, ``up_axis``, ``mapping``: see
+            ``backend``, ``untangle``, ``projection``, ``up_axis``, ``mapping``: see
             :func:`charanim.api.animate`.
 
         Returns

@@ -38,6 +38,7 @@ from charanim.animate.framing import (
 )
 from charanim.animate.order import DepthOrder
 from charanim.animate.targets import TargetBuilder, bone_frames
+from charanim.animate.twist import PROJECTIONS, check_projection, twisted_poses
 from charanim.character import Character
 from charanim.errors import InputError
 from charanim.motion import Motion
@@ -46,13 +47,18 @@ from charanim.skeleton import INDEX, JOINTS
 
 _log = logging.getLogger(__name__)
 
+#: The projection of a front character when none is given (``projection=None``).
+DEFAULT_PROJECTION = "plain"
+
 #: A clip that turns a front-template character by more than this (degrees) has its
 #: heading kept by default (``keep_heading=None``), with a note.
 TURN_WARNING_DEG = 45.0
 
 __all__ = [
+    "DEFAULT_PROJECTION",
     "DEFORMERS",
     "MAX_DEFAULT_FPS",
+    "PROJECTIONS",
     "ROOT_MOTIONS",
     "TURN_WARNING_DEG",
     "Animation",
@@ -177,6 +183,7 @@ def animate(
     backend: str = "auto",
     untangle: bool = True,
     feet: bool = False,
+    projection: str | None = None,
 ) -> Animation:
     """Animate ``character`` with ``motion`` (paper §7).
 
@@ -239,6 +246,14 @@ def animate(
         Drawn feet ride foot frames at the ankles, flat and turning with the clip's
         heading, instead of the shins (:class:`~charanim.animate.targets.TargetBuilder`).
         Default off: on the fidelity grid it measured even with the shins (docs/fidelity.md).
+    projection : {"plain", "twisted"} or None
+        ``"plain"``: every joint projected with the fitted camera (the paper).
+        ``"twisted"``: AnimatedDrawings' twisted perspective for a front character -- a
+        limb group that moves more in depth than sideways (arms reaching forward, a
+        stride's legs) is turned about its roots to be seen side-on while the trunk keeps
+        facing the viewer (:func:`~charanim.animate.twist.twisted_poses`), with a note naming the
+        groups. ``None`` (default): :data:`DEFAULT_PROJECTION` for a front character,
+        ``"plain"`` for half and side ones.
 
     Returns
     -------
@@ -248,9 +263,17 @@ def animate(
     Raises
     ------
     InputError
-        Bad frames, fps, size, deformer, blend-in or backend; a clip without finite
-        positions for every canonical joint.
+        Bad frames, fps, size, deformer, blend-in, backend or projection (``"twisted"``
+        on a character without the front template); a clip without finite positions for
+        every canonical joint.
     """
+    if projection is not None:
+        check_projection(projection)
+        if projection == "twisted" and character.template != "front":
+            raise InputError(
+                f"projection 'twisted' needs a front-template character, this one is "
+                f"{character.template!r} (its limbs are drawn side-on already)"
+            )
     if deformer not in DEFORMERS:
         raise InputError(f"deformer must be one of {', '.join(DEFORMERS)}, got {deformer!r}")
     if root_motion is not None and root_motion not in ROOT_MOTIONS:
@@ -303,6 +326,16 @@ def animate(
             )
     if keep_heading:
         X = _keep_heading(X, rate, facing=float(heading(character.start_pose[None])[0]))
+    if projection is None:
+        projection = DEFAULT_PROJECTION if character.template == "front" else "plain"
+    if projection == "twisted":
+        X, turned = twisted_poses(X, rate)
+        if turned:
+            notes.append(
+                f"the {' and '.join(turned)} of clip {motion.name} move more in depth than "
+                "sideways: drawn turned side-on, the trunk facing the viewer (twisted "
+                "perspective; --projection plain to project them as they are)"
+            )
     if mode == "in-place":
         X = pin_root(X)
     source = sel.start + sel.step * np.arange(len(X), dtype=np.float64)
@@ -354,4 +387,5 @@ def animate(
         feet=feet,
     )
     anim.root_motion = mode
+    anim.projection = projection
     return anim

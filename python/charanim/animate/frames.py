@@ -206,6 +206,9 @@ class Animation(Playback):
         #: What became of the clip's travel: "keep", "follow" or "in-place" (set by
         #: :func:`~charanim.animate.animate`; "keep" for poses given as they are).
         self.root_motion = "keep"
+        #: How the joints were projected: "plain" or "twisted" (set by
+        #: :func:`~charanim.animate.animate`; "plain" for poses given as they are).
+        self.projection = "plain"
         self.background_view: F64 | None = None
         if background_view is not None:
             view = np.asarray(background_view, dtype=np.float64)

@@ -17,7 +17,9 @@ from typing import Any
 import numpy as np
 
 from charanim import data
+from charanim.animate import DEFAULT_PROJECTION
 from charanim.animate.framing import ROOT_MOTIONS
+from charanim.animate.twist import PROJECTIONS
 from charanim.errors import InputError
 from charanim.video import DEFAULT_H264_PRESET, H264_PRESETS
 
@@ -272,6 +274,7 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         backend=args.backend,
         untangle=not getattr(args, "no_untangle", False),
         feet=getattr(args, "feet", False),
+        projection=getattr(args, "projection", None),
     )
     refuse_clashes(_outputs(args, anim), inputs)
     if not args.quiet:
@@ -338,6 +341,14 @@ def _common(p: argparse.ArgumentParser) -> None:
         "and size stay, the background pans and zooms) or pin it in place (default: keep "
         "while the figure stays in view, else follow, with a note; a bare --root-motion "
         "keeps it)",
+    )
+    p.add_argument(
+        "--projection",
+        choices=PROJECTIONS,
+        help="plain: every joint through the fitted camera (the paper); twisted: a front "
+        "drawing's arms or legs that move in depth are turned to be seen side-on, the trunk "
+        "facing the viewer (AnimatedDrawings' twisted perspective; default for a front "
+        f"drawing: {DEFAULT_PROJECTION}, half and side drawings: plain)",
     )
     p.add_argument(
         "--in-place",
