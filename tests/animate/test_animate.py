@@ -190,7 +190,7 @@ def test_a_front_character_on_a_turning_clip_keeps_its_heading_by_default(figure
     import dataclasses
 
     zombie = clip("zombie_walk_fair")
-    kw = dict(frames="::10", fps="clip", in_place=True)
+    kw = dict(frames="::10", fps="clip", in_place=True, projection="plain")
     assert figure.template == "front"
     default = animate(figure, zombie, **kw)
     note = " ".join(default.notes)

@@ -116,7 +116,8 @@ def test_projection_in_animate(figure):
     np.testing.assert_array_equal(plain.poses[:, rest], twisted.poses[:, rest])
     assert not np.allclose(plain.poses[:, arms], twisted.poses[:, arms])
     default = animate(figure, zombie, **kw)
-    assert default.projection == DEFAULT_PROJECTION
+    assert default.projection == DEFAULT_PROJECTION == "twisted"
+    np.testing.assert_array_equal(default.poses, twisted.poses)
     side = dataclasses.replace(figure, template="side")
     assert animate(side, zombie, **kw).projection == "plain"
     with pytest.raises(InputError, match=r"projection 'twisted' needs a front-template"):

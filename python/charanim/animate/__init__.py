@@ -48,7 +48,7 @@ from charanim.skeleton import INDEX, JOINTS
 _log = logging.getLogger(__name__)
 
 #: The projection of a front character when none is given (``projection=None``).
-DEFAULT_PROJECTION = "plain"
+DEFAULT_PROJECTION = "twisted"
 
 #: A clip that turns a front-template character by more than this (degrees) has its
 #: heading kept by default (``keep_heading=None``), with a note.

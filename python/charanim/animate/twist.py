@@ -26,9 +26,11 @@ the ground) onto its own outward side (``+L`` for a left limb, ``-L`` for a righ
 a limb reaching forward or back is drawn out to the side at full length instead of as a
 stub over the trunk or the face, and a limb held out sideways -- the picture's own pose,
 often -- does not move at all. The angle tapers to zero where the limb points inward
-beyond :data:`SWING_MAX` (so it never jumps) and where the limb hangs vertically (its
-horizontal share below :data:`SWING_FULL`), and is smoothed over :data:`SWING_SMOOTH`
-seconds. Bone lengths and the joints' heights are kept (a rotation about the vertical).
+beyond :data:`SWING_MAX` (so it never jumps) and where the limb is nearer vertical than
+horizontal (its horizontal share from :data:`SWING_FULL` down to :data:`SWING_START`: a
+walk's swinging arms stay as they are, reaching arms turn), and is smoothed over
+:data:`SWING_SMOOTH` seconds. Bone lengths and the joints' heights are kept (a rotation
+about the vertical).
 """
 
 from __future__ import annotations
@@ -75,9 +77,12 @@ TWIST_GROUPS: tuple[str, ...] = ("arms",)
 #: Largest turn of a limb (degrees): a limb pointing further inward than this from outward
 #: turns less, down to none when it points straight inward (so the turn stays continuous).
 SWING_MAX = 150.0
-#: Horizontal share of a limb's length (its joints' offsets from the root) from which it
-#: turns fully; a limb hanging straight down does not turn.
-SWING_FULL = 0.5
+#: Horizontal share of a limb (its joints' offsets from the root: the sine of a straight
+#: limb's angle from the vertical) below which it does not turn, and from which it turns
+#: fully: a limb that hangs or swings below the shoulder (a walk's arms) stays as it is,
+#: a limb raised towards the horizontal (reaching) turns.
+SWING_START = 0.5
+SWING_FULL = 0.85
 #: Seconds over which the turn is smoothed.
 SWING_SMOOTH = 0.2
 
@@ -147,7 +152,7 @@ def swing_angles(poses: ArrayLike, limb: Limb, lateral: F64, forward: F64) -> F6
     mag = np.abs(phi)
     g = np.where(mag <= cap, mag, cap * (np.pi - mag) / (np.pi - cap))
     horizontal = np.hypot(a, b) / np.maximum(np.linalg.norm(d, axis=-1).sum(axis=1), 1e-12)
-    u = np.clip(horizontal / SWING_FULL, 0.0, 1.0)
+    u = np.clip((horizontal - SWING_START) / (SWING_FULL - SWING_START), 0.0, 1.0)
     return -np.sign(phi) * g * u * u * (3.0 - 2.0 * u)
 
 
@@ -183,25 +188,27 @@ def twisted_poses(
         lat, fwd = group_extent(X, group, fps)
         if not fwd > lat:
             continue
-        turned.append(group)
+        moved = False
         for limb in LIMB_GROUPS[group]:
             psi = moving_average(
                 swing_angles(X, limb, lateral, forward), max(1, round(SWING_SMOOTH * fps))
             )
-            root = X[:, INDEX[limb.root]][:, None]
+            k = np.flatnonzero(np.abs(psi) > 1e-9)  # frames that turn (the others stay exact)
+            if k.size == 0:
+                continue
+            moved = True
+            L, F = lateral[k][:, None], forward[k][:, None]  # (n, 1, 3)
+            root = X[k, INDEX[limb.root]][:, None]
             idx = [INDEX[j] for j in limb.joints]
-            d = X[:, idx] - root
-            # In the (outward, forward) plane, z = s l + i f turns by psi.
+            d = X[k][:, idx] - root
+            # In the (outward, forward) plane, z = out + i fwd turns by psi.
             s = float(limb.side)
-            out = np.einsum("fjk,fk->fj", d, lateral) * s
-            f = np.einsum("fjk,fk->fj", d, forward)
-            c, n = np.cos(psi)[:, None], np.sin(psi)[:, None]
-            l2, f2 = c * out - n * f, n * out + c * f
-            rest = d - (out * s)[..., None] * lateral[:, None] - f[..., None] * forward[:, None]
-            X[:, idx] = (
-                root
-                + rest
-                + (s * l2)[..., None] * lateral[:, None]
-                + f2[..., None] * forward[:, None]
-            )
+            out = s * (d * L).sum(axis=-1)
+            f = (d * F).sum(axis=-1)
+            c, n = np.cos(psi[k])[:, None], np.sin(psi[k])[:, None]
+            out2, f2 = c * out - n * f, n * out + c * f
+            vertical = d - (s * out)[..., None] * L - f[..., None] * F
+            X[np.ix_(k, idx)] = root + vertical + (s * out2)[..., None] * L + f2[..., None] * F
+        if moved:
+            turned.append(group)
     return X, tuple(turned)
