@@ -4,11 +4,11 @@ and clips, each checked against ``charanim animate``'s own options.
 A job is one picture (a picture file, a character folder, an AnimatedDrawings folder or a
 bundled character's name), one clip and one output name under the batch's folder, plus
 any of ``animate``'s options (``fps``, ``size``, ``frames``, ``deformer``, ``preset``,
-``blend_in``, ``in_place``, ``keep_heading``, ``no_anchor``, ``transparent``, ``backend``,
-``no_untangle``, ``sprite_sheet``, ``up_axis``, ``mapping``, ``joints``, ``mask``), with
-the values the command line takes (``size: 160x120``, ``in_place: true``). The options
-are parsed by the ``animate`` subcommand's own parser, so a job means exactly what
-``charanim animate PICTURE --motion CLIP -o OUTPUT --OPTION VALUE`` means.
+``blend_in``, ``in_place``, ``keep_heading``, ``projection``, ``no_anchor``, ``transparent``,
+``backend``, ``no_untangle``, ``sprite_sheet``, ``up_axis``, ``mapping``, ``joints``,
+``mask``), with the values the command line takes (``size: 160x120``, ``in_place:
+true``). The options are parsed by the ``animate`` subcommand's own parser, so a job means
+exactly what ``charanim animate PICTURE --motion CLIP -o OUTPUT --OPTION VALUE`` means.
 
 ::
 
