@@ -375,10 +375,8 @@ def run_case(
                         *("animate", char, "--motion", clip, "-o", f"{out_dir}/"),
                         *("--frames", spec, "--transparent", "--deformer", d),
                         *("--backend", backend, "-q"),
-                        # The truth turns with the clip: so must the animation; and it
-                        # projects every joint with the camera (no twisted limbs).
-                        "--no-keep-heading",
-                        *("--projection", "plain"),
+                        # The truth turns with the clip, every joint projected: so must this.
+                        *("--no-keep-heading", "--projection", "plain"),
                         *(("--in-place",) if case.in_place else ()),
                         *(
                             ("--root-motion", "keep")
