@@ -278,7 +278,7 @@ def test_the_repro_command_works_without_flags(tmp_path, capsys):
     assert "note: the clip's travel" in io.err and "the view follows the figure" in io.err
     assert "note: clip zombie_walk_fair turns the figure by" in io.err
     # Its arms reach towards the camera: drawn swung out to the sides (twisted perspective).
-    assert "note: the arms of clip zombie_walk_fair move more in depth" in io.err
+    assert "note: the arms of clip zombie_walk_fair reach towards or away" in io.err
     code = main([*base, "-o", str(out), "--root-motion", "keep"])
     io = capsys.readouterr()
     assert code != 0 and re.search(r"at clip frame 34\d the motion brings the character", io.err)

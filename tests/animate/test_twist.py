@@ -1,4 +1,4 @@
-"""Twisted perspective (issue 17, "Facing"): limbs that move in depth, turned side-on."""
+"""Twisted perspective (issue 17, "Facing"): arms that reach in depth, swung out sideways."""
 
 from __future__ import annotations
 

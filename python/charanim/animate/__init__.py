@@ -248,12 +248,13 @@ def animate(
         Default off: on the fidelity grid it measured even with the shins (docs/fidelity.md).
     projection : {"plain", "twisted"} or None
         ``"plain"``: every joint projected with the fitted camera (the paper).
-        ``"twisted"``: AnimatedDrawings' twisted perspective for a front character -- a
-        limb group that moves more in depth than sideways (arms reaching forward, a
-        stride's legs) is turned about its roots to be seen side-on while the trunk keeps
-        facing the viewer (:func:`~charanim.animate.twist.twisted_poses`), with a note naming the
-        groups. ``None`` (default): :data:`DEFAULT_PROJECTION` for a front character,
-        ``"plain"`` for half and side ones.
+        ``"twisted"``: AnimatedDrawings' twisted perspective for a front character -- arms
+        that reach towards or away from the camera (the zombie walk's) are swung about the
+        vertical through the shoulders out to their own sides, at full length instead of
+        foreshortened over the trunk or the face, while the trunk and legs keep facing the
+        viewer (:func:`~charanim.animate.twist.twisted_poses`), with a note. ``None``
+        (default): :data:`DEFAULT_PROJECTION` for a front character, ``"plain"`` for half
+        and side ones.
 
     Returns
     -------
@@ -332,9 +333,9 @@ def animate(
         X, turned = twisted_poses(X, rate)
         if turned:
             notes.append(
-                f"the {' and '.join(turned)} of clip {motion.name} move more in depth than "
-                "sideways: drawn turned side-on, the trunk facing the viewer (twisted "
-                "perspective; --projection plain to project them as they are)"
+                f"the {' and '.join(turned)} of clip {motion.name} reach towards or away "
+                "from the camera: drawn swung out to the sides, the trunk facing the viewer "
+                "(twisted perspective; --projection plain to project them as they are)"
             )
     if mode == "in-place":
         X = pin_root(X)

@@ -346,9 +346,9 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--projection",
         choices=PROJECTIONS,
         help="plain: every joint through the fitted camera (the paper); twisted: a front "
-        "drawing's arms or legs that move in depth are turned to be seen side-on, the trunk "
-        "facing the viewer (AnimatedDrawings' twisted perspective; default for a front "
-        f"drawing: {DEFAULT_PROJECTION}, half and side drawings: plain)",
+        "drawing's arms that reach towards or away from the camera are swung out to the "
+        "sides, the trunk facing the viewer (AnimatedDrawings' twisted perspective; default "
+        f"for a front drawing: {DEFAULT_PROJECTION}, half and side drawings: plain)",
     )
     p.add_argument(
         "--in-place",
