@@ -154,3 +154,38 @@ def test_projection_flag(figure, tmp_path, capsys):
     err = capsys.readouterr().err
     assert exc.value.code == 2
     assert re.search(r"--projection: invalid choice: 'sideways'", err), err
+
+
+def _forearm_to_head(joints, start):
+    """(F,) nearest distance of either projected forearm to the head joint, over the
+    picture's head-to-neck distance (the head disc's radius of benches/bench_twist.py)."""
+    head = joints[:, INDEX["head"]][:, None]
+    a = joints[:, [INDEX["l_elbow"], INDEX["r_elbow"]]]
+    b = joints[:, [INDEX["l_wrist"], INDEX["r_wrist"]]]
+    ab = b - a
+    t = np.clip(((head - a) * ab).sum(-1) / (ab * ab).sum(-1), 0.0, 1.0)
+    d = np.linalg.norm(a + t[..., None] * ab - head, axis=-1).min(axis=1)
+    return d / np.linalg.norm(start[INDEX["head"]] - start[INDEX["neck"]])
+
+
+def test_the_zombie_walk_keeps_its_arms_off_ad_char1s_face():
+    """The issue's pair (``charanim animate ad_char1 --motion zombie_walk_fair``): plainly,
+    a forearm of the deformed mesh crosses the head disc in most frames (measured 61.5 % of
+    all 779); by default (twisted) in none, and the arms keep at least 90 % of their
+    length in the picture in nine frames out of ten (plainly: 54 %)."""
+    zombie = clip("zombie_walk_fair")
+    character = charanim.prepare("ad_char1", motion=zombie)
+    assert character.template == "front"
+    start = np.asarray(character.start_vertices)[character.joint_vertex]
+    arm = [INDEX[j] for j in ("l_shoulder", "l_elbow", "l_wrist")]
+    length = np.linalg.norm(np.diff(start[arm], axis=0), axis=-1).sum()
+    share, reach = {}, {}
+    for projection in ("plain", None):
+        joints = animate(character, zombie, projection=projection).meshes().joints
+        share[projection] = (_forearm_to_head(joints, start) < 1.0).mean()
+        reach[projection] = np.percentile(
+            np.linalg.norm(np.diff(joints[:, arm], axis=1), axis=-1).sum(axis=1) / length, 10
+        )
+    assert share["plain"] > 0.4, share
+    assert share[None] == 0.0, share
+    assert reach[None] > 0.9 > 0.7 > reach["plain"], reach
