@@ -17,8 +17,9 @@ measured in the body's own frame -- lateral ``L`` (the character's right to left
 along ``L`` over the whole selection (mean squared offset ``E[(d.F)^2] > E[(d.L)^2]``: the
 plane AnimatedDrawings' PCA would pick is the side one) is turned; the others, the trunk
 (pelvis, spine, neck, head) and the limbs' roots are left as they are, so the trunk keeps
-facing the viewer. By default only the arms may turn (:data:`TWIST_GROUPS`): legs turned
-side-on cross each other under the pelvis (benches/bench_twist.py, docs/fidelity.md).
+facing the viewer. By default only the arms may turn (:data:`TWIST_GROUPS`): a stride's
+legs swung out as below splay sideways like a side-step, and turned side-on one way they
+cross each other under the pelvis (benches/bench_twist.py, docs/fidelity.md).
 
 *Swing.* A turned limb is rotated, every frame, about the vertical through its root by the
 angle that brings its horizontal direction (the sum of its joints' offsets, projected on
