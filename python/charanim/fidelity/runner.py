@@ -225,8 +225,8 @@ def run_case(
                         *("animate", char, "--motion", clip, "-o", f"{out_dir}/"),
                         *("--frames", spec, "--transparent", "--deformer", d),
                         *("--backend", backend, "-q"),
-                        # The truth turns with the clip: so must the animation.
-                        "--no-keep-heading",
+                        # The truth turns with the clip, every joint projected: so must this.
+                        *("--no-keep-heading", "--projection", "plain"),
                         *(("--in-place",) if case.in_place else ()),
                         *(
                             ("--root-motion", "keep")
