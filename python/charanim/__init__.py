@@ -103,3 +103,8 @@ def __getattr__(name: str) -> object:
 
         return charanim.batch
     raise AttributeError(f"module 'charanim' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    # What ``dir(charanim)`` and completion show: the lazy ``batch`` too.
+    return sorted(set(globals()) | {"batch"})
