@@ -285,3 +285,27 @@ def test_the_repro_command_works_without_flags(tmp_path, capsys):
     code = main([*base, "-o", str(out), "--in-place", "--root-motion", "follow"])
     io = capsys.readouterr()
     assert code != 0 and "--in-place contradicts --root-motion follow" in io.err
+
+
+def test_the_extended_background_continues_the_pictures_colours():
+    """One colour extends in that colour (it used to fade to white far from the picture: a
+    follow camera that zoomed in on a drawing's grey paper showed a white page); the picture
+    is kept pixel for pixel, and right beyond a border the extension mirrors it."""
+    from charanim.animate.framing import extended_background
+
+    for channels in (3, 4):
+        grey = np.full((602, 508, channels), 140, np.uint8)
+        wide = extended_background(grey, (1806, 1806, 1806, 1806))
+        assert wide.shape == (602 + 2 * 1806, 508 + 2 * 1806, channels)
+        assert wide.min() == wide.max() == 140
+    rng = np.random.default_rng(0)
+    left_half = np.full((120, 40, 3), (200, 40, 40), np.uint8)
+    picture = np.concatenate([left_half, np.full((120, 40, 3), (30, 30, 220), np.uint8)], 1)
+    picture[:, :40] += rng.integers(0, 20, (120, 40, 3), dtype=np.uint8)
+    out = extended_background(picture, (50, 10, 60, 0))
+    np.testing.assert_array_equal(out[10:130, 50:130], picture)
+    # Just beyond the left border the red half goes on, beyond the right the blue one.
+    assert out[40:100, 35:48, 0].mean() > 150 and out[40:100, 35:48, 2].mean() < 90
+    assert out[40:100, 132:145, 2].mean() > 150 and out[40:100, 132:145, 0].mean() < 90
+    # Far out, no colour the picture does not have.
+    assert out[..., 0].max() <= picture[..., 0].max() and out[..., 2].max() <= 220

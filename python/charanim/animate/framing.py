@@ -295,14 +295,14 @@ def background_views(
     return M
 
 
-def extended_background(background: ArrayLike, pad: tuple[int, int, int, int]) -> F64:
+def extended_background(background: ArrayLike, pad: tuple[int, int, int, int]) -> NDArray[np.uint8]:
     """The picture's completed background extended beyond its borders.
 
-    The border of ``pad = (left, top, right, bottom)`` pixels is filled by
-    :func:`charanim.completion.complete` (the completion that fills the figure's hole),
-    run on the picture shrunk to :data:`EXTEND_AT_PX` pixels a side and enlarged back (an
-    extension far from the picture has no detail to continue anyway); the picture itself
-    is kept pixel for pixel.
+    The border of ``pad = (left, top, right, bottom)`` pixels continues the picture as its
+    mirror image across each border (the colours and texture at the border go on), blended
+    with distance into a blur of that mirror (no recognisable detail far from the picture),
+    made on the picture shrunk to :data:`EXTEND_AT_PX` pixels a side and enlarged back; the
+    picture itself is kept pixel for pixel. A picture of one colour extends in that colour.
 
     Parameters
     ----------
@@ -315,8 +315,6 @@ def extended_background(background: ArrayLike, pad: tuple[int, int, int, int]) -
     """
     import cv2
 
-    from charanim.completion import complete
-
     bg = np.asarray(background)
     left, top, right, bottom = (max(0, int(v)) for v in pad)
     h, w = bg.shape[:2]
@@ -325,14 +323,28 @@ def extended_background(background: ArrayLike, pad: tuple[int, int, int, int]) -
     full_w, full_h = w + left + right, h + top + bottom
     k = max(1.0, max(w, h) / EXTEND_AT_PX)
     sw, sh = max(2, round(w / k)), max(2, round(h / k))
-    sl, st = round(left / k), round(top / k)
-    cw, ch = max(sw + sl + 1, round(full_w / k)), max(sh + st + 1, round(full_h / k))
+    sl, st = int(np.ceil(left / k)), int(np.ceil(top / k))
+    sr, sb = int(np.ceil(right / k)), int(np.ceil(bottom / k))
     small = cv2.resize(np.ascontiguousarray(bg), (sw, sh), interpolation=cv2.INTER_AREA)
-    canvas = np.zeros((ch, cw, bg.shape[2]), dtype=np.uint8)
-    canvas[st : st + sh, sl : sl + sw] = small
-    hole = np.ones((ch, cw), dtype=bool)
-    hole[st : st + sh, sl : sl + sw] = False
-    filled = complete(canvas, hole, method="telea", dilate_px=0) if hole.any() else canvas
-    out = cv2.resize(filled, (full_w, full_h), interpolation=cv2.INTER_LINEAR)
+    mirror = np.pad(small, ((st, sb), (sl, sr), (0, 0)), mode="symmetric").astype(np.float32)
+    size = max(sw, sh)
+    blurred = cv2.GaussianBlur(mirror, (0, 0), sigmaX=0.1 * size, borderType=cv2.BORDER_REFLECT)
+    if blurred.ndim == 2:  # OpenCV drops a single channel's axis
+        blurred = blurred[..., None]
+    # Distance (small pixels) from the picture's rectangle: 0 inside, up to half its size.
+    x = np.arange(mirror.shape[1], dtype=np.float32)
+    y = np.arange(mirror.shape[0], dtype=np.float32)
+    dx = np.maximum(np.maximum(sl - x, x - (sl + sw - 1)), 0)
+    dy = np.maximum(np.maximum(st - y, y - (st + sh - 1)), 0)
+    t = np.clip(np.hypot(dx[None, :], dy[:, None]) / (0.5 * size), 0.0, 1.0)[..., None]
+    small_out = np.clip(np.rint(mirror * (1 - t) + blurred * t), 0, 255).astype(np.uint8)
+    # The small canvas covers at least the full one; enlarge it so its pixel (sl, st) lands
+    # on the picture's (left, top).
+    M = np.array([[k, 0.0, left - k * sl + 0.5 * (k - 1)], [0.0, k, top - k * st + 0.5 * (k - 1)]])
+    out = cv2.warpAffine(
+        small_out, M, (full_w, full_h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+    )
+    if out.ndim == 2:
+        out = out[..., None]
     out[top : top + h, left : left + w] = bg
     return out
