@@ -19,8 +19,8 @@ Three modes (:data:`ROOT_MOTIONS`):
     (:func:`follow_offsets`, a 1 s running mean, so each stride's sway stays): the figure
     keeps its place and size in the output, and the background moves instead -- panned and
     zoomed (:func:`background_views`) as the picture's plane would be seen from the moving
-    camera, over the picture extended beyond its borders by the project's completion
-    (:func:`extended_background`).
+    camera, over the picture extended beyond its borders (its mirror image, blurred with distance:
+    :func:`extended_background`).
 ``in-place``
     The pelvis pinned horizontally (:func:`~charanim.animate.clip.pin_root`).
 
