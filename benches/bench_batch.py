@@ -106,7 +106,9 @@ def _sequential(records: list[dict[str, Any]], out: Path) -> list[str]:
     failed = []
     for r in records:
         cmd = [sys.executable, "-m", "charanim", "animate", r["picture"], "--motion"]
-        cmd += [r["motion"], "--frames", r["frames"], "--size", r["size"], "-q"]
+        # --no-cache: each call prepares its picture, as a loop over pictures and clips
+        # (every pair a new key) does; the batch prepares each picture once.
+        cmd += [r["motion"], "--frames", r["frames"], "--size", r["size"], "-q", "--no-cache"]
         cmd += ["--in-place"] if r.get("in_place") else []
         done = subprocess.run([*cmd, "-o", str(out / r["output"])], capture_output=True)
         if done.returncode != 0:
