@@ -70,6 +70,29 @@ def test_mp4_fractional_fps_and_background_padding(tmp_path):
     assert near(decode(out)[0][:, -1], (255, 255, 255), 15)  # chroma shared with column 32
 
 
+@pytest.mark.parametrize(("w", "h"), [(33, 20), (64, 49)])
+@pytest.mark.parametrize("background", [(0, 0, 0), (255, 255, 255), (0, 200, 0)])
+def test_mp4_odd_size_rgba_same_as_rgb(tmp_path, w, h, background):
+    # Opaque RGBA of an odd size is padded as RGBA (the fast colour conversion); the same
+    # frames given as RGB take the RGB padding: both must decode to the same pixels.
+    frames = clip(w, h, 4)
+    assert all(f.shape[2] == 4 and f[..., 3].min() == 255 for f in frames)
+    rgba, rgb = tmp_path / "rgba.mp4", tmp_path / "rgb.mp4"
+    write_video(rgba, frames, fps=10, background=background)
+    write_video(
+        rgb, [np.ascontiguousarray(f[..., :3]) for f in frames], fps=10, background=background
+    )
+    got, want = decode(rgba), decode(rgb)
+    assert len(got) == len(want) == 4
+    for g, x in zip(got, want, strict=True):
+        assert g.shape == (h + h % 2, w + w % 2, 3)
+        assert np.array_equal(g, x)
+    if h % 2:
+        # The padding row has the background's luma (its chroma is shared with the row above).
+        luma = np.array([0.2126, 0.7152, 0.0722])
+        assert abs(got[0][-1].astype(float).mean(axis=0) @ luma - luma @ background) < 6
+
+
 def test_mp4_flattens_alpha_onto_background(tmp_path):
     frames = clip(64, 48, 3, transparent=True)  # the square over nothing
     report = write_video(tmp_path / "flat.mp4", frames, fps=10, background=(0, 200, 0))
