@@ -320,14 +320,7 @@ class BlazePose:
             uv = refine_from_heatmap(uv, heat)
         # The crop is square and so is the ROI: no letterbox to remove before projecting.
         xy = roi.to_picture(uv)
-        mask = cv2.warpAffine(
-            _sigmoid(seg),
-            roi_affine(roi, LANDMARK_SIZE),
-            (w, h),
-            flags=cv2.INTER_LINEAR,
-            borderMode=cv2.BORDER_CONSTANT,
-            borderValue=0,
-        )
+        mask = _mask_to_picture(_sigmoid(seg), roi, w, h)
         return PoseLandmarks(
             points=xy[:33],
             z=raw[:33, 2].astype(np.float64) / LANDMARK_SIZE * roi.width,
@@ -335,9 +328,43 @@ class BlazePose:
             presence=_sigmoid(raw[:33, 4]),
             auxiliary=xy[33:35],
             pose_presence=flag,
-            mask=np.clip(mask, 0.0, 1.0).astype(F32),
+            mask=mask,
             roi=roi,
         )
+
+
+def _mask_to_picture(seg: np.ndarray, roi: RotatedRect, width: int, height: int) -> np.ndarray:
+    """The landmark model's (256, 256) mask warped back onto the picture (zero outside the
+    ROI), as ``WarpAffineCalculator`` does; only the ROI's bounding box is resampled.
+
+    Parameters
+    ----------
+    seg : (256, 256) float32 array
+        The mask in the crop, [0, 1].
+
+    Returns
+    -------
+    (height, width) float32 array
+        [0, 1]: bilinear weights of values in [0, 1] with a zero border stay in [0, 1].
+    """
+    x0, y0, x1, y1 = roi.bounds()
+    # One pixel more on each side: bilinear sampling reaches half a pixel past the corners.
+    c0, r0 = max(0, math.floor(x0) - 1), max(0, math.floor(y0) - 1)
+    c1, r1 = min(width, math.ceil(x1) + 2), min(height, math.ceil(y1) + 2)
+    out = np.zeros((height, width), dtype=F32)
+    if c1 <= c0 or r1 <= r0:
+        return out
+    m = roi_affine(roi, LANDMARK_SIZE)
+    m[:, 2] -= (c0, r0)  # crop pixels -> pixels of the box
+    out[r0:r1, c0:c1] = cv2.warpAffine(
+        seg,
+        m,
+        (c1 - c0, r1 - r0),
+        flags=cv2.INTER_LINEAR,
+        borderMode=cv2.BORDER_CONSTANT,
+        borderValue=0,
+    )
+    return out
 
 
 __all__ = [

@@ -110,9 +110,10 @@ def _clip_box(b: tuple[float, ...], w: int, h: int) -> tuple[float, float, float
 
 
 def _box_of(mask: np.ndarray, joints: dict[str, tuple[float, float]], w: int, h: int) -> tuple:
-    ys, xs = np.nonzero(mask > 0.5)
-    if len(xs):
-        return (float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1))
+    inside = mask > 0.5
+    rows, cols = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
+    if len(cols):
+        return (float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1))
     pts = np.array(list(joints.values()), dtype=np.float64).reshape(-1, 2)
     return _clip_box((*pts.min(0), *pts.max(0)), w, h)
 

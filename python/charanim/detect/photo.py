@@ -114,7 +114,8 @@ def find_people(model: BlazePose, rgb: np.ndarray) -> list[PersonBox]:
     found: list[PersonBox] = []
     for x0, y0, side in windows(w, h):
         view = rgb if (x0, y0, side) == (0, 0, max(w, h)) else rgb[y0 : y0 + side, x0 : x0 + side]
-        found += [_shift(p, x0, y0) for p in model.detect_people(np.ascontiguousarray(view))]
+        # A window is a view: the detector's crop resamples it as it is, with no copy.
+        found += [_shift(p, x0, y0) for p in model.detect_people(view)]
     if not found:
         return []
     boxes, kps, scores = weighted_nms(
