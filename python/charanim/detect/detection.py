@@ -207,7 +207,9 @@ def detect(
     box = _parse_box(box)
     rgb, name, rgba = _rgb_of(image)
     h, w = rgb.shape[:2]
-    drawing = _drawing_module()
+    # The drawing path (and scikit-image under it) is imported only when it is needed:
+    # a photo the pose detector reads never loads it.
+    drawing = _drawing_module() if source == "drawing" else None
     if source == "drawing" and drawing is None:
         raise InputError("the drawing path (charanim.detect.drawing) is not in this build")
     if source == "drawing" and (person is not None or box is not None):
@@ -231,6 +233,8 @@ def detect(
             )
         else:
             reason = "the pose detector finds no person"
+        if source == "auto" and box is None and person is None:
+            drawing = _drawing_module()
         if source == "photo" or drawing is None or box is not None or person is not None:
             raise InputError(
                 f"no person found in {name} ({reason}); place the joints by hand with "
