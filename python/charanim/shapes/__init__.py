@@ -11,18 +11,58 @@
 
 from __future__ import annotations
 
-from charanim.shapes.draw import draw_mesh, draw_silhouette
-from charanim.shapes.fit import (
-    FittedShape,
-    fit_shape,
-    fit_template,
-    flipped_triangles,
-    held_bone_vertices,
-    snap_shape,
-    start_shape,
-)
-from charanim.shapes.select import TemplateChoice, select_template, view_angle
-from charanim.shapes.templates import LAYERS, PART_RADIUS, TEMPLATES, Template, build_template
+import importlib
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from charanim.shapes.draw import draw_mesh, draw_silhouette
+    from charanim.shapes.fit import (
+        FittedShape,
+        fit_shape,
+        fit_template,
+        flipped_triangles,
+        held_bone_vertices,
+        snap_shape,
+        start_shape,
+    )
+    from charanim.shapes.select import TemplateChoice, select_template, view_angle
+    from charanim.shapes.templates import LAYERS, PART_RADIUS, TEMPLATES, Template, build_template
+
+# The names are imported when first used (PEP 562): the fit pulls in scipy.ndimage, which
+# animating a prepared character, which needs only the templates, never uses.
+_MODULE_OF: dict[str, str] = {
+    **dict.fromkeys(("draw_mesh", "draw_silhouette"), "draw"),
+    **dict.fromkeys(
+        (
+            "FittedShape",
+            "fit_shape",
+            "fit_template",
+            "flipped_triangles",
+            "held_bone_vertices",
+            "snap_shape",
+            "start_shape",
+        ),
+        "fit",
+    ),
+    **dict.fromkeys(("TemplateChoice", "select_template", "view_angle"), "select"),
+    **dict.fromkeys(
+        ("LAYERS", "PART_RADIUS", "TEMPLATES", "Template", "build_template"), "templates"
+    ),
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _MODULE_OF.get(name)
+    if module is None:
+        raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
+    value = getattr(importlib.import_module(f"{__name__}.{module}"), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted({*globals(), *__all__})
+
 
 __all__ = [
     "LAYERS",
