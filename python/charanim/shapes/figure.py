@@ -7,7 +7,6 @@ from __future__ import annotations
 
 from typing import Final
 
-import cv2
 import numpy as np
 from numpy.typing import NDArray
 
@@ -267,6 +266,8 @@ def regularise(skeleton: F64, min_distance: float, iterations: int = 30) -> F64:
 
 def _capsule_mask(img: NDArray[np.uint8], a: F64, b: F64, r: float) -> None:
     """Draw a filled capsule (in raster pixels, 1/16 subpixel) into ``img``."""
+    import cv2  # here, not at the top: animating a prepared character never loads OpenCV
+
     pa = np.round(a * 16).astype(np.int64)
     pb = np.round(b * 16).astype(np.int64)
     thick = max(1, round(2 * r))
@@ -284,6 +285,8 @@ def _layer_outline(
 ) -> F64:
     """The traced, resampled outline ``(N, 2)`` of the union of a layer's parts; ``toes``
     (see :func:`build_template`) adds a foot from each ankle it names."""
+    import cv2  # here, not at the top: animating a prepared character never loads OpenCV
+
     h = figure_height(skeleton)
     scale = _RASTER / h
     pad = 0.3 * h
