@@ -69,7 +69,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
-import scipy.sparse
 from numpy.typing import ArrayLike, NDArray
 
 from charanim.animate.clip import heading as _heading
@@ -376,13 +375,16 @@ class TargetBuilder:
                         (entries[keep], share[keep], V[keep] - o, flat[keep] - o, BONE_CHILD[k])
                     )
         entry_vertex = np.concatenate([b.vertices for b in lifts] or [np.zeros(0, np.int64)])
-        self._entry_sum = scipy.sparse.csr_array(
-            (
-                np.concatenate([b.weights for b in lifts] or [np.zeros(0)]),
-                (entry_vertex, np.arange(len(entry_vertex))),
-            ),
-            shape=(self.n_vertices, len(entry_vertex)),
-        )
+        entry_weight = np.concatenate([b.weights for b in lifts] or [np.zeros(0)])
+        # The weighted sum per vertex as a CSR product computes it (each vertex's entries in
+        # entry order, added one after the other from zero), without scipy.sparse, whose
+        # import was ~0.3 s of CPU of animating a prepared character: the entries sorted by
+        # vertex (stably), their weights, and where each vertex's run starts.
+        self._sum_order = np.argsort(entry_vertex, kind="stable")
+        self._sum_weight = entry_weight[self._sum_order][:, None]
+        vertex_sorted = entry_vertex[self._sum_order]
+        self._sum_vertices = np.unique(vertex_sorted)
+        self._sum_starts = np.searchsorted(vertex_sorted, self._sum_vertices)
 
     def lift(self, poses: ArrayLike, *, flat: bool = False) -> F64:
         """3D positions of every vertex carried to each pose, ``V_t = Σ_b w_b (L_t V_o + X_i,t)``.
@@ -414,8 +416,17 @@ class TargetBuilder:
                 foot = np.einsum("fij,ej->efi", turn, rel_flat if flat else rel) + X[:, ankle]
                 w = share[:, None, None]
                 carried[entries] = (1.0 - w) * carried[entries] + w * foot
-        out = self._entry_sum @ carried.reshape(len(bone), -1)  # (V, F * 3)
+        out = self._vertex_sum(carried.reshape(len(bone), -1))  # (V, F * 3)
         return np.ascontiguousarray(out.reshape(self.n_vertices, len(X), 3).transpose(1, 0, 2))
+
+    def _vertex_sum(self, entries: F64) -> F64:
+        """``(E, K)`` per-entry values -> ``(V, K)``: each vertex's weighted sum of its entries
+        (zero for a vertex without any)."""
+        out = np.zeros((self.n_vertices, entries.shape[1]))
+        if len(self._sum_vertices):
+            weighted = entries[self._sum_order] * self._sum_weight
+            out[self._sum_vertices] = np.add.reduceat(weighted, self._sum_starts, axis=0)
+        return out
 
     def _lengths(self, X: F64) -> F64:
         """``(F, B)`` frame scales: the start pose's bone lengths times the pose's overall
