@@ -243,11 +243,21 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, object]]:
     print(
         f"\n1-megapixel picture (skier upscaled to 1229x816), {args.threads} LiteRT thread(s), "
         f"wall (CPU) ms: detect {ms:.0f} ({cpu:.0f}); of which one detector pass {one:.0f} "
-        f"({cpu_one:.0f}), run {n} times, and the landmark pass {lm:.0f} ({cpu_lm:.0f})"
+        f"({cpu_one:.0f}), run {n} times, and the landmark pass {lm:.0f} ({cpu_lm:.0f}); the "
+        f"rest (reading, crops, decoding, the mask mapped back) {cpu - n * cpu_one - cpu_lm:.0f} "
+        "CPU ms"
     )
     rows.append(
         {"picture": "1MP skier", "ms": ms, "cpu_ms": cpu, "detector_ms": one, "landmark_ms": lm}
     )
+    # A square picture needs no windows: one detector pass and the landmark pass.
+    square = cv2.resize(astro, (1024, 1024), interpolation=cv2.INTER_CUBIC)
+    ms = _time(lambda: charanim.detect(square), args.runs)
+    print(
+        f"1-megapixel square picture (astronaut upscaled to 1024x1024), wall (CPU) ms: detect "
+        f"{ms:.0f} ({CPU_MS[-1]:.0f}), {len(photo.windows(1024, 1024))} detector pass"
+    )
+    rows.append({"picture": "1MP astronaut", "ms": ms, "cpu_ms": CPU_MS[-1]})
 
     if args.grabcut:
         from charanim.motion import load_motion
