@@ -140,6 +140,35 @@ def _time(fn, runs: int) -> float:  # type: ignore[no-untyped-def]
     return statistics.median(ts) * 1e3
 
 
+def _beside_models(rgb: np.ndarray, runs: int) -> float:
+    """Median CPU milliseconds of ``charanim.detect(rgb)`` less the time inside the two
+    models' ``invoke`` (each call timed): what the code around the models costs."""
+    inside = [0.0]
+    saved = {}
+    for name in (model_files.DETECTOR, model_files.LANDMARKER):
+        it = model_files.interpreter(name, 1)  # the ones detect() uses
+        saved[name] = it.invoke
+
+        def timed(invoke=it.invoke) -> None:  # type: ignore[no-untyped-def]
+            c0 = time.process_time()
+            invoke()
+            inside[0] += time.process_time() - c0
+
+        it.invoke = timed
+    try:
+        charanim.detect(rgb)
+        out = []
+        for _ in range(max(runs, 5)):
+            inside[0] = 0.0
+            c0 = time.process_time()
+            charanim.detect(rgb)
+            out.append(time.process_time() - c0 - inside[0])
+    finally:
+        for name, invoke in saved.items():
+            model_files.interpreter(name, 1).invoke = invoke
+    return statistics.median(out) * 1e3
+
+
 def iou(a: np.ndarray, b: np.ndarray) -> float:
     return float((a & b).sum() / max(1, (a | b).sum()))
 
@@ -240,12 +269,12 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, object]]:
     lm = _time(lambda: model.landmarks(big, roi), args.runs)
     cpu, cpu_one, cpu_lm = CPU_MS[-3:]
     n = len(photo.windows(1229, 816))
+    beside = _beside_models(big, args.runs)
     print(
         f"\n1-megapixel picture (skier upscaled to 1229x816), {args.threads} LiteRT thread(s), "
         f"wall (CPU) ms: detect {ms:.0f} ({cpu:.0f}); of which one detector pass {one:.0f} "
-        f"({cpu_one:.0f}), run {n} times, and the landmark pass {lm:.0f} ({cpu_lm:.0f}); the "
-        f"rest (reading, crops, decoding, the mask mapped back) {cpu - n * cpu_one - cpu_lm:.0f} "
-        "CPU ms"
+        f"({cpu_one:.0f}), run {n} times, and the landmark pass {lm:.0f} ({cpu_lm:.0f}); "
+        f"beside the models (crops, decoding, the mask mapped back) {beside:.1f} CPU ms"
     )
     rows.append(
         {"picture": "1MP skier", "ms": ms, "cpu_ms": cpu, "detector_ms": one, "landmark_ms": lm}
