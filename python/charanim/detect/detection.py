@@ -110,9 +110,10 @@ def _clip_box(b: tuple[float, ...], w: int, h: int) -> tuple[float, float, float
 
 
 def _box_of(mask: np.ndarray, joints: dict[str, tuple[float, float]], w: int, h: int) -> tuple:
-    ys, xs = np.nonzero(mask > 0.5)
-    if len(xs):
-        return (float(xs.min()), float(ys.min()), float(xs.max() + 1), float(ys.max() + 1))
+    inside = mask > 0.5
+    rows, cols = np.flatnonzero(inside.any(axis=1)), np.flatnonzero(inside.any(axis=0))
+    if len(cols):
+        return (float(cols[0]), float(rows[0]), float(cols[-1] + 1), float(rows[-1] + 1))
     pts = np.array(list(joints.values()), dtype=np.float64).reshape(-1, 2)
     return _clip_box((*pts.min(0), *pts.max(0)), w, h)
 
@@ -206,7 +207,9 @@ def detect(
     box = _parse_box(box)
     rgb, name, rgba = _rgb_of(image)
     h, w = rgb.shape[:2]
-    drawing = _drawing_module()
+    # The drawing path (and scikit-image under it) is imported only when it is needed:
+    # a photo the pose detector reads never loads it.
+    drawing = _drawing_module() if source == "drawing" else None
     if source == "drawing" and drawing is None:
         raise InputError("the drawing path (charanim.detect.drawing) is not in this build")
     if source == "drawing" and (person is not None or box is not None):
@@ -230,6 +233,8 @@ def detect(
             )
         else:
             reason = "the pose detector finds no person"
+        if source == "auto" and box is None and person is None:
+            drawing = _drawing_module()
         if source == "photo" or drawing is None or box is not None or person is not None:
             raise InputError(
                 f"no person found in {name} ({reason}); place the joints by hand with "
