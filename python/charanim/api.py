@@ -381,12 +381,14 @@ def animate(
     deformer: str = "asap",
     blend_in: float = 0.0,
     in_place: bool = False,
+    root_motion: str | None = None,
     keep_heading: bool | None = None,
     align: bool | None = None,
     anchor: bool = True,
     transparent: bool = False,
     backend: str = "auto",
     untangle: bool = True,
+    feet: bool = False,
     projection: str | None = None,
     up_axis: str | None = None,
     mapping: str | os.PathLike[str] | Mapping[str, Any] | None = None,
@@ -405,8 +407,8 @@ def animate(
     size : (width, height), scale or "WxH", optional
         Output size; default the picture's.
     deformer : {"asap", "arap"}
-    blend_in, in_place, keep_heading, align, anchor, transparent, backend, untangle
-    projection
+    blend_in, in_place, root_motion, keep_heading, align, anchor, transparent, backend
+    untangle, feet, projection
         As :func:`charanim.animate.animate` (``charanim animate``'s flags of those names).
     up_axis, mapping
         For a clip read from a file (:func:`charanim.motion.load_motion`).
@@ -441,12 +443,14 @@ def animate(
         deformer=deformer,
         blend_in=blend_in,
         in_place=in_place,
+        root_motion=root_motion,
         keep_heading=keep_heading,
         align=align,
         anchor=anchor,
         transparent=transparent,
         backend=backend,
         untangle=untangle,
+        feet=feet,
         projection=projection,
     )
 

@@ -305,8 +305,9 @@ class Character:
             A bundled clip's name (``charanim data``), a BVH file or a loaded clip.
         **options
             ``frames``, ``fps``, ``size``, ``deformer`` (``"asap"``), ``blend_in``,
-            ``in_place``, ``keep_heading``, ``align``, ``anchor``, ``transparent``,
-            ``backend``, ``untangle``, ``projection``, ``up_axis``, ``mapping``: see
+            ``in_place``, ``root_motion``, ``keep_heading``, ``align``, ``anchor``,
+            ``transparent``, ``backend``, ``untangle``, ``feet``, ``projection``, ``up_axis``,
+            ``mapping``: see
             :func:`charanim.api.animate`.
 
         Returns

@@ -43,6 +43,21 @@ def test_the_frames_are_the_pipelines(figure, anim, frames):
     np.testing.assert_array_equal(frames, np.stack(want))
 
 
+def test_every_option_of_the_pipeline_reaches_it(figure):
+    """The script API takes every keyword of :func:`charanim.animate.animate` (root motion,
+    feet and projection included), and hands it on: the frames are the pipeline's."""
+    import inspect
+
+    from charanim import api
+
+    pipeline = set(inspect.signature(animate_poses).parameters) - {"character", "motion"}
+    assert pipeline <= set(inspect.signature(api.animate).parameters)
+    options = {**OPTIONS, "root_motion": "in-place", "feet": True, "projection": "plain"}
+    got = figure.animate(WALK, **options).to_array()
+    want = np.stack(list(animate_poses(figure, clip(WALK), **options)))
+    np.testing.assert_array_equal(got, want)
+
+
 def test_save_by_suffix(anim, frames, tmp_path):
     seen = []
     report = anim.save(tmp_path / "sheet.png", progress=seen.append)
