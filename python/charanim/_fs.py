@@ -152,12 +152,21 @@ def pid_alive(pid: int) -> bool:
     return True
 
 
-def sweep_partials(final: Path) -> list[Path]:
+def sweep_partials(final: Path, *, writers_ended: bool = False) -> list[Path]:
     """Remove the temporaries of ``final`` left beside it by processes that no longer run.
 
     Only hidden entries named after ``final`` (``.NAME.partial-PID...``, ``.STEM.partial-
     PID.SUFFIX``, ``.NAME.tmp-PID``) whose process is gone are removed; a folder only when
     it holds plain files and nothing else. Errors are ignored: this is housekeeping.
+
+    Parameters
+    ----------
+    final : Path
+        The output whose temporaries are swept.
+    writers_ended : bool
+        The caller knows that every writer of ``final`` has ended (a batch whose tasks have
+        all returned, some on other machines, where a PID says nothing): remove the
+        temporaries whatever their PID.
 
     Returns
     -------
@@ -173,7 +182,9 @@ def sweep_partials(final: Path) -> list[Path]:
         return removed
     for entry in entries:
         m = _PARTIAL.match(entry.name)
-        if m is None or m["base"] not in bases or pid_alive(int(m["pid"])):
+        if m is None or m["base"] not in bases:
+            continue
+        if not writers_ended and pid_alive(int(m["pid"])):
             continue
         path = Path(entry.path)
         try:

@@ -30,9 +30,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Final
 
+from charanim._fs import sweep_partials
 from charanim.batch.jobs import Job, cross_product, jobs_from_records, read_jobs
 from charanim.batch.state import Manifest
-from charanim.batch.work import BATCH_DIR, Plan, clean_partials, job_key, plan_pictures
+from charanim.batch.work import BATCH_DIR, Plan, job_key, plan_pictures
 from charanim.errors import InputError
 
 __all__ = ["ENGINES", "BatchResult", "Job", "batch", "cross_product", "read_jobs"]
@@ -211,7 +212,7 @@ def batch(
         (result.skipped if state == "done" else result.skipped_failed).append(output)
 
     for output, (job, pkey, key) in work.todo.items():
-        clean_partials(folder / output)
+        sweep_partials(folder / output)  # what a killed earlier batch left
         manifest.update(
             output, **job.to_json(), key=key, character=pkey, state="pending", error=None
         )
@@ -261,7 +262,7 @@ def batch(
         for output in work.todo:
             # Every task has ended: what a killed writer left (a retried Ray task's first
             # try) is no one's any more.
-            clean_partials(folder / output)
+            sweep_partials(folder / output, writers_ended=True)
         for output in work.todo:  # a job an engine lost is no job done
             if output not in result.done and output not in result.failed:
                 record(output, {"state": "failed", "seconds": 0.0, "error": "not run"})

@@ -32,7 +32,6 @@ __all__ = [
     "PictureSpec",
     "Plan",
     "animate_job",
-    "clean_partials",
     "job_key",
     "plan_pictures",
     "prepare_picture",
@@ -268,20 +267,6 @@ def run_recorded(fn: Callable[[], Any]) -> tuple[Any, dict[str, Any]]:
         "pid": os.getpid(),
     }
     return value, record
-
-
-def clean_partials(final: Path) -> None:
-    """Remove the temporaries a killed writer left beside ``final`` (``.NAME.partial-*``)."""
-    from charanim.writers.temp import _remove_frame_folder
-
-    stem = final.name if not final.suffix else final.stem
-    if not final.parent.is_dir():
-        return
-    for entry in final.parent.glob(f".{stem}.partial-*"):
-        if entry.is_dir():
-            _remove_frame_folder(entry)
-        else:
-            entry.unlink(missing_ok=True)
 
 
 def animate_job(character: Any, job: Job, out: str | os.PathLike[str]) -> dict[str, Any]:
