@@ -25,30 +25,14 @@ sys.path.insert(0, str(Path(__file__).parents[1] / "character"))
 
 from character_synth import make_character
 
+sys.path.insert(0, str(Path(__file__).parents[1] / "motion"))
+
+from bvh_synth import SMALL_BVH
+
 from charanim.character import save_character
 
 #: A valid BVH: two joints, two frames (line 16 MOTION, 17 Frames, 18 Frame Time, 19-20).
-GOOD_BVH = """HIERARCHY
-ROOT Hips
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Spine
-  {
-    OFFSET 0 1 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 0 1 0
-    }
-  }
-}
-MOTION
-Frames: 2
-Frame Time: 0.0333333
-0 0 0 0 0 0 0 0 0
-1 2 3 10 20 30 40 50 60
-"""
+GOOD_BVH = SMALL_BVH
 
 
 def deep_bvh(depth: int) -> str:

@@ -13,6 +13,33 @@ ROT3 = ("Zrotation", "Xrotation", "Yrotation")
 POS3 = ("Xposition", "Yposition", "Zposition")
 
 
+#: A valid BVH, two joints and two frames, that the error tests break line by line.
+# Line numbers: 1 HIERARCHY, 2 ROOT, 5 Hips CHANNELS, 6 JOINT Spine, 8 OFFSET, 9 CHANNELS,
+# 10 End Site, 14 closes Spine, 15 closes Hips, 16 MOTION, 17 Frames, 18 Frame Time,
+# 19 and 20 the two frames.
+SMALL_BVH = """HIERARCHY
+ROOT Hips
+{
+  OFFSET 0 0 0
+  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
+  JOINT Spine
+  {
+    OFFSET 0 1 0
+    CHANNELS 3 Zrotation Xrotation Yrotation
+    End Site
+    {
+      OFFSET 0 1 0
+    }
+  }
+}
+MOTION
+Frames: 2
+Frame Time: 0.0333333
+0 0 0 0 0 0 0 0 0
+1 2 3 10 20 30 40 50 60
+"""
+
+
 @dataclass
 class Node:
     """A joint of a synthetic skeleton; ``name=None`` makes an End Site."""

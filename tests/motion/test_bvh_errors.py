@@ -7,36 +7,14 @@ import tempfile
 from pathlib import Path
 
 import pytest
+from bvh_synth import SMALL_BVH
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 
 from charanim.errors import BVHError, InputError
 from charanim.motion import read_bvh
 
-# Line numbers: 1 HIERARCHY, 2 ROOT, 5 Hips CHANNELS, 6 JOINT Spine, 8 OFFSET, 9 CHANNELS,
-# 10 End Site, 14 closes Spine, 15 closes Hips, 16 MOTION, 17 Frames, 18 Frame Time,
-# 19 and 20 the two frames.
-GOOD = """HIERARCHY
-ROOT Hips
-{
-  OFFSET 0 0 0
-  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation
-  JOINT Spine
-  {
-    OFFSET 0 1 0
-    CHANNELS 3 Zrotation Xrotation Yrotation
-    End Site
-    {
-      OFFSET 0 1 0
-    }
-  }
-}
-MOTION
-Frames: 2
-Frame Time: 0.0333333
-0 0 0 0 0 0 0 0 0
-1 2 3 10 20 30 40 50 60
-"""
+GOOD = SMALL_BVH
 
 
 def _lines() -> list[str]:
