@@ -1,11 +1,15 @@
 """Frames shown: with default flags, does every bundled character stay in view on every
-clip? (issue 17; ``charanim.animate.framing``.)
+clip, and whole? (issue 17; ``charanim.animate.framing``, ``charanim.animate.view``.)
 
 For every bundled character x clip (each character prepared for each clip, as ``charanim
 animate CHARACTER --motion CLIP`` does), 16 frames sampled evenly over the whole clip are
 drawn without background; a frame is *shown* when at least half of frame 0's opaque area is
-inside the output. The same is measured with the travel kept (``--root-motion keep``, the
-default before), where a refusal (the clip walks to the camera) shows no frame.
+inside the output, and *whole* when no more of the figure lies on the output's border than
+in frame 0 (3 pixels allowed): no hand, foot or head cut off. Shown is also measured with
+the travel kept and the picture's frame (``--root-motion keep --framing picture``, the
+default before issue 17), where a refusal (the clip walks to the camera) shows no frame;
+whole also with the picture's frame (``--framing picture``, the default before the fitted
+view).
 
 Usage::
 
@@ -47,6 +51,16 @@ def shown(anim, samples: int) -> tuple[int, int]:
     return int((area >= 0.5 * area[0]).sum()), len(idx)
 
 
+def whole(anim, samples: int) -> tuple[int, int]:
+    """(frames whole, frames sampled) of a transparent animation."""
+    idx = np.unique(np.linspace(0, anim.n_frames - 1, samples).round().astype(int))
+    edge = []
+    for i in idx:
+        a = anim.frame(int(i))[..., 3] >= 128
+        edge.append(int(a[0].sum() + a[-1].sum() + a[:, 0].sum() + a[:, -1].sum()))
+    return int(sum(e <= edge[0] + 3 for e in edge)), len(idx)
+
+
 def clip_paths(names: list[str], folder: str | None) -> list[Path]:
     paths = [data.motion_path(n) for n in names]
     if folder:
@@ -63,8 +77,17 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--size", type=float, default=0.5, help="output scale (speed only)")
     args = p.parse_args(argv)
     logging.basicConfig(level=logging.ERROR)
-    totals = {"default": [0, 0], "keep": [0, 0]}
-    print(f"{'character':24} {'clip':28} {'mode':7} {'shown':>7} {'keep (before)':>14}  s")
+    totals = {k: [0, 0] for k in ("shown", "shown, keep", "whole", "whole, picture")}
+
+    def add(key: str, nm: tuple[int, int]) -> str:
+        totals[key][0] += nm[0]
+        totals[key][1] += nm[1]
+        return f"{nm[0]}/{nm[1]}"
+
+    print(
+        f"{'character':24} {'clip':28} {'mode':7} {'shown':>6} {'keep':>8} {'whole':>6} "
+        f"{'picture':>8}  s"
+    )
     for path in clip_paths(args.clips, args.motions):
         motion = load_motion(path)
         for char in args.chars:
@@ -76,24 +99,25 @@ def main(argv: list[str] | None = None) -> int:
                 continue
             kw = dict(transparent=True, backend="cpu", size=args.size)
             anim = animate(c, motion, **kw)
-            n, m = shown(anim, args.samples)
-            totals["default"][0] += n
-            totals["default"][1] += m
+            now = shown(anim, args.samples)
+            cells = [add("shown", now)]
             try:
-                k, mk = shown(animate(c, motion, root_motion="keep", **kw), args.samples)
-                keep = f"{k}/{mk}"
-            except InputError:
-                k, mk, keep = 0, m, "refused"
-            totals["keep"][0] += k
-            totals["keep"][1] += mk
+                before = animate(c, motion, root_motion="keep", framing="picture", **kw)
+                cells.append(add("shown, keep", shown(before, args.samples)))
+            except InputError:  # the clip walks to the camera: no frame shown
+                add("shown, keep", (0, now[1]))
+                cells.append("refused")
+            cells.append(add("whole", whole(anim, args.samples)))
+            plain = animate(c, motion, framing="picture", **kw)
+            cells.append(add("whole, picture", whole(plain, args.samples)))
             took = time.perf_counter() - t0
             print(
-                f"{char:24} {motion.name:28} {anim.root_motion:7} {n:>3}/{m:<3} {keep:>14}  "
-                f"{took:.0f}"
+                f"{char:24} {motion.name:28} {anim.root_motion:7} {cells[0]:>6} {cells[1]:>8} "
+                f"{cells[2]:>6} {cells[3]:>8}  {took:.0f}"
             )
             sys.stdout.flush()
     for name, (n, m) in totals.items():
-        print(f"frames shown, {name}: {n}/{m} = {100 * n / max(m, 1):.1f} %")
+        print(f"frames {name}: {n}/{m} = {100 * n / max(m, 1):.1f} %")
     return 0
 
 

@@ -390,6 +390,7 @@ def animate(
     untangle: bool = True,
     feet: bool = False,
     projection: str | None = None,
+    framing: str = "fit",
     up_axis: str | None = None,
     mapping: str | os.PathLike[str] | Mapping[str, Any] | None = None,
 ) -> Animation:
@@ -408,7 +409,7 @@ def animate(
         Output size; default the picture's.
     deformer : {"asap", "arap"}
     blend_in, in_place, root_motion, keep_heading, align, anchor, transparent, backend
-    untangle, feet, projection
+    untangle, feet, projection, framing
         As :func:`charanim.animate.animate` (``charanim animate``'s flags of those names).
     up_axis, mapping
         For a clip read from a file (:func:`charanim.motion.load_motion`).
@@ -452,6 +453,7 @@ def animate(
         untangle=untangle,
         feet=feet,
         projection=projection,
+        framing=framing,
     )
 
 

@@ -263,7 +263,7 @@ def test_feet_flag_reaches_the_targets(character_dir, tmp_path, capsys):
     least-squares fit pulls along)."""
     folder, _ = character_dir
     base = ["animate", folder, "--motion", "walk_cmu131_01", "--frames", "0:601:300", "-q"]
-    base += ["--transparent"]
+    base += ["--transparent", "--framing", "picture"]  # one window for both
     frames = {}
     for tag, extra in (("shins", []), ("feet", ["--feet"])):
         out = tmp_path / tag

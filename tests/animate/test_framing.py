@@ -79,7 +79,7 @@ def test_background_views_against_the_pinhole():
 def test_each_root_motion_mode_does_what_it_says(walk, figure):
     """keep: the clip's (anchored) travel; in-place: the pelvis pinned horizontally;
     follow: the smoothed travel taken out, the background moved instead."""
-    kw = dict(frames="0:500:4", fps="clip")
+    kw = dict(frames="0:500:4", fps="clip", framing="picture")
     keep = animate(figure, walk, **kw, root_motion="keep")
     assert keep.root_motion == "keep" and keep.background_view is None
     travel = walk.positions[0:500:4, PELVIS] - walk.positions[0, PELVIS]
@@ -116,14 +116,16 @@ def test_a_clip_that_walks_out_of_the_picture_stays_in_view_by_default(walk, fig
     frame 0's pixels in some frames); by default the view follows it and every frame shows
     at least half of them; a clip that stays in view keeps its travel."""
     kw = dict(frames="0:700:50", fps="clip", transparent=True, backend="cpu", size=0.5)
-    kept = _coverage(animate(figure, walk, **kw, root_motion="keep", anchor=False))
+    kept = _coverage(
+        animate(figure, walk, **kw, root_motion="keep", anchor=False, framing="picture")
+    )
     assert (kept < 0.5 * kept[0]).any(), kept / kept[0]
     default = animate(figure, walk, **kw, anchor=False)
     assert default.root_motion == "follow"
     shown = _coverage(default)
     assert (shown >= 0.5 * shown[0]).all(), shown / shown[0]
     jacks = clip("jumping_jacks_cmu14")
-    still = animate(figure, jacks, frames="0:400:40", fps="clip")
+    still = animate(figure, jacks, frames="0:400:40", fps="clip", framing="picture")
     assert still.root_motion == "keep" and still.notes == []
 
 
@@ -193,7 +195,7 @@ def test_follow_draws_the_picture_then_moves_the_background(walk, figure):
     bg[..., 0] = 255 * (((yy // 16) + (xx // 16)) % 2)  # a checker that shows a move
     bg[..., 1] = (255 * xx / w).astype(np.uint8)
     figure = dataclasses.replace(figure, background=bg)
-    kw = dict(frames="0:600:150", fps="clip", backend="cpu")
+    kw = dict(frames="0:600:150", fps="clip", backend="cpu", framing="picture")
     keep = list(animate(figure, walk, **kw, root_motion="keep", anchor=False))
     follow_anim = animate(figure, walk, **kw, root_motion="follow", anchor=False)
     follow = list(follow_anim)

@@ -39,6 +39,7 @@ from charanim.animate.framing import (
 from charanim.animate.order import DepthOrder
 from charanim.animate.targets import TargetBuilder, bone_frames
 from charanim.animate.twist import PROJECTIONS, check_projection, twisted_poses
+from charanim.animate.view import FRAMINGS, animation_window
 from charanim.character import Character
 from charanim.errors import InputError
 from charanim.motion import Motion
@@ -184,6 +185,7 @@ def animate(
     untangle: bool = True,
     feet: bool = False,
     projection: str | None = None,
+    framing: str = "fit",
 ) -> Animation:
     """Animate ``character`` with ``motion`` (paper §7).
 
@@ -255,6 +257,11 @@ def animate(
         viewer (:func:`~charanim.animate.twist.twisted_poses`), with a note. ``None``
         (default): :data:`DEFAULT_PROJECTION` for a front character, ``"plain"`` for half
         and side ones.
+    framing : {"fit", "picture"}
+        ``"fit"`` (default): where the motion takes the figure past the picture's borders
+        (a tight drawing raising its arms), the output zooms out, the same in every frame,
+        to show the whole figure over the picture's background extended beyond its borders,
+        with a note (:mod:`~charanim.animate.view`). ``"picture"``: the picture's frame.
 
     Returns
     -------
@@ -264,7 +271,7 @@ def animate(
     Raises
     ------
     InputError
-        Bad frames, fps, size, deformer, blend-in, backend or projection (``"twisted"``
+        Bad frames, fps, size, deformer, blend-in, backend, framing or projection (``"twisted"``
         on a character without the front template); a clip without finite positions for
         every canonical joint.
     """
@@ -277,6 +284,8 @@ def animate(
             )
     if deformer not in DEFORMERS:
         raise InputError(f"deformer must be one of {', '.join(DEFORMERS)}, got {deformer!r}")
+    if framing not in FRAMINGS:
+        raise InputError(f"framing must be one of {', '.join(FRAMINGS)}, got {framing!r}")
     if root_motion is not None and root_motion not in ROOT_MOTIONS:
         raise InputError(
             f"root_motion must be one of {', '.join(ROOT_MOTIONS)} or None, got {root_motion!r}"
@@ -389,4 +398,18 @@ def animate(
     )
     anim.root_motion = mode
     anim.projection = projection
+    fit = animation_window(anim) if framing == "fit" else None
+    if fit is not None:
+        # The window applies to the figure and, after the follow camera's view, to the
+        # background.
+        base = np.tile(np.eye(2, 3), (len(X), 1, 1)) if view is None else view
+        anim.background_view = fit[None, :, :2] @ base
+        anim.background_view[:, :, 2] += fit[:, 2]
+        anim.view = fit
+        note = (
+            f"the motion takes the figure past the picture's borders: the view zooms out to "
+            f"{fit[0, 0]:.0%} to show all of it (--framing picture keeps the picture's frame)"
+        )
+        anim.notes.append(note)
+        _log.info("%s", note)
     return anim

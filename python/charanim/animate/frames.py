@@ -147,6 +147,10 @@ class Animation(Playback):
         Carry the drawn feet by foot frames that stay flat and turn with the clip's heading
         (:class:`~charanim.animate.targets.TargetBuilder`); default off, the shins carry
         them (measured against the shins in docs/fidelity.md, "Root motion, facing, feet").
+    view : (2, 3) float array, optional
+        The output window's similarity (picture pixels to picture-sized output pixels,
+        :func:`~charanim.animate.view.fit_view`) the figure is drawn through; the
+        background's goes in ``background_view``. Meshes stay in picture pixels.
     """
 
     def __init__(
@@ -164,6 +168,7 @@ class Animation(Playback):
         background_view: F64 | None = None,
         notes: list[str] | None = None,
         feet: bool = False,
+        view: F64 | None = None,
     ) -> None:
         if deformer not in DEFORMERS:
             raise InputError(f"deformer must be one of {DEFORMERS}, got {deformer!r}")
@@ -211,12 +216,19 @@ class Animation(Playback):
         self.projection = "plain"
         self.background_view: F64 | None = None
         if background_view is not None:
-            view = np.asarray(background_view, dtype=np.float64)
-            if view.shape != (len(X), 2, 3) or not np.isfinite(view).all():
+            bg_view = np.asarray(background_view, dtype=np.float64)
+            if bg_view.shape != (len(X), 2, 3) or not np.isfinite(bg_view).all():
                 raise InputError(
-                    f"background_view must be finite (F, 2, 3) = ({len(X)}, 2, 3), got {view.shape}"
+                    "background_view must be finite (F, 2, 3) = "
+                    f"({len(X)}, 2, 3), got {bg_view.shape}"
                 )
-            self.background_view = view
+            self.background_view = bg_view
+        self.view: F64 | None = None
+        if view is not None:
+            fit = np.asarray(view, dtype=np.float64)
+            if fit.shape != (2, 3) or not np.isfinite(fit).all():
+                raise InputError(f"view must be a finite (2, 3) array, got {fit.shape}")
+            self.view = fit
         self._canvas: tuple[NDArray[np.uint8], F64] | None = None
         self._solver: Deformer | None = None
         self._untangler: Untangler | None = None
@@ -389,6 +401,8 @@ class Animation(Playback):
         if self._renderer is None:
             self._renderer = self._make_renderer()
         render = getattr(self._renderer, method)
+        if self.view is not None:
+            vertices = vertices @ self.view[:, :2].T + self.view[:, 2]
         pos = np.ascontiguousarray((vertices + 0.5) * self.scale - 0.5, dtype=np.float32)
         tri_depth = self._order.triangle_depth(vertex_depth)
         layer_depth = [

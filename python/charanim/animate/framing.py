@@ -62,6 +62,9 @@ DEPTH_FACTOR = 1.6
 FLOAT_SHARE = 0.25
 #: The background's zoom is held within [1 / MAX_ZOOM, MAX_ZOOM].
 MAX_ZOOM = 3.0
+#: The extension beyond the picture's borders is its blurred mirror from this share of its
+#: longer side away on (sharp right at the border).
+BLUR_FROM = 0.12
 #: Pixels of the picture's longer side the extension beyond its borders is completed at.
 EXTEND_AT_PX = 240
 
@@ -331,12 +334,14 @@ def extended_background(background: ArrayLike, pad: tuple[int, int, int, int]) -
     blurred = cv2.GaussianBlur(mirror, (0, 0), sigmaX=0.1 * size, borderType=cv2.BORDER_REFLECT)
     if blurred.ndim == 2:  # OpenCV drops a single channel's axis
         blurred = blurred[..., None]
-    # Distance (small pixels) from the picture's rectangle: 0 inside, up to half its size.
+    # Distance (small pixels) from the picture's rectangle: 0 inside, full blur from
+    # BLUR_FROM of its size on (a mirror's sharp copy of what stands at a border -- a
+    # skier's skis -- would read as a second object).
     x = np.arange(mirror.shape[1], dtype=np.float32)
     y = np.arange(mirror.shape[0], dtype=np.float32)
     dx = np.maximum(np.maximum(sl - x, x - (sl + sw - 1)), 0)
     dy = np.maximum(np.maximum(st - y, y - (st + sh - 1)), 0)
-    t = np.clip(np.hypot(dx[None, :], dy[:, None]) / (0.5 * size), 0.0, 1.0)[..., None]
+    t = np.clip(np.hypot(dx[None, :], dy[:, None]) / (BLUR_FROM * size), 0.0, 1.0)[..., None]
     small_out = np.clip(np.rint(mirror * (1 - t) + blurred * t), 0, 255).astype(np.uint8)
     # The small canvas covers at least the full one; enlarge it so its pixel (sl, st) lands
     # on the picture's (left, top).

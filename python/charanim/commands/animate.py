@@ -20,6 +20,7 @@ from charanim import data
 from charanim.animate import DEFAULT_PROJECTION
 from charanim.animate.framing import ROOT_MOTIONS
 from charanim.animate.twist import PROJECTIONS
+from charanim.animate.view import FIRST_FRAMING, FRAMINGS
 from charanim.errors import InputError
 from charanim.video import DEFAULT_H264_PRESET, H264_PRESETS
 
@@ -276,6 +277,7 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         untangle=not getattr(args, "no_untangle", False),
         feet=getattr(args, "feet", False),
         projection=getattr(args, "projection", None),
+        framing=getattr(args, "framing", None) or FIRST_FRAMING,
     )
     refuse_clashes(_outputs(args, anim), inputs)
     if not args.quiet:
@@ -350,6 +352,13 @@ def _common(p: argparse.ArgumentParser) -> None:
         "drawing's arms that reach towards or away from the camera are swung out to the "
         "sides, the trunk facing the viewer (AnimatedDrawings' twisted perspective; default "
         f"for a front drawing: {DEFAULT_PROJECTION}, half and side drawings: plain)",
+    )
+    p.add_argument(
+        "--framing",
+        choices=FRAMINGS,
+        help="fit: where the motion takes the figure past the picture's borders (a tight "
+        "drawing raising its arms), the view zooms out, the same in every frame, to show all "
+        "of it (the default, with a note); picture: the picture's frame",
     )
     p.add_argument(
         "--in-place",

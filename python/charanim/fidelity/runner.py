@@ -227,6 +227,7 @@ def run_case(
                         *("--backend", backend, "-q"),
                         # The truth turns with the clip, every joint projected: so must this.
                         *("--no-keep-heading", "--projection", "plain"),
+                        *("--framing", "picture"),  # the truth is drawn in the picture's frame
                         *(("--in-place",) if case.in_place else ()),
                         *(
                             ("--root-motion", "keep")

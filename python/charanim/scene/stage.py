@@ -266,7 +266,14 @@ class Scene:
             c = e.character
             size = (max(1, round(c.width * e.scale)), max(1, round(c.height * e.scale)))
             anim = animate(
-                c, e.motion, fps=rate, size=size, transparent=True, backend=backend, **e.options
+                c,
+                e.motion,
+                fps=rate,
+                size=size,
+                transparent=True,
+                backend=backend,
+                framing="picture",  # the scene places the figure by its picture's frame
+                **e.options,
             )
             parts.append(Placed.place(anim, e.at, e.start, (W, H)))
         if duration is None:
