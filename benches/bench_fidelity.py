@@ -7,7 +7,7 @@ Usage::
 
     python benches/bench_fidelity.py [--out target/fidelity] [--docs] [--clips A B ...]
         [--from-json RESULTS.json] [--keep] [--root] [--main] [--parts] [--yaws 0 45 ...]
-        [--limb-layers auto|none|all]
+        [--limb-layers auto|none|all] [--feet on|off ...]
 
 Prints the summary table; ``--docs`` also rewrites the generated table of
 ``docs/fidelity.md`` and the figures ``docs/images/fidelity_*``. ``--from-json`` rebuilds the
@@ -23,7 +23,9 @@ a case (6 cases).
 
 ``--yaws`` keeps the grid's cases seen from those yaws only (e.g. ``--yaws 0``: the front
 views, the posed arms included); ``--limb-layers`` prepares every case with that
-``prepare --limb-layers`` (``none``: the paper's one-layer front template).
+``prepare --limb-layers`` (``none``: the paper's one-layer front template). ``--feet on off``
+runs every case with ``animate --feet`` and with ``--no-feet`` (labels ending in ``feet`` /
+``no-feet``).
 """
 
 from __future__ import annotations
@@ -82,6 +84,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument("--parts", action="store_true", help="run the part-label subset")
     parser.add_argument("--yaws", nargs="+", type=float, help="only the cases of these yaws")
     parser.add_argument("--limb-layers", choices=["auto", "none", "all"], help="for every case")
+    parser.add_argument(
+        "--feet", nargs="+", choices=["on", "off"], help="run every case with these --feet"
+    )
     args = parser.parse_args([] if argv is None else argv)
 
     out = Path(args.out)
@@ -107,6 +112,8 @@ def main(argv: list[str] | None = None) -> None:
             ]
         if args.limb_layers is not None:
             cases = [replace(c, limb_layers=args.limb_layers) for c in cases]
+        if args.feet is not None:
+            cases = [replace(c, feet=f == "on") for c in cases for f in args.feet]
         done: list = []
 
         def save(result) -> None:

@@ -325,3 +325,51 @@ def test_feet_ride_a_flat_frame_that_turns_with_the_heading(figure):
     got = feet.lift(swung[None])[0, left]
     np.testing.assert_allclose(got, start[left] + swung[ankle] - X_o[ankle], atol=1e-9)
     assert FOOT_RAMP > 0
+
+
+def test_foot_turns_pitch_and_turn_the_foot_about_its_ankle(figure):
+    """``foot_turns`` (the clip's toes, :mod:`charanim.animate.feet`): a pitch of 40° about
+    the body's left-right axis and a turn of 25° about the vertical, in the body's frame,
+    carry the vertices at the ankle by exactly that rotation about the ankle in the world
+    (the oracle: scipy's rotations about the start pose's own left and +Y); the start pose
+    with no turn lifts as without them; and the foot tips, the farthest such vertices, are
+    one per foot."""
+    from charanim.animate.targets import foot_weights
+
+    X_o = np.asarray(figure.start_pose, np.float64)
+    feet = builder(figure, feet=True)
+    start = feet.lift(X_o[None])[0]
+    np.testing.assert_allclose(feet.lift(X_o[None], foot_turns=np.zeros((1, 2, 3)))[0], start)
+    W = np.asarray(figure.vertex_bone_weights)
+    k = BONES_INDEX[("l_knee", "l_ankle")]
+    only = np.flatnonzero(W[:, k] == 1.0)
+    at_ankle = only[foot_weights(start[only], X_o, "l") > 1 - 1e-9]
+    assert len(at_ankle) >= 2
+    pitch, yaw = np.radians(40.0), np.radians(25.0)
+    # In the body's frame (heading zero) the left is +x: pitch about it, then yaw about +Y.
+    body = Rotation.from_rotvec([0.0, yaw, 0.0]) * Rotation.from_rotvec([pitch, 0.0, 0.0])
+    turns = np.zeros((1, 2, 3))
+    turns[0, 0] = body.as_rotvec()
+    got = feet.lift(X_o[None], foot_turns=turns)[0]
+    left = X_o[INDEX["l_hip"]] - X_o[INDEX["r_hip"]] + X_o[INDEX["l_shoulder"]]
+    left = left - X_o[INDEX["r_shoulder"]]
+    left[1] = 0.0
+    left /= np.linalg.norm(left)
+    world = Rotation.from_rotvec(yaw * np.array([0.0, 1.0, 0.0])) * Rotation.from_rotvec(
+        pitch * left
+    )
+    ankle = X_o[INDEX["l_ankle"]]
+    np.testing.assert_allclose(
+        got[at_ankle], world.apply(start[at_ankle] - ankle) + ankle, atol=1e-9
+    )
+    # A positive pitch brings the foot's forward side down: forward = left x up.
+    forward = np.cross(left, [0.0, 1.0, 0.0])
+    assert world.apply(forward)[1] < -0.5
+    # The right foot is untouched by the left's turn.
+    r_only = np.flatnonzero(W[:, BONES_INDEX[("r_knee", "r_ankle")]] == 1.0)
+    np.testing.assert_allclose(got[r_only], start[r_only], atol=1e-9)
+    tips = feet.foot_tips(figure.handle_indices)
+    assert len(tips) == 2 and not np.isin(tips, figure.handle_indices).any()
+    assert builder(figure).foot_tips().size == 0
+    with pytest.raises(InputError, match="foot_turns must be finite"):
+        feet.lift(X_o[None], foot_turns=np.zeros((1, 2, 2)))

@@ -29,6 +29,7 @@ from charanim.animate.clip import (
 )
 from charanim.animate.clip import blend_in as _blend_in
 from charanim.animate.clip import keep_heading as _keep_heading
+from charanim.animate.feet import foot_turns as _foot_turns
 from charanim.animate.frames import DEFORMERS, Animation, AnimationMeshes
 from charanim.animate.framing import (
     ROOT_MOTIONS,
@@ -163,6 +164,29 @@ def _same_clip(character: Character, motion: Motion) -> bool:
     X_o = np.asarray(character.start_pose)
     scale = float(np.ptp(X_o, axis=0).max()) or 1.0
     return bool(np.allclose(motion.positions[f], X_o, rtol=0.0, atol=1e-6 * scale))
+
+
+def _clip_foot_turns(character: Character, motion: Motion, sel: FrameRange) -> np.ndarray | None:
+    """The selected frames' :func:`~charanim.animate.feet.foot_turns` (``(N, 2, 3)``),
+    against the start frame's feet where the start pose is a frame of this clip, or None
+    where the clip has no toe joints (the feet then turn with the heading alone)."""
+    if not all(f"{s}_toe" in motion.extras for s in ("l", "r")):
+        return None
+    toes = np.stack([motion.extras["l_toe"], motion.extras["r_toe"]], axis=1)
+    if not np.isfinite(toes).all():
+        return None
+    ref = int(character.start_frame) if _same_clip(character, motion) else None
+    return _foot_turns(motion.positions, toes, ref)[sel.indices]
+
+
+def _blend_turns(turns: np.ndarray, n_blend: int) -> np.ndarray:
+    """Ease the feet's turns in from zero (the picture's flat feet) over ``n_blend`` frames
+    with the smoothstep of :func:`~charanim.animate.clip.blend_in`."""
+    out = turns.copy()
+    n = min(int(n_blend), len(out))
+    u = np.arange(n) / max(n, 1)
+    out[:n] *= (u * u * (3.0 - 2.0 * u))[:, None, None]
+    return out
 
 
 def animate(
@@ -340,8 +364,10 @@ def animate(
     if mode == "in-place":
         X = pin_root(X)
     source = sel.start + sel.step * np.arange(len(X), dtype=np.float64)
+    turns = _clip_foot_turns(character, motion, sel) if feet else None
     if not np.isclose(out_fps, rate, rtol=1e-9, atol=0.0):
         X = resample(X, rate, out_fps)
+        turns = None if turns is None else resample(turns, rate, out_fps)
         source = resample(source[:, None, None], rate, out_fps)[:, 0, 0]
     K, R, C = (np.asarray(v, dtype=np.float64) for v in (character.K, character.R, character.C))
     offsets = None
@@ -369,7 +395,10 @@ def animate(
         view = background_views(X[0, INDEX["pelvis"]], offsets, K, R, C)
         X = X - offsets[:, None, :]
     if blend > 0:
-        X = _blend_in(X, character.start_pose, round(blend * out_fps))
+        n_blend = round(blend * out_fps)
+        X = _blend_in(X, character.start_pose, n_blend)
+        if turns is not None:  # from the picture's flat feet into the clip's, as the poses
+            turns = _blend_turns(turns, n_blend)
     for note in notes:
         _log.info("%s", note)
     _check_in_front(X, character, source, mode != "keep")
@@ -386,6 +415,7 @@ def animate(
         background_view=view,
         notes=notes,
         feet=feet,
+        foot_turns=turns,
     )
     anim.root_motion = mode
     anim.projection = projection

@@ -144,9 +144,14 @@ class Animation(Playback):
     notes : list of str, optional
         One-line notes of what ``animate`` chose for the user (root motion, facing).
     feet : bool
-        Carry the drawn feet by foot frames that stay flat and turn with the clip's heading
-        (:class:`~charanim.animate.targets.TargetBuilder`); default off, the shins carry
-        them (measured against the shins in docs/fidelity.md, "Root motion, facing, feet").
+        Carry the drawn feet by foot frames that turn with the clip's heading
+        (:class:`~charanim.animate.targets.TargetBuilder`), and with ``foot_turns`` by the
+        clip's feet; False: the shins carry them, as in the paper (measured against the
+        shins in docs/fidelity.md, "Root motion, facing and feet").
+    foot_turns : (F, 2, 3) float array, optional
+        With ``feet``: per frame, the left and right foot's rotation against its flat
+        stance, from the clip's toes (:func:`charanim.animate.feet.foot_turns`); without,
+        the feet stay flat.
     """
 
     def __init__(
@@ -164,6 +169,7 @@ class Animation(Playback):
         background_view: F64 | None = None,
         notes: list[str] | None = None,
         feet: bool = False,
+        foot_turns: F64 | None = None,
     ) -> None:
         if deformer not in DEFORMERS:
             raise InputError(f"deformer must be one of {DEFORMERS}, got {deformer!r}")
@@ -194,6 +200,21 @@ class Animation(Playback):
             c.inflation,
             feet=bool(feet),
         )
+        self.foot_turns: F64 | None = None
+        if foot_turns is not None and feet:
+            turns = np.asarray(foot_turns, dtype=np.float64)
+            if turns.shape != (len(X), 2, 3) or not np.isfinite(turns).all():
+                raise InputError(
+                    f"foot_turns must be finite (F, 2, 3) = ({len(X)}, 2, 3), got {turns.shape}"
+                )
+            self.foot_turns = turns
+        #: With ``feet``, the extra handle vertices at the drawn toes
+        #: (:meth:`~charanim.animate.targets.TargetBuilder.foot_tips`), placed every frame at
+        #: the projection of their foot frame.
+        self.foot_handles = (
+            self._builder.foot_tips(c.handle_indices) if feet else np.zeros(0, np.int64)
+        )
+        self._handles = np.concatenate([np.asarray(c.handle_indices, np.int64), self.foot_handles])
         self._order = DepthOrder(
             c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices), layer_offset(c)
         )
@@ -244,19 +265,27 @@ class Animation(Playback):
     def _deformer(self) -> Deformer:
         if self._solver is None:
             c = self.character
-            self._solver = Deformer(c.start_vertices, c.triangles, c.handle_indices)
+            self._solver = Deformer(c.start_vertices, c.triangles, self._handles)
         return self._solver
 
-    def handle_targets(self, poses: F64) -> F64:
+    def handle_targets(self, poses: F64, lifted: F64 | None = None) -> F64:
         """``(F, J, 3)`` poses -> ``(F, H, 2)`` handle positions: the projected joints, then
         the projected points ``X_parent + t (X_child - X_parent)`` of the bone vertices
         (``t = bone_vertex_t`` is a parameter along the 3D bone; in ``T_o`` the bone vertex
-        sits at the projection of that point in ``X_o``)."""
+        sits at the projection of that point in ``X_o``), then with ``feet`` the
+        :attr:`foot_handles` at the projection of their lifted positions (``lifted``: the
+        poses' ``TargetBuilder.lift``, computed when not given; only poses that are the
+        animation's own frames from the first have their foot turns then)."""
         c = self.character
         k = np.asarray(c.bone_vertex_bone, dtype=np.int64)
         t = np.asarray(c.bone_vertex_t, dtype=np.float64)[None, :, None]
         parent, child = poses[:, BONE_PARENT[k]], poses[:, BONE_CHILD[k]]
         points = np.concatenate([poses, parent + t * (child - parent)], axis=1)
+        if len(self.foot_handles):
+            if lifted is None:
+                turns = None if self.foot_turns is None else self.foot_turns[: len(poses)]
+                lifted = self._builder.lift(poses, foot_turns=turns)
+            points = np.concatenate([points, lifted[:, self.foot_handles]], axis=1)
         return self._builder.project(points)
 
     def deform(self, start: int = 0, stop: int | None = None) -> tuple[F64, F64]:
@@ -270,16 +299,17 @@ class Animation(Playback):
             The lifted 3D vertex positions (targets and depth order).
         """
         X = self.poses[start:stop]
-        lifted = self._builder.lift(X)
-        handles = self.handle_targets(X)
+        turns = None if self.foot_turns is None else self.foot_turns[start:stop]
+        lifted = self._builder.lift(X, foot_turns=turns)
+        handles = self.handle_targets(X, lifted)
         if self.deformer == "asap":
-            vertices = self._deformer().solve_many(handles, self.targets(X, lifted))
+            vertices = self._deformer().solve_many(handles, self.targets(X, lifted, turns))
         else:
             vertices = self._deformer().solve_many(handles)
         if self.untangle and len(vertices):
             if self._untangler is None:
                 c = self.character
-                self._untangler = Untangler(c.start_vertices, c.triangles, c.handle_indices)
+                self._untangler = Untangler(c.start_vertices, c.triangles, self._handles)
             vertices, stats = self._untangler.apply(vertices)
             first = int(np.arange(self.n_frames)[start:stop][0])
             self.fold_stats.update(
@@ -287,7 +317,7 @@ class Animation(Playback):
             )
         return vertices, lifted
 
-    def targets(self, poses: F64, lifted: F64 | None = None) -> F64:
+    def targets(self, poses: F64, lifted: F64 | None = None, foot_turns: F64 | None = None) -> F64:
         """The guarded ASAP targets ``f'`` of some poses (paper §7).
 
         Inflated targets, else the flat template's, else the rest triangle
@@ -299,6 +329,8 @@ class Animation(Playback):
         poses : (F, J, 3) float array
         lifted : (F, V, 3) float array, optional
             ``TargetBuilder.lift(poses)`` when already at hand.
+        foot_turns : (F, 2, 3) float array, optional
+            The feet's turns of these poses (see the class's ``foot_turns``).
 
         Returns
         -------
@@ -307,9 +339,11 @@ class Animation(Playback):
         """
         b, tris = self._builder, self.character.triangles
         if lifted is None:
-            lifted = b.lift(poses)
+            lifted = b.lift(poses, foot_turns=foot_turns)
         targets = b.project(lifted)[:, tris]
-        flat = b.project(b.lift(poses, flat=True))[:, tris] if self._inflated else None
+        flat = None
+        if self._inflated:
+            flat = b.project(b.lift(poses, flat=True, foot_turns=foot_turns))[:, tris]
         expected = (self._start_depth / b.depth(lifted)[:, tris].mean(axis=-1)) ** 2
         return guard_targets(targets, self._rest_triangles, flat, expected=expected)
 

@@ -59,7 +59,13 @@ Conventions (documented choices are marked *choice*, departures from the paper
   shin lengths above it) ride a *foot frame* instead: the ankle as origin, turned about the
   vertical by the body's change of heading since the start pose
   (:func:`~charanim.animate.clip.heading`, hips and shoulders) and scaled like the pose. The
-  foot stays flat in a stride and turns with the clip.
+  foot stays flat in a stride and turns with the clip. Where the clip has toe joints, the
+  foot frame is also turned by the clip's foot against the foot the picture shows
+  (``foot_turns`` of :meth:`TargetBuilder.lift`, :mod:`charanim.animate.feet`): it pitches
+  with the heel and turns out with the toe. The deformer fits every target triangle up to a
+  rotation, so the turned targets alone do not turn a drawn foot that no handle holds (they
+  only reshape it, and a wedge opens at the ankle): :meth:`TargetBuilder.foot_tips` names a
+  vertex at each drawn toe that :class:`~charanim.animate.frames.Animation` makes a handle.
 * Degenerate frames: a bone pointing at the camera has ``(C - X_i) x b ≈ 0``; its ``x̂``
   falls back to the camera's y axis (then x axis) crossed with ``b``.
 """
@@ -72,6 +78,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from charanim.animate.clip import heading as _heading
+from charanim.animate.feet import rotation_matrices
 from charanim.errors import InputError
 from charanim.skeleton import BONES, INDEX, JOINTS
 
@@ -359,10 +366,10 @@ class TargetBuilder:
         self._entry_flat = np.concatenate([b.flat for b in lifts] or [np.zeros((0, 3))])
         # Foot frames: per shin entry, its share and its start position from the ankle
         # (inflated and flat), (n, 3) each.
-        self._feet: list[tuple[NDArray[np.int64], F64, F64, F64, int]] = []
+        self._feet: list[tuple[NDArray[np.int64], F64, F64, F64, int, int]] = []
         self._start_heading = float(_heading(X_o[None])[0])
         if feet:
-            for side in ("l", "r"):
+            for s, side in enumerate(("l", "r")):
                 k = BONES.index((f"{side}_knee", f"{side}_ankle"))
                 entries = np.flatnonzero(self._entry_bone == k)
                 L, o = frames_o[k], origin_o[k]
@@ -372,10 +379,11 @@ class TargetBuilder:
                 keep = share > 0
                 if keep.any():
                     self._feet.append(
-                        (entries[keep], share[keep], V[keep] - o, flat[keep] - o, BONE_CHILD[k])
+                        (entries[keep], share[keep], V[keep] - o, flat[keep] - o, BONE_CHILD[k], s)
                     )
         entry_vertex = np.concatenate([b.vertices for b in lifts] or [np.zeros(0, np.int64)])
         entry_weight = np.concatenate([b.weights for b in lifts] or [np.zeros(0)])
+        self._entry_vertex, self._entry_weight = entry_vertex, entry_weight
         # The weighted sum per vertex as a CSR product computes it (each vertex's entries in
         # entry order, added one after the other from zero), without scipy.sparse, whose
         # import was ~0.3 s of CPU of animating a prepared character: the entries sorted by
@@ -386,7 +394,9 @@ class TargetBuilder:
         self._sum_vertices = np.unique(vertex_sorted)
         self._sum_starts = np.searchsorted(vertex_sorted, self._sum_vertices)
 
-    def lift(self, poses: ArrayLike, *, flat: bool = False) -> F64:
+    def lift(
+        self, poses: ArrayLike, *, flat: bool = False, foot_turns: ArrayLike | None = None
+    ) -> F64:
         """3D positions of every vertex carried to each pose, ``V_t = Σ_b w_b (L_t V_o + X_i,t)``.
 
         Parameters
@@ -394,6 +404,13 @@ class TargetBuilder:
         poses : (F, J, 3) float array
         flat : bool
             Leave the inflation out (the flat template's points).
+        foot_turns : (F, 2, 3) float array, optional
+            With foot frames (``feet``): per pose and foot (left, right), the clip's
+            rotation of the foot against its flat stance in the body's frame, as a rotation
+            vector (:func:`charanim.animate.feet.foot_turns`). The drawn foot, taken to
+            stand flat in the start pose, is turned by it in the start pose's body frame,
+            then about the vertical by the change of heading. Default: no toe, the
+            heading's turn alone.
 
         Returns
         -------
@@ -411,13 +428,55 @@ class TargetBuilder:
         carried += origins[:, bone].transpose(1, 0, 2)
         if self._feet:
             scale = self._lengths(X)[:, 0] / self._start_lengths[0]  # (F,)
-            turn = _yaw_matrices(_heading(X) - self._start_heading) * scale[:, None, None]
-            for entries, share, rel, rel_flat, ankle in self._feet:
+            yaw = _heading(X) - self._start_heading  # (F,)
+            if foot_turns is not None:
+                turns = np.asarray(foot_turns, dtype=np.float64)
+                if turns.shape != (len(X), 2, 3) or not np.isfinite(turns).all():
+                    raise InputError(
+                        f"foot_turns must be finite ({len(X)}, 2, 3), got {turns.shape}"
+                    )
+                # Into the body's frame (heading zero) from the start pose's and back.
+                h = np.full(1, self._start_heading)
+                to_body, from_body = _yaw_matrices(-h)[0], _yaw_matrices(h)[0]
+            for entries, share, rel, rel_flat, ankle, side in self._feet:
+                turn = _yaw_matrices(yaw)
+                if foot_turns is not None:
+                    local = rotation_matrices(turns[:, side])
+                    turn = turn @ from_body @ local @ to_body
+                turn = turn * scale[:, None, None]
                 foot = np.einsum("fij,ej->efi", turn, rel_flat if flat else rel) + X[:, ankle]
                 w = share[:, None, None]
                 carried[entries] = (1.0 - w) * carried[entries] + w * foot
         out = self._vertex_sum(carried.reshape(len(bone), -1))  # (V, F * 3)
         return np.ascontiguousarray(out.reshape(self.n_vertices, len(X), 3).transpose(1, 0, 2))
+
+    def foot_tips(self, exclude: ArrayLike = ()) -> NDArray[np.int64]:
+        """The vertex of each drawn foot farthest from its ankle that the foot frame alone
+        carries (its shin's only, with the full foot share), one per foot that has one; to
+        be a handle, so that the foot turns as its frame does (the deformer fits each
+        target triangle up to a rotation: targets alone cannot turn a foot that no handle
+        holds).
+
+        Parameters
+        ----------
+        exclude : (H,) int array
+            Vertices that may not be chosen (the existing handles).
+
+        Returns
+        -------
+        (n,) int array
+            ``n <= 2`` vertex indices (empty without ``feet``).
+        """
+        skip = np.asarray(exclude, dtype=np.int64)
+        tips = []
+        for entries, share, rel, _, _, _ in self._feet:
+            v = self._entry_vertex[entries]
+            ok = (share >= 1.0 - 1e-9) & (self._entry_weight[entries] >= 1.0 - 1e-9)
+            ok &= ~np.isin(v, skip)
+            if ok.any():
+                far = np.linalg.norm(rel, axis=-1)
+                tips.append(int(v[ok][np.argmax(far[ok])]))
+        return np.asarray(tips, dtype=np.int64)
 
     def _vertex_sum(self, entries: F64) -> F64:
         """``(E, K)`` per-entry values -> ``(V, K)``: each vertex's weighted sum of its entries

@@ -274,7 +274,7 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         transparent=args.transparent,
         backend=args.backend,
         untangle=not getattr(args, "no_untangle", False),
-        feet=getattr(args, "feet", False),
+        feet=bool(getattr(args, "feet", None)),
         projection=getattr(args, "projection", None),
     )
     refuse_clashes(_outputs(args, anim), inputs)
@@ -383,9 +383,11 @@ def _common(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--feet",
-        action="store_true",
-        help="drawn feet stay flat and turn with the clip's heading (default: they ride the "
-        "shins, as in the paper)",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="drawn feet follow the clip's toe joints (where it has none, they stay flat and "
+        "turn with the body's heading); --no-feet: they ride the shins, as in the paper "
+        "(default: --no-feet)",
     )
     p.add_argument(
         "--blend-in", type=float, default=0.0, metavar="SECONDS", help="ease in from the picture"

@@ -55,6 +55,8 @@ class Case:
     picture_pose : {"clip", "arms_in"}
         What the picture shows (:func:`~charanim.fidelity.scene.make_scene`): the start
         frame, or it with the arms hanging against the trunk.
+    feet : bool or None
+        ``animate --feet`` (True) or ``--no-feet`` (False); None: the command's default.
     """
 
     clip: str
@@ -68,6 +70,7 @@ class Case:
     root_motion: str = "default"
     limb_layers: str = "auto"
     picture_pose: str = "clip"
+    feet: bool | None = None
 
     @property
     def label(self) -> str:
@@ -79,6 +82,7 @@ class Case:
         name += f" n{self.noise:g}" + ("" if self.in_place else " root" + kept)
         name += "" if self.start == 0.3 else f" s{self.start:.3g}"
         name += "" if self.picture_pose == "clip" else f" {self.picture_pose}"
+        name += "" if self.feet is None else (" feet" if self.feet else " no-feet")
         return name + ("" if self.limb_layers == "auto" else f" layers={self.limb_layers}")
 
     def frames(self, motion: Motion) -> NDArray[np.int64]:

@@ -228,6 +228,7 @@ def run_case(
                         # The truth turns with the clip, every joint projected: so must this.
                         *("--no-keep-heading", "--projection", "plain"),
                         *(("--in-place",) if case.in_place else ()),
+                        *(() if case.feet is None else ("--feet" if case.feet else "--no-feet",)),
                         *(
                             ("--root-motion", "keep")
                             if not case.in_place and case.root_motion == "keep"
