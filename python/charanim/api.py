@@ -388,7 +388,7 @@ def animate(
     transparent: bool = False,
     backend: str = "auto",
     untangle: bool = True,
-    feet: bool = False,
+    feet: bool | None = None,
     projection: str | None = None,
     up_axis: str | None = None,
     mapping: str | os.PathLike[str] | Mapping[str, Any] | None = None,

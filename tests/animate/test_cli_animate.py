@@ -258,20 +258,23 @@ def test_mp4_takes_the_renderers_planes_and_the_bar_counts_every_frame(
 
 def test_feet_flag_reaches_the_targets(character_dir, tmp_path, capsys):
     """``--feet`` turns the foot frames on: on the walk, which turns, the frames drawn with
-    it differ from the default's, the start frame does not (a foot frame starts as the shin's),
-    and the pixels that change lie in the lower part of the figure (the feet, and the legs the
-    least-squares fit pulls along)."""
+    it differ from ``--no-feet``'s, the start frame does not (a foot frame starts as the
+    shin's), and the pixels that change lie in the lower part of the figure (the feet, and the
+    legs the least-squares fit pulls along). This figure has the front template: by default
+    its feet ride the shins."""
     folder, _ = character_dir
     base = ["animate", folder, "--motion", "walk_cmu131_01", "--frames", "0:601:300", "-q"]
     base += ["--transparent"]
     frames = {}
-    for tag, extra in (("shins", []), ("feet", ["--feet"])):
+    for tag, extra in (("shins", ["--no-feet"]), ("feet", ["--feet"]), ("default", [])):
         out = tmp_path / tag
         code, io = run([*base, *extra, "-o", out], capsys)
         assert code == 0, io.err
         frames[tag] = [read_image(p) for p in sorted(out.glob("*.png"))]
     shins, feet = frames["shins"], frames["feet"]
     assert len(shins) == len(feet) == 3
+    for a, b in zip(frames["default"], shins, strict=True):
+        np.testing.assert_array_equal(a, b)
     np.testing.assert_array_equal(shins[0], feet[0])
     diff = np.abs(shins[-1].astype(int) - feet[-1].astype(int)).max(axis=-1) > 0
     assert diff.any()

@@ -3,10 +3,13 @@ clips, against oracles taken from the toe joints directly."""
 
 from __future__ import annotations
 
+from dataclasses import replace
+
 import numpy as np
 import pytest
-from synth import clip
+from synth import clip, strip_figure
 
+from charanim.animate import animate
 from charanim.animate.clip import heading
 from charanim.animate.feet import YAW_FADE, foot_turns, rotation_matrices
 from charanim.errors import InputError
@@ -110,3 +113,26 @@ def test_bad_input_is_refused_by_name():
         foot_turns(X, on_ankle)
     with pytest.raises(InputError, match="reference frame 20"):
         foot_turns(X, toes, 20)
+
+
+def test_animate_turns_profile_feet_by_the_clips_toes_by_default():
+    """``animate(feet=None)``: a side character's feet ride the toe-driven foot frames, each
+    held by a handle at its drawn toe; a front character's ride the shins; ``feet=False``
+    and ``True`` say so for either. With the same clip as the start pose, the start frame's
+    feet are the reference: its turns are zero, the later ones not."""
+    m = clip("walk_cmu131_01")
+    front = strip_figure(m, 0, size=(120, 160))
+    side = replace(front, template="side")
+    kw = {"frames": "0:481:120", "transparent": True, "keep_heading": False}
+    a = animate(side, m, **kw)
+    assert a.foot_turns is not None and len(a.foot_handles) == 2
+    np.testing.assert_allclose(a.foot_turns[0], 0.0, atol=1e-9)
+    assert np.degrees(np.linalg.norm(a.foot_turns[1:], axis=-1)).max() > 5.0
+    assert len(animate(side, m, feet=False, **kw).foot_handles) == 0
+    assert animate(front, m, **kw).foot_turns is None
+    b = animate(front, m, feet=True, projection="plain", **kw)
+    assert len(b.foot_handles) == 2
+    # The handles hold the drawn toes where their foot frames put them.
+    vertices, lifted = b.deform(0, b.n_frames)
+    want = b._builder.project(lifted[:, b.foot_handles])
+    np.testing.assert_allclose(vertices[:, b.foot_handles], want, atol=1e-6)

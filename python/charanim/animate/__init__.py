@@ -206,7 +206,7 @@ def animate(
     transparent: bool = False,
     backend: str = "auto",
     untangle: bool = True,
-    feet: bool = False,
+    feet: bool | None = None,
     projection: str | None = None,
 ) -> Animation:
     """Animate ``character`` with ``motion`` (paper §7).
@@ -266,10 +266,14 @@ def animate(
         Mend the triangles that the deformer turns over where handles crowd (a crease, a
         foreshortened limb) by local vertex moves (:class:`~charanim.deform.Untangler`);
         default on, off shows the raw least-squares solution.
-    feet : bool
-        Drawn feet ride foot frames at the ankles, flat and turning with the clip's
-        heading, instead of the shins (:class:`~charanim.animate.targets.TargetBuilder`).
-        Default off: on the fidelity grid it measured even with the shins (docs/fidelity.md).
+    feet : bool or None
+        Drawn feet ride foot frames at the ankles instead of the shins, each held by a
+        handle at its toe (:class:`~charanim.animate.targets.TargetBuilder`): turned by
+        the clip's foot where it has toe joints (:mod:`~charanim.animate.feet`: the heel
+        rises, the foot swings back, turns out), else flat and turning with the body's
+        heading. ``None`` (default): on for half and side characters, whose drawn feet are
+        seen in profile, off for front ones (on the fidelity grid: +0.01 to +0.04 IoU from
+        45° and the side, -0.006 to +0.002 from the front and the back; docs/fidelity.md).
     projection : {"plain", "twisted"} or None
         ``"plain"``: every joint projected with the fitted camera (the paper).
         ``"twisted"``: AnimatedDrawings' twisted perspective for a front character -- arms
@@ -364,6 +368,8 @@ def animate(
     if mode == "in-place":
         X = pin_root(X)
     source = sel.start + sel.step * np.arange(len(X), dtype=np.float64)
+    if feet is None:
+        feet = character.template != "front"
     turns = _clip_foot_turns(character, motion, sel) if feet else None
     if not np.isclose(out_fps, rate, rtol=1e-9, atol=0.0):
         X = resample(X, rate, out_fps)

@@ -274,7 +274,7 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         transparent=args.transparent,
         backend=args.backend,
         untangle=not getattr(args, "no_untangle", False),
-        feet=bool(getattr(args, "feet", None)),
+        feet=getattr(args, "feet", None),
         projection=getattr(args, "projection", None),
     )
     refuse_clashes(_outputs(args, anim), inputs)
@@ -387,7 +387,7 @@ def _common(p: argparse.ArgumentParser) -> None:
         default=None,
         help="drawn feet follow the clip's toe joints (where it has none, they stay flat and "
         "turn with the body's heading); --no-feet: they ride the shins, as in the paper "
-        "(default: --no-feet)",
+        "(default: --feet for half and side characters, --no-feet for front ones)",
     )
     p.add_argument(
         "--blend-in", type=float, default=0.0, metavar="SECONDS", help="ease in from the picture"
