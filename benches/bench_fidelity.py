@@ -7,7 +7,7 @@ Usage::
 
     python benches/bench_fidelity.py [--out target/fidelity] [--docs] [--clips A B ...]
         [--from-json RESULTS.json] [--keep] [--root] [--main] [--parts] [--yaws 0 45 ...]
-        [--limb-layers auto|none|all] [--feet on|off ...]
+        [--limb-layers auto|none|all] [--feet on|off ...] [--facing]
 
 Prints the summary table; ``--docs`` also rewrites the generated table of
 ``docs/fidelity.md`` and the figures ``docs/images/fidelity_*``. ``--from-json`` rebuilds the
@@ -25,7 +25,9 @@ a case (6 cases).
 views, the posed arms included); ``--limb-layers`` prepares every case with that
 ``prepare --limb-layers`` (``none``: the paper's one-layer front template). ``--feet on off``
 runs every case with ``animate --feet`` and with ``--no-feet`` (labels ending in ``feet`` /
-``no-feet``).
+``no-feet``). ``--facing`` runs every case with ``animate --keep-heading`` against the clip
+with its heading removed the same way (the facing default's truth; labels ending in
+``facing``).
 """
 
 from __future__ import annotations
@@ -87,6 +89,9 @@ def main(argv: list[str] | None = None) -> None:
     parser.add_argument(
         "--feet", nargs="+", choices=["on", "off"], help="run every case with these --feet"
     )
+    parser.add_argument(
+        "--facing", action="store_true", help="--keep-heading, against the clip facing one way"
+    )
     args = parser.parse_args([] if argv is None else argv)
 
     out = Path(args.out)
@@ -112,6 +117,8 @@ def main(argv: list[str] | None = None) -> None:
             ]
         if args.limb_layers is not None:
             cases = [replace(c, limb_layers=args.limb_layers) for c in cases]
+        if args.facing:
+            cases = [replace(c, keep_heading=True) for c in cases]
         if args.feet is not None:
             cases = [replace(c, feet=f == "on") for c in cases for f in args.feet]
         done: list = []

@@ -162,3 +162,49 @@ def test_bad_input_is_refused(jacks):
         View(fov_deg=0.0)
     with pytest.raises(InputError, match="comes within a quarter of the truth camera"):
         make_scene(jacks, [0, 1], View(fill=1.5, fov_deg=150.0))
+
+
+def test_keep_heading_truth_faces_one_way_and_turns_its_feet_along():
+    """``keep_heading=True`` (the truth of ``animate --keep-heading``): the CMU walk, which
+    turns 114°, keeps the start frame's facing (its smoothed heading, over the frames' own
+    rate, within a few degrees of the start's); every frame is the clip's frame turned
+    about its pelvis, toes included (distances to the pelvis kept, the pelvis itself not
+    moved); the picture is the clip's start frame as it is."""
+    from charanim.animate.clip import heading, keep_heading, moving_average
+    from charanim.skeleton import INDEX
+
+    walk = load_motion(motion_path("walk_cmu131_01"))
+    frames = np.arange(200, 800, 24)
+    view = View(size=(80, 100))
+    plain = make_scene(walk, frames, view, in_place=False)
+    facing = make_scene(walk, frames, view, in_place=False, keep_heading=True)
+    np.testing.assert_array_equal(plain.picture, facing.picture)
+    fps = walk.fps / 24
+
+    def turn(poses):
+        h = moving_average(np.unwrap(heading(poses)), round(fps))
+        return np.degrees(np.ptp(h))
+
+    assert turn(plain.poses) > 90 and turn(facing.poses) < 0.25 * turn(plain.poses)
+    # ... as animate turns the clip's frames (at their own rate, facing the start frame).
+    want = keep_heading(plain.poses, fps, facing=float(heading(plain.poses[:1])[0]))
+    np.testing.assert_allclose(facing.poses, want, atol=1e-9)
+    p = INDEX["pelvis"]
+    np.testing.assert_allclose(facing.poses[:, p], plain.poses[:, p], atol=1e-9)
+    for a, b in ((plain.poses, facing.poses),):
+        np.testing.assert_allclose(
+            np.linalg.norm(a - a[:, p : p + 1], axis=-1),
+            np.linalg.norm(b - b[:, p : p + 1], axis=-1),
+            atol=1e-9,
+        )
+    # The toes (the truth's feet end there) turned with the body: the same distance from
+    # the pelvis, another place.
+    from charanim.fidelity.scene import _facing
+
+    turned = _facing(walk, frames)
+    for toe in ("l_toe", "r_toe"):
+        a, b = walk.extras[toe][frames], turned.extras[toe][frames]
+        pa, pb = walk.positions[frames, p], turned.positions[frames, p]
+        np.testing.assert_allclose(np.linalg.norm(a - pa, axis=-1), np.linalg.norm(b - pb, axis=-1))
+        assert np.abs(a - b).max() > 1.0
+    assert not np.array_equal(plain.labels[5], facing.labels[5])

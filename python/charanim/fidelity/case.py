@@ -57,6 +57,10 @@ class Case:
         frame, or it with the arms hanging against the trunk.
     feet : bool or None
         ``animate --feet`` (True) or ``--no-feet`` (False); None: the command's default.
+    keep_heading : bool
+        ``animate --keep-heading``, and the truth is the clip with its heading removed the
+        same way (:func:`~charanim.fidelity.scene.make_scene`); default ``--no-keep-heading``
+        and the clip as it turns.
     """
 
     clip: str
@@ -71,6 +75,7 @@ class Case:
     limb_layers: str = "auto"
     picture_pose: str = "clip"
     feet: bool | None = None
+    keep_heading: bool = False
 
     @property
     def label(self) -> str:
@@ -83,6 +88,7 @@ class Case:
         name += "" if self.start == 0.3 else f" s{self.start:.3g}"
         name += "" if self.picture_pose == "clip" else f" {self.picture_pose}"
         name += "" if self.feet is None else (" feet" if self.feet else " no-feet")
+        name += " facing" if self.keep_heading else ""
         return name + ("" if self.limb_layers == "auto" else f" layers={self.limb_layers}")
 
     def frames(self, motion: Motion) -> NDArray[np.int64]:

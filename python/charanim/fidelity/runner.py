@@ -180,6 +180,7 @@ def run_case(
             in_place=case.in_place,
             root_motion=case.root_motion,
             picture_pose=case.picture_pose,
+            keep_heading=case.keep_heading,
         )
     joints, noise_px = noisy_joints(scene, case.noise, case.seed)
     ious: dict[str, F64] = {}
@@ -225,8 +226,10 @@ def run_case(
                         *("animate", char, "--motion", clip, "-o", f"{out_dir}/"),
                         *("--frames", spec, "--transparent", "--deformer", d),
                         *("--backend", backend, "-q"),
-                        # The truth turns with the clip, every joint projected: so must this.
-                        *("--no-keep-heading", "--projection", "plain"),
+                        # The truth turns with the clip (or keeps facing, as --keep-heading
+                        # does), every joint projected: so must this.
+                        *(("--keep-heading",) if case.keep_heading else ("--no-keep-heading",)),
+                        *("--projection", "plain"),
                         *(("--in-place",) if case.in_place else ()),
                         *(() if case.feet is None else ("--feet" if case.feet else "--no-feet",)),
                         *(

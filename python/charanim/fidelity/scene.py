@@ -332,6 +332,27 @@ class Scene:
         return self.labels >= 0
 
 
+def _facing(motion: Motion, idx: NDArray[np.int64]) -> Motion:
+    """``motion`` with frames ``idx`` (the start frame first) turned to keep the start
+    frame's heading, as ``animate`` does at their rate; its other frames as they are."""
+    from dataclasses import replace
+
+    from charanim.animate.clip import heading, keep_heading
+
+    names = sorted(motion.extras)
+    X = np.asarray(motion.positions[idx], dtype=np.float64)
+    both = np.concatenate([X, *(motion.extras[k][idx][:, None] for k in names)], axis=1)
+    fps = motion.fps / float(idx[1] - idx[0])
+    turned = keep_heading(both, fps, facing=float(heading(X[:1])[0]))
+    positions = np.array(motion.positions)
+    positions[idx] = turned[:, : X.shape[1]]
+    extras = {}
+    for i, k in enumerate(names):
+        extras[k] = np.array(motion.extras[k])
+        extras[k][idx] = turned[:, X.shape[1] + i]
+    return replace(motion, positions=positions, extras=extras)
+
+
 def make_scene(
     motion: Motion,
     frames: NDArray[np.int64] | list[int],
@@ -340,6 +361,7 @@ def make_scene(
     in_place: bool = True,
     root_motion: str = "keep",
     picture_pose: str = "clip",
+    keep_heading: bool = False,
 ) -> Scene:
     """The ground truth of ``motion`` over clip ``frames`` (the first is the picture's).
 
@@ -359,6 +381,11 @@ def make_scene(
     picture_pose : str
         One of :data:`PICTURE_POSES`: what the picture (and its joints, mask and labels)
         shows; the frames after it are the clip's.
+    keep_heading : bool
+        The truth of ``charanim animate --keep-heading``: the frames turned about their
+        pelvis as :func:`charanim.animate.clip.keep_heading` turns them at the frames' own
+        rate, facing as the start frame (the body's extra joints, toes and crown, with
+        them).
 
     Raises
     ------
@@ -371,6 +398,9 @@ def make_scene(
             f"frames must lie in 0..{motion.n_frames - 1} of {motion.name}, got {idx.tolist()}"
         )
     start = int(idx[0])
+    # The picture shows the clip's start frame (the camera is fitted on it); with
+    # keep_heading the frames shown are turned, as animate turns them.
+    shown = _facing(motion, idx) if keep_heading and len(idx) > 1 else motion
     pose = np.asarray(motion.positions[start], dtype=np.float64)
     camera = truth_camera(pose, motion.height(), view)
     if root_motion not in ("keep", "default"):
@@ -382,10 +412,10 @@ def make_scene(
 
         fps = motion.fps / float(idx[1] - idx[0])
         plan = choose_root_motion(
-            motion.positions[idx], camera.K, camera.R, camera.C, view.size, fps
+            shown.positions[idx], camera.K, camera.R, camera.C, view.size, fps
         )
         shift, mode = -plan.offsets, plan.mode
-    poses = np.asarray(motion.positions[idx], dtype=np.float64) + shift[:, None, :]
+    poses = np.asarray(shown.positions[idx], dtype=np.float64) + shift[:, None, :]
     depth = (poses - camera.C) @ camera.R[2]
     if depth.min() < 0.25 * camera.distance:
         k = int(np.argmax(depth.min(axis=1) < 0.25 * camera.distance))
@@ -403,7 +433,7 @@ def make_scene(
         body = body_from_pose(pose, motion.height(), extras)
     picture, labels0 = render_picture(body, camera, view.size)
     labels = [labels0] + [
-        part_labels(pose_body(motion, int(f), d), camera.K, camera.R, camera.C, w, h)
+        part_labels(pose_body(shown, int(f), d), camera.K, camera.R, camera.C, w, h)
         for f, d in zip(idx[1:], shift[1:], strict=True)
     ]
     return Scene(
