@@ -72,6 +72,17 @@ def test_real_characters_do_not_fold(character, clip):
     # around two handles 0.6 px apart (tests/deform/test_untangle_skier.py); with 0.75
     # rounding noise left some (below).
     np.testing.assert_allclose(meshes.vertices[:, c.joint_vertex], meshes.joints, atol=1e-6)
+    # Frames where the toe-driven foot frames (on by default for the skier's half template)
+    # left folds the untangler could not mend are deformed again with the shins carrying the
+    # feet (Animation.shin_frames): their raw solution is the shins'. Rare: the skier's
+    # dance, 1 frame of 504 when written (3 triangles collapsed onto handles at the hips).
+    shins = sorted(anim.shin_frames)
+    assert len(shins) <= 0.01 * anim.n_frames, shins
+    if shins:
+        raw = raw.copy()
+        raw[shins] = (
+            animate(character, motion, untangle=False, feet=False, **kw).meshes().vertices[shins]
+        )
     edges = np.concatenate([tris[:, [0, 1]], tris[:, [1, 2]], tris[:, [2, 0]]])
     length = np.linalg.norm(rest[edges[:, 0]] - rest[edges[:, 1]], axis=1)
     reach = np.zeros(len(rest))

@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from charanim._threads import ahead
 from charanim.animate.order import DepthOrder, layer_offset
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, guard_targets
+from charanim.animate.yuv import yuv420p
 from charanim.character import Character
 from charanim.deform import Deformer, Untangler
 from charanim.errors import InputError
@@ -42,39 +43,6 @@ CHUNK = 32
 DEFORM_AHEAD = 1
 
 __all__ = ["CHUNK", "DEFORMERS", "Animation", "AnimationMeshes", "yuv420p"]
-
-_KR, _KB = 0.2126, 0.0722
-_KG = 1.0 - _KR - _KB
-# BT.709 limited range, RGB -> (Y, Cb, Cr) as an affine map of 0..255 values.
-_YCC = np.array(
-    [
-        [_KR * 219 / 255, _KG * 219 / 255, _KB * 219 / 255, 16.0],
-        [-_KR / (2 * (1 - _KB)) * 224 / 255, -_KG / (2 * (1 - _KB)) * 224 / 255, 112 / 255, 128.0],
-        [112 / 255, -_KG / (2 * (1 - _KR)) * 224 / 255, -_KB / (2 * (1 - _KR)) * 224 / 255, 128.0],
-    ],
-    dtype=np.float32,
-)
-
-
-def yuv420p(rgba: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    """Planar YUV 4:2:0 (BT.709, limited range) of an opaque ``(H, W, 3|4)`` uint8 frame of
-    even size, laid out as :meth:`charanim.render.Renderer.render_yuv420p` lays it out
-    (chroma from each 2x2 block's mean colour); for frames composed in Python (a moving
-    background). Within 0.5 of the exact values before rounding.
-    """
-    import cv2
-
-    rgb = np.ascontiguousarray(np.asarray(rgba)[..., :3])
-    h, w = rgb.shape[:2]
-    out = np.empty((3 * h // 2, w), dtype=np.uint8)
-    out[:h] = cv2.transform(rgb, _YCC[:1])
-    mean = cv2.resize(rgb.astype(np.float32), (w // 2, h // 2), interpolation=cv2.INTER_AREA)
-    chroma = np.clip(np.rint(cv2.transform(mean, _YCC[1:])), 0, 255).astype(np.uint8)
-    flat = out[h:].reshape(-1)
-    q = (h // 2) * (w // 2)
-    flat[:q] = chroma[..., 0].ravel()
-    flat[q:] = chroma[..., 1].ravel()
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -246,6 +214,10 @@ class Animation(Playback):
         #: before repair, folded after)}`` (triangle counts; "after" is 0 unless a fold
         #: could not be mended locally).
         self.fold_stats: dict[int, tuple[int, int]] = {}
+        #: With ``feet``, the output frames drawn with the shins carrying the feet instead,
+        #: because the foot frames left folds there that the untangler could not mend.
+        self.shin_frames: set[int] = set()
+        self._without_feet: Animation | None = None
 
     @property
     def n_frames(self) -> int:
@@ -311,11 +283,30 @@ class Animation(Playback):
                 c = self.character
                 self._untangler = Untangler(c.start_vertices, c.triangles, self._handles)
             vertices, stats = self._untangler.apply(vertices)
+            left = np.flatnonzero(stats[:, 1] > 0)
+            if len(left) and self._builder.has_feet:  # those frames as the paper: shins
+                vertices, lifted, stats = self._shins(X, left, vertices, lifted, stats)
             first = int(np.arange(self.n_frames)[start:stop][0])
             self.fold_stats.update(
                 {first + i: (int(a), int(b)) for i, (a, b) in enumerate(stats[:, :2].tolist())}
             )
+            self.shin_frames.update(first + int(i) for i in left)
         return vertices, lifted
+
+    def _shins(self, X: F64, rows: NDArray[np.int64], vertices: F64, lifted: F64, stats):
+        """Deform frames ``rows`` of ``X`` again with the shins carrying the feet (an
+        Animation without ``feet``), where the foot frames left folds the untangler could
+        not mend (see ``shin_frames``)."""
+        if self._without_feet is None:
+            c = self.character
+            self._without_feet = Animation(c, X[:1], self.fps, self.size, deformer=self.deformer)
+        plain = self._without_feet
+        plain.poses = X[rows]
+        again, lifted_again = plain.deform(0, len(rows))
+        vertices, lifted, stats = vertices.copy(), lifted.copy(), stats.copy()
+        vertices[rows], lifted[rows] = again, lifted_again
+        stats[rows, 1] = [plain.fold_stats[i][1] for i in range(len(rows))]  # folds left
+        return vertices, lifted, stats
 
     def targets(self, poses: F64, lifted: F64 | None = None, foot_turns: F64 | None = None) -> F64:
         """The guarded ASAP targets ``f'`` of some poses (paper §7).

@@ -79,6 +79,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from charanim.animate.clip import heading as _heading
 from charanim.animate.feet import rotation_matrices
+from charanim.animate.guard import GUARD_SCALE, guard_choice, guard_targets
 from charanim.errors import InputError
 from charanim.skeleton import BONES, INDEX, JOINTS
 
@@ -103,13 +104,6 @@ MAX_TILT = 60.0
 INFLATION_SCALE = 0.5
 #: Largest inflation offset, in bone lengths.
 INFLATION_CAP = 0.5
-#: Largest linear scale change of a target against its rest triangle, beyond what its
-#: change of depth explains, that the guard keeps (area within 1/6.25..6.25). On the bundled
-#: characters 4 let through targets the handles could not follow (2 folds a quarter to a
-#: third fewer deformed triangles and halves the largest area growth there); on the
-#: synthetic strip figures of the tests 2 folds more (zombie walk 42 -> 160 triangle-frames),
-#: 2.5 keeps them near 4's (``benches/bench_animate.py quality``).
-GUARD_SCALE = 2.5
 
 __all__ = [
     "BONE_CHILD",
@@ -450,6 +444,11 @@ class TargetBuilder:
         out = self._vertex_sum(carried.reshape(len(bone), -1))  # (V, F * 3)
         return np.ascontiguousarray(out.reshape(self.n_vertices, len(X), 3).transpose(1, 0, 2))
 
+    @property
+    def has_feet(self) -> bool:
+        """Whether foot frames carry any vertex (``feet`` and a drawn foot at an ankle)."""
+        return bool(self._feet)
+
     def foot_tips(self, exclude: ArrayLike = ()) -> NDArray[np.int64]:
         """The vertex of each drawn foot farthest from its ankle that the foot frame alone
         carries (its shin's only, with the full foot share), one per foot that has one; to
@@ -518,90 +517,3 @@ class TargetBuilder:
             Corner positions in picture pixels, ready for ``Deformer.solve_many``.
         """
         return self.project(self.lift(poses))[:, np.asarray(triangles)]
-
-
-def guard_targets(
-    targets: ArrayLike,
-    rest: ArrayLike,
-    fallback: ArrayLike | None = None,
-    max_scale: float = GUARD_SCALE,
-    *,
-    expected: ArrayLike | None = None,
-) -> F64:
-    """Replace unusable targets: by ``fallback`` where that is usable, else by the rest
-    triangle (ARAP for that triangle).
-
-    The deformer fits a target by rotation only, so a target that is mirrored (its signed
-    area has the other sign than the rest triangle's) or whose area changed by more than
-    ``max_scale``² beyond the ``expected`` change cannot be honoured. Inflated targets fold
-    over where the bulge's side turns away from the camera (a real back-facing surface);
-    the flat template's targets (``fallback``) fold only where the vertices of one triangle
-    are carried by bones that moved far apart.
-
-    Parameters
-    ----------
-    targets : (F, T, 3, 2) float array
-    rest : (T, 3, 2) float array
-        The triangles of ``T_o``.
-    fallback : (F, T, 3, 2) float array, optional
-        Second choice, e.g. the uninflated targets.
-    max_scale : float
-        Largest accepted linear scale change (:data:`GUARD_SCALE`).
-    expected : (F, T) float array, optional
-        The area change perspective alone explains, ``(z_o / z_t)²`` of a triangle that
-        came nearer (default 1): a character walking up to the camera grows legitimately.
-
-    Returns
-    -------
-    (F, T, 3, 2) float array
-    """
-    f = np.array(targets, dtype=np.float64)
-    choice = guard_choice(f, rest, fallback, max_scale, expected=expected)
-    if fallback is not None:
-        take = choice == 1
-        f[take] = np.asarray(fallback, dtype=np.float64)[take]
-    bad = choice == 2
-    if bad.any():
-        f[bad] = np.broadcast_to(np.asarray(rest, dtype=np.float64), f.shape)[bad]
-    return f
-
-
-def guard_choice(
-    targets: ArrayLike,
-    rest: ArrayLike,
-    fallback: ArrayLike | None = None,
-    max_scale: float = GUARD_SCALE,
-    *,
-    expected: ArrayLike | None = None,
-) -> NDArray[np.int8]:
-    """Which target :func:`guard_targets` keeps for every triangle of every frame.
-
-    Parameters
-    ----------
-    targets, rest, fallback, max_scale, expected
-        As for :func:`guard_targets`.
-
-    Returns
-    -------
-    (F, T) int8 array
-        0: the target itself, 1: the fallback's, 2: the rest triangle.
-    """
-    area = _signed_area(np.asarray(rest, dtype=np.float64))[None]
-    if expected is not None:
-        area = area * np.asarray(expected, dtype=np.float64)
-    bad = ~_usable(_signed_area(np.asarray(targets, dtype=np.float64)) / area, max_scale)
-    choice = np.zeros(bad.shape, dtype=np.int8)
-    choice[bad] = 2
-    if fallback is not None and bad.any():
-        g = np.asarray(fallback, dtype=np.float64)
-        choice[bad & _usable(_signed_area(g) / area, max_scale)] = 1
-    return choice
-
-
-def _usable(ratio: F64, max_scale: float) -> NDArray[np.bool_]:
-    return (ratio > max_scale**-2) & (ratio < max_scale**2)
-
-
-def _signed_area(p: F64) -> F64:
-    e1, e2 = p[..., 1, :] - p[..., 0, :], p[..., 2, :] - p[..., 0, :]
-    return e1[..., 0] * e2[..., 1] - e1[..., 1] * e2[..., 0]
