@@ -136,3 +136,29 @@ def test_animate_turns_profile_feet_by_the_clips_toes_by_default():
     vertices, lifted = b.deform(0, b.n_frames)
     want = b._builder.project(lifted[:, b.foot_handles])
     np.testing.assert_allclose(vertices[:, b.foot_handles], want, atol=1e-6)
+
+
+def test_a_clip_without_toes_turns_the_feet_with_the_heading_alone():
+    """A skeleton without toe joints (the walk mapped with its toes left out): the feet still
+    ride foot frames held at their tips, turned by the body's heading only (no clip turns);
+    the tips then keep their start offset from the ankle, turned about the vertical."""
+    from charanim.data import motion_path
+    from charanim.motion import load_motion
+    from charanim.motion.mapping import read_mapping
+
+    m = load_motion(
+        motion_path("walk_cmu131_01"), mapping=read_mapping({"l_toe": None, "r_toe": None})
+    )
+    assert "l_toe" not in m.extras
+    side = replace(strip_figure(m, 0, size=(120, 160)), template="side")
+    a = animate(side, m, frames="0:481:120", transparent=True, keep_heading=False)
+    assert a.foot_turns is None and len(a.foot_handles) == 2
+    lifted = a._builder.lift(a.poses)
+    X = a.poses
+    for tip, ankle in zip(a.foot_handles, (INDEX["l_ankle"], INDEX["r_ankle"]), strict=True):
+        rel = lifted[:, tip] - X[:, ankle]
+        # Flat: the tip's height above its ankle never changes (the pose keeps its size),
+        # while the shin it rode before swings through the stride.
+        assert np.ptp(rel[:, 1]) < 1e-3 * m.height()  # (bone-length sums vary by a hair)
+        shin = X[:, ankle] - X[:, ankle - 1]
+        assert np.degrees(np.ptp(np.arctan2(shin[:, 2], -shin[:, 1]))) > 10
