@@ -388,7 +388,7 @@ def animate(
     transparent: bool = False,
     backend: str = "auto",
     untangle: bool = True,
-    feet: bool = False,
+    feet: bool | None = None,
     projection: str | None = None,
     framing: str = "fit",
     up_axis: str | None = None,

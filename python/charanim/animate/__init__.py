@@ -29,6 +29,7 @@ from charanim.animate.clip import (
 )
 from charanim.animate.clip import blend_in as _blend_in
 from charanim.animate.clip import keep_heading as _keep_heading
+from charanim.animate.feet import foot_turns as _foot_turns
 from charanim.animate.frames import DEFORMERS, Animation, AnimationMeshes
 from charanim.animate.framing import (
     ROOT_MOTIONS,
@@ -166,6 +167,29 @@ def _same_clip(character: Character, motion: Motion) -> bool:
     return bool(np.allclose(motion.positions[f], X_o, rtol=0.0, atol=1e-6 * scale))
 
 
+def _clip_foot_turns(character: Character, motion: Motion, sel: FrameRange) -> np.ndarray | None:
+    """The selected frames' :func:`~charanim.animate.feet.foot_turns` (``(N, 2, 3)``),
+    against the start frame's feet where the start pose is a frame of this clip, or None
+    where the clip has no toe joints (the feet then turn with the heading alone)."""
+    if not all(f"{s}_toe" in motion.extras for s in ("l", "r")):
+        return None
+    toes = np.stack([motion.extras["l_toe"], motion.extras["r_toe"]], axis=1)
+    if not np.isfinite(toes).all():
+        return None
+    ref = int(character.start_frame) if _same_clip(character, motion) else None
+    return _foot_turns(motion.positions, toes, ref)[sel.indices]
+
+
+def _blend_turns(turns: np.ndarray, n_blend: int) -> np.ndarray:
+    """Ease the feet's turns in from zero (the picture's flat feet) over ``n_blend`` frames
+    with the smoothstep of :func:`~charanim.animate.clip.blend_in`."""
+    out = turns.copy()
+    n = min(int(n_blend), len(out))
+    u = np.arange(n) / max(n, 1)
+    out[:n] *= (u * u * (3.0 - 2.0 * u))[:, None, None]
+    return out
+
+
 def animate(
     character: Character,
     motion: Motion,
@@ -183,7 +207,7 @@ def animate(
     transparent: bool = False,
     backend: str = "auto",
     untangle: bool = True,
-    feet: bool = False,
+    feet: bool | None = None,
     projection: str | None = None,
     framing: str = "fit",
 ) -> Animation:
@@ -244,10 +268,14 @@ def animate(
         Mend the triangles that the deformer turns over where handles crowd (a crease, a
         foreshortened limb) by local vertex moves (:class:`~charanim.deform.Untangler`);
         default on, off shows the raw least-squares solution.
-    feet : bool
-        Drawn feet ride foot frames at the ankles, flat and turning with the clip's
-        heading, instead of the shins (:class:`~charanim.animate.targets.TargetBuilder`).
-        Default off: on the fidelity grid it measured even with the shins (docs/fidelity.md).
+    feet : bool or None
+        Drawn feet ride foot frames at the ankles instead of the shins, each held by a
+        handle at its toe (:class:`~charanim.animate.targets.TargetBuilder`): turned by
+        the clip's foot where it has toe joints (:mod:`~charanim.animate.feet`: the heel
+        rises, the foot swings back, turns out), else flat and turning with the body's
+        heading. ``None`` (default): on for half and side characters, whose drawn feet are
+        seen in profile, off for front ones (on the fidelity grid: +0.01 to +0.04 IoU from
+        45° and the side, -0.006 to +0.002 from the front and the back; docs/fidelity.md).
     projection : {"plain", "twisted"} or None
         ``"plain"``: every joint projected with the fitted camera (the paper).
         ``"twisted"``: AnimatedDrawings' twisted perspective for a front character -- arms
@@ -349,8 +377,12 @@ def animate(
     if mode == "in-place":
         X = pin_root(X)
     source = sel.start + sel.step * np.arange(len(X), dtype=np.float64)
+    if feet is None:
+        feet = character.template != "front"
+    turns = _clip_foot_turns(character, motion, sel) if feet else None
     if not np.isclose(out_fps, rate, rtol=1e-9, atol=0.0):
         X = resample(X, rate, out_fps)
+        turns = None if turns is None else resample(turns, rate, out_fps)
         source = resample(source[:, None, None], rate, out_fps)[:, 0, 0]
     K, R, C = (np.asarray(v, dtype=np.float64) for v in (character.K, character.R, character.C))
     offsets = None
@@ -378,7 +410,10 @@ def animate(
         view = background_views(X[0, INDEX["pelvis"]], offsets, K, R, C)
         X = X - offsets[:, None, :]
     if blend > 0:
-        X = _blend_in(X, character.start_pose, round(blend * out_fps))
+        n_blend = round(blend * out_fps)
+        X = _blend_in(X, character.start_pose, n_blend)
+        if turns is not None:  # from the picture's flat feet into the clip's, as the poses
+            turns = _blend_turns(turns, n_blend)
     for note in notes:
         _log.info("%s", note)
     _check_in_front(X, character, source, mode != "keep")
@@ -395,6 +430,7 @@ def animate(
         background_view=view,
         notes=notes,
         feet=feet,
+        foot_turns=turns,
     )
     anim.root_motion = mode
     anim.projection = projection

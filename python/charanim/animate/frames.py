@@ -22,6 +22,7 @@ from numpy.typing import NDArray
 from charanim._threads import ahead
 from charanim.animate.order import DepthOrder, layer_offset
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, guard_targets
+from charanim.animate.yuv import yuv420p
 from charanim.character import Character
 from charanim.deform import Deformer, Untangler
 from charanim.errors import InputError
@@ -42,39 +43,6 @@ CHUNK = 32
 DEFORM_AHEAD = 1
 
 __all__ = ["CHUNK", "DEFORMERS", "Animation", "AnimationMeshes", "yuv420p"]
-
-_KR, _KB = 0.2126, 0.0722
-_KG = 1.0 - _KR - _KB
-# BT.709 limited range, RGB -> (Y, Cb, Cr) as an affine map of 0..255 values.
-_YCC = np.array(
-    [
-        [_KR * 219 / 255, _KG * 219 / 255, _KB * 219 / 255, 16.0],
-        [-_KR / (2 * (1 - _KB)) * 224 / 255, -_KG / (2 * (1 - _KB)) * 224 / 255, 112 / 255, 128.0],
-        [112 / 255, -_KG / (2 * (1 - _KR)) * 224 / 255, -_KB / (2 * (1 - _KR)) * 224 / 255, 128.0],
-    ],
-    dtype=np.float32,
-)
-
-
-def yuv420p(rgba: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    """Planar YUV 4:2:0 (BT.709, limited range) of an opaque ``(H, W, 3|4)`` uint8 frame of
-    even size, laid out as :meth:`charanim.render.Renderer.render_yuv420p` lays it out
-    (chroma from each 2x2 block's mean colour); for frames composed in Python (a moving
-    background). Within 0.5 of the exact values before rounding.
-    """
-    import cv2
-
-    rgb = np.ascontiguousarray(np.asarray(rgba)[..., :3])
-    h, w = rgb.shape[:2]
-    out = np.empty((3 * h // 2, w), dtype=np.uint8)
-    out[:h] = cv2.transform(rgb, _YCC[:1])
-    mean = cv2.resize(rgb.astype(np.float32), (w // 2, h // 2), interpolation=cv2.INTER_AREA)
-    chroma = np.clip(np.rint(cv2.transform(mean, _YCC[1:])), 0, 255).astype(np.uint8)
-    flat = out[h:].reshape(-1)
-    q = (h // 2) * (w // 2)
-    flat[:q] = chroma[..., 0].ravel()
-    flat[q:] = chroma[..., 1].ravel()
-    return out
 
 
 @dataclass(frozen=True, eq=False)
@@ -144,9 +112,14 @@ class Animation(Playback):
     notes : list of str, optional
         One-line notes of what ``animate`` chose for the user (root motion, facing).
     feet : bool
-        Carry the drawn feet by foot frames that stay flat and turn with the clip's heading
-        (:class:`~charanim.animate.targets.TargetBuilder`); default off, the shins carry
-        them (measured against the shins in docs/fidelity.md, "Root motion, facing, feet").
+        Carry the drawn feet by foot frames that turn with the clip's heading
+        (:class:`~charanim.animate.targets.TargetBuilder`), and with ``foot_turns`` by the
+        clip's feet; False: the shins carry them, as in the paper (measured against the
+        shins in docs/fidelity.md, "Root motion, facing and feet").
+    foot_turns : (F, 2, 3) float array, optional
+        With ``feet``: per frame, the left and right foot's rotation against its flat
+        stance, from the clip's toes (:func:`charanim.animate.feet.foot_turns`); without,
+        the feet stay flat.
     view : (2, 3) float array, optional
         The output window's similarity (picture pixels to picture-sized output pixels,
         :func:`~charanim.animate.view.fit_view`) the figure is drawn through; the
@@ -168,6 +141,7 @@ class Animation(Playback):
         background_view: F64 | None = None,
         notes: list[str] | None = None,
         feet: bool = False,
+        foot_turns: F64 | None = None,
         view: F64 | None = None,
     ) -> None:
         if deformer not in DEFORMERS:
@@ -199,6 +173,21 @@ class Animation(Playback):
             c.inflation,
             feet=bool(feet),
         )
+        self.foot_turns: F64 | None = None
+        if foot_turns is not None and feet:
+            turns = np.asarray(foot_turns, dtype=np.float64)
+            if turns.shape != (len(X), 2, 3) or not np.isfinite(turns).all():
+                raise InputError(
+                    f"foot_turns must be finite (F, 2, 3) = ({len(X)}, 2, 3), got {turns.shape}"
+                )
+            self.foot_turns = turns
+        #: With ``feet``, the extra handle vertices at the drawn toes
+        #: (:meth:`~charanim.animate.targets.TargetBuilder.foot_tips`), placed every frame at
+        #: the projection of their foot frame.
+        self.foot_handles = (
+            self._builder.foot_tips(c.handle_indices) if feet else np.zeros(0, np.int64)
+        )
+        self._handles = np.concatenate([np.asarray(c.handle_indices, np.int64), self.foot_handles])
         self._order = DepthOrder(
             c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices), layer_offset(c)
         )
@@ -237,6 +226,10 @@ class Animation(Playback):
         #: before repair, folded after)}`` (triangle counts; "after" is 0 unless a fold
         #: could not be mended locally).
         self.fold_stats: dict[int, tuple[int, int]] = {}
+        #: With ``feet``, the output frames drawn with the shins carrying the feet instead,
+        #: because the foot frames left folds there that the untangler could not mend.
+        self.shin_frames: set[int] = set()
+        self._without_feet: Animation | None = None
 
     @property
     def n_frames(self) -> int:
@@ -256,19 +249,27 @@ class Animation(Playback):
     def _deformer(self) -> Deformer:
         if self._solver is None:
             c = self.character
-            self._solver = Deformer(c.start_vertices, c.triangles, c.handle_indices)
+            self._solver = Deformer(c.start_vertices, c.triangles, self._handles)
         return self._solver
 
-    def handle_targets(self, poses: F64) -> F64:
+    def handle_targets(self, poses: F64, lifted: F64 | None = None) -> F64:
         """``(F, J, 3)`` poses -> ``(F, H, 2)`` handle positions: the projected joints, then
         the projected points ``X_parent + t (X_child - X_parent)`` of the bone vertices
         (``t = bone_vertex_t`` is a parameter along the 3D bone; in ``T_o`` the bone vertex
-        sits at the projection of that point in ``X_o``)."""
+        sits at the projection of that point in ``X_o``), then with ``feet`` the
+        :attr:`foot_handles` at the projection of their lifted positions (``lifted``: the
+        poses' ``TargetBuilder.lift``, computed when not given; only poses that are the
+        animation's own frames from the first have their foot turns then)."""
         c = self.character
         k = np.asarray(c.bone_vertex_bone, dtype=np.int64)
         t = np.asarray(c.bone_vertex_t, dtype=np.float64)[None, :, None]
         parent, child = poses[:, BONE_PARENT[k]], poses[:, BONE_CHILD[k]]
         points = np.concatenate([poses, parent + t * (child - parent)], axis=1)
+        if len(self.foot_handles):
+            if lifted is None:
+                turns = None if self.foot_turns is None else self.foot_turns[: len(poses)]
+                lifted = self._builder.lift(poses, foot_turns=turns)
+            points = np.concatenate([points, lifted[:, self.foot_handles]], axis=1)
         return self._builder.project(points)
 
     def deform(self, start: int = 0, stop: int | None = None) -> tuple[F64, F64]:
@@ -282,24 +283,44 @@ class Animation(Playback):
             The lifted 3D vertex positions (targets and depth order).
         """
         X = self.poses[start:stop]
-        lifted = self._builder.lift(X)
-        handles = self.handle_targets(X)
+        turns = None if self.foot_turns is None else self.foot_turns[start:stop]
+        lifted = self._builder.lift(X, foot_turns=turns)
+        handles = self.handle_targets(X, lifted)
         if self.deformer == "asap":
-            vertices = self._deformer().solve_many(handles, self.targets(X, lifted))
+            vertices = self._deformer().solve_many(handles, self.targets(X, lifted, turns))
         else:
             vertices = self._deformer().solve_many(handles)
         if self.untangle and len(vertices):
             if self._untangler is None:
                 c = self.character
-                self._untangler = Untangler(c.start_vertices, c.triangles, c.handle_indices)
+                self._untangler = Untangler(c.start_vertices, c.triangles, self._handles)
             vertices, stats = self._untangler.apply(vertices)
+            left = np.flatnonzero(stats[:, 1] > 0)
+            if len(left) and self._builder.has_feet:  # those frames as the paper: shins
+                vertices, lifted, stats = self._shins(X, left, vertices, lifted, stats)
             first = int(np.arange(self.n_frames)[start:stop][0])
             self.fold_stats.update(
                 {first + i: (int(a), int(b)) for i, (a, b) in enumerate(stats[:, :2].tolist())}
             )
+            self.shin_frames.update(first + int(i) for i in left)
         return vertices, lifted
 
-    def targets(self, poses: F64, lifted: F64 | None = None) -> F64:
+    def _shins(self, X: F64, rows: NDArray[np.int64], vertices: F64, lifted: F64, stats):
+        """Deform frames ``rows`` of ``X`` again with the shins carrying the feet (an
+        Animation without ``feet``), where the foot frames left folds the untangler could
+        not mend (see ``shin_frames``)."""
+        if self._without_feet is None:
+            c = self.character
+            self._without_feet = Animation(c, X[:1], self.fps, self.size, deformer=self.deformer)
+        plain = self._without_feet
+        plain.poses = X[rows]
+        again, lifted_again = plain.deform(0, len(rows))
+        vertices, lifted, stats = vertices.copy(), lifted.copy(), stats.copy()
+        vertices[rows], lifted[rows] = again, lifted_again
+        stats[rows, 1] = [plain.fold_stats[i][1] for i in range(len(rows))]  # folds left
+        return vertices, lifted, stats
+
+    def targets(self, poses: F64, lifted: F64 | None = None, foot_turns: F64 | None = None) -> F64:
         """The guarded ASAP targets ``f'`` of some poses (paper §7).
 
         Inflated targets, else the flat template's, else the rest triangle
@@ -311,6 +332,8 @@ class Animation(Playback):
         poses : (F, J, 3) float array
         lifted : (F, V, 3) float array, optional
             ``TargetBuilder.lift(poses)`` when already at hand.
+        foot_turns : (F, 2, 3) float array, optional
+            The feet's turns of these poses (see the class's ``foot_turns``).
 
         Returns
         -------
@@ -319,9 +342,11 @@ class Animation(Playback):
         """
         b, tris = self._builder, self.character.triangles
         if lifted is None:
-            lifted = b.lift(poses)
+            lifted = b.lift(poses, foot_turns=foot_turns)
         targets = b.project(lifted)[:, tris]
-        flat = b.project(b.lift(poses, flat=True))[:, tris] if self._inflated else None
+        flat = None
+        if self._inflated:
+            flat = b.project(b.lift(poses, flat=True, foot_turns=foot_turns))[:, tris]
         expected = (self._start_depth / b.depth(lifted)[:, tris].mean(axis=-1)) ** 2
         return guard_targets(targets, self._rest_triangles, flat, expected=expected)
 
@@ -424,58 +449,18 @@ class Animation(Playback):
                     frame = yuv420p(frame)
             yield frame
 
-    def _background_canvas(self) -> tuple[NDArray[np.uint8], F64]:
-        """The background extended as far as the views reach, and the offset (x, y) of
-        the picture's pixel (0, 0) in it."""
-        if self._canvas is None:
-            from charanim.animate.framing import MAX_ZOOM, extended_background
-
-            assert self.background_view is not None
-            c = self.character
-            w, h = c.width, c.height
-            M = self.background_view
-            corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
-            # Invert u -> s u + t for the output's corners: where each view looks.
-            s = M[:, 0, 0][:, None, None]
-            u = (corners[None] - M[:, None, :, 2]) / s
-            lo, hi = u.reshape(-1, 2).min(axis=0), u.reshape(-1, 2).max(axis=0)
-            limit = MAX_ZOOM * max(w, h)
-            left = int(np.ceil(np.clip(-lo[0], 0, limit)))
-            top = int(np.ceil(np.clip(-lo[1], 0, limit)))
-            right = int(np.ceil(np.clip(hi[0] - (w - 1), 0, limit)))
-            bottom = int(np.ceil(np.clip(hi[1] - (h - 1), 0, limit)))
-            canvas = extended_background(c.background, (left, top, right, bottom))
-            self._canvas = (np.ascontiguousarray(canvas), np.array([left, top], np.float64))
-        return self._canvas
-
     def _over_background(self, frame: NDArray[np.uint8], index: int) -> NDArray[np.uint8]:
-        """A transparent frame of the figure laid over this frame's view of the background."""
-        import cv2
+        """A transparent frame of the figure laid over this frame's view of the background
+        (the background extended as far as the views reach, made once)."""
+        from charanim.animate.framing import background_canvas, over_background
 
-        canvas, origin = self._background_canvas()
         assert self.background_view is not None
-        M = self.background_view[index]
-        sx, sy = self.scale
-        # canvas pixel v -> picture pixel u = v - origin -> view s u + t -> output pixels
-        # (o + 0.5) = (view + 0.5) * scale.
-        A = np.zeros((2, 3))
-        A[0, 0], A[1, 1] = M[0, 0] * sx, M[1, 1] * sy
-        A[0, 2] = sx * (M[0, 2] - M[0, 0] * origin[0] + 0.5) - 0.5
-        A[1, 2] = sy * (M[1, 2] - M[1, 1] * origin[1] + 0.5) - 0.5
-        w, h = self.size
-        bg = cv2.warpAffine(
-            canvas, A, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE
+        if self._canvas is None:
+            self._canvas = background_canvas(self.character.background, self.background_view)
+        canvas, origin = self._canvas
+        return over_background(
+            frame, canvas, origin, self.background_view[index], self.scale, self.size
         )
-        alpha = frame[..., 3].astype(np.float32) * np.float32(1 / 255)
-        out = np.empty((h, w, 4), dtype=np.uint8)
-        out[..., :3] = cv2.blendLinear(
-            np.ascontiguousarray(frame[..., :3]),
-            np.ascontiguousarray(bg[..., :3]),
-            alpha,
-            1 - alpha,
-        )
-        out[..., 3] = 255
-        return out
 
     def _chunks_ahead(self) -> Iterator[tuple[F64, F64]]:
         # The next chunk is deformed in a worker thread while this one is drawn.

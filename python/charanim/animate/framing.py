@@ -77,10 +77,12 @@ __all__ = [
     "ROOT_MOTIONS",
     "TRAVEL_SHARE",
     "RootPlan",
+    "background_canvas",
     "background_views",
     "choose_root_motion",
     "extended_background",
     "follow_offsets",
+    "over_background",
     "shown_share",
 ]
 
@@ -352,4 +354,71 @@ def extended_background(background: ArrayLike, pad: tuple[int, int, int, int]) -
     if out.ndim == 2:
         out = out[..., None]
     out[top : top + h, left : left + w] = bg
+    return out
+
+
+def background_canvas(background: ArrayLike, views: ArrayLike) -> tuple[NDArray[np.uint8], F64]:
+    """The background extended as far as ``views`` look past it (at most
+    :data:`MAX_ZOOM` of its longer side), and the offset ``(x, y)`` of the picture's pixel
+    ``(0, 0)`` in it.
+
+    Parameters
+    ----------
+    background : (H, W, 3|4) uint8 array
+    views : (F, 2, 3) float array
+        Per frame, picture pixel ``u`` -> ``views[f, :, :2] @ u + views[f, :, 2]``, the
+        shown picture-sized window (:func:`background_views`, then any zoom).
+    """
+    bg = np.asarray(background)
+    h, w = bg.shape[:2]
+    M = np.asarray(views, dtype=np.float64)
+    corners = np.array([[-0.5, -0.5], [w - 0.5, -0.5], [-0.5, h - 0.5], [w - 0.5, h - 0.5]])
+    # Invert u -> s u + t for the output's corners: where each view looks.
+    s = M[:, 0, 0][:, None, None]
+    u = (corners[None] - M[:, None, :, 2]) / s
+    lo, hi = u.reshape(-1, 2).min(axis=0), u.reshape(-1, 2).max(axis=0)
+    limit = MAX_ZOOM * max(w, h)
+    left = int(np.ceil(np.clip(-lo[0], 0, limit)))
+    top = int(np.ceil(np.clip(-lo[1], 0, limit)))
+    right = int(np.ceil(np.clip(hi[0] - (w - 1), 0, limit)))
+    bottom = int(np.ceil(np.clip(hi[1] - (h - 1), 0, limit)))
+    canvas = extended_background(bg, (left, top, right, bottom))
+    return np.ascontiguousarray(canvas), np.array([left, top], np.float64)
+
+
+def over_background(
+    frame: NDArray[np.uint8],
+    canvas: NDArray[np.uint8],
+    origin: F64,
+    view: F64,
+    scale: F64,
+    size: tuple[int, int],
+) -> NDArray[np.uint8]:
+    """A transparent ``(H, W, 4)`` frame of the figure laid over one view of the
+    background canvas (:func:`background_canvas`); opaque ``(H, W, 4)`` uint8.
+
+    ``view`` is that frame's ``(2, 3)`` similarity, ``scale`` the output's pixels per picture
+    pixel ``(sx, sy)``, ``size`` the output's ``(W, H)``.
+    """
+    import cv2
+
+    M = np.asarray(view, dtype=np.float64)
+    sx, sy = (float(v) for v in scale)
+    # canvas pixel v -> picture pixel u = v - origin -> view s u + t -> output pixels
+    # (o + 0.5) = (view + 0.5) * scale.
+    A = np.zeros((2, 3))
+    A[0, 0], A[1, 1] = M[0, 0] * sx, M[1, 1] * sy
+    A[0, 2] = sx * (M[0, 2] - M[0, 0] * origin[0] + 0.5) - 0.5
+    A[1, 2] = sy * (M[1, 2] - M[1, 1] * origin[1] + 0.5) - 0.5
+    w, h = size
+    bg = cv2.warpAffine(canvas, A, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
+    alpha = frame[..., 3].astype(np.float32) * np.float32(1 / 255)
+    out = np.empty((h, w, 4), dtype=np.uint8)
+    out[..., :3] = cv2.blendLinear(
+        np.ascontiguousarray(frame[..., :3]),
+        np.ascontiguousarray(bg[..., :3]),
+        alpha,
+        1 - alpha,
+    )
+    out[..., 3] = 255
     return out

@@ -180,6 +180,7 @@ def run_case(
             in_place=case.in_place,
             root_motion=case.root_motion,
             picture_pose=case.picture_pose,
+            keep_heading=case.keep_heading,
         )
     joints, noise_px = noisy_joints(scene, case.noise, case.seed)
     ious: dict[str, F64] = {}
@@ -225,10 +226,13 @@ def run_case(
                         *("animate", char, "--motion", clip, "-o", f"{out_dir}/"),
                         *("--frames", spec, "--transparent", "--deformer", d),
                         *("--backend", backend, "-q"),
-                        # The truth turns with the clip, every joint projected: so must this.
-                        *("--no-keep-heading", "--projection", "plain"),
+                        # The truth turns with the clip (or keeps facing, as --keep-heading
+                        # does), every joint projected: so must this.
+                        *(("--keep-heading",) if case.keep_heading else ("--no-keep-heading",)),
+                        *("--projection", "plain"),
                         *("--framing", "picture"),  # the truth is drawn in the picture's frame
                         *(("--in-place",) if case.in_place else ()),
+                        *(() if case.feet is None else ("--feet" if case.feet else "--no-feet",)),
                         *(
                             ("--root-motion", "keep")
                             if not case.in_place and case.root_motion == "keep"
