@@ -127,3 +127,31 @@ def test_limb_behind_margin_is_the_trunk_half_width():
     assert limb_behind_margin(s.start_pose) == pytest.approx(0.13, abs=0.01)
     with pytest.raises(InputError):
         limb_behind_margin(np.zeros((3, 3)))
+
+
+@pytest.mark.parametrize("name", ["ad_char1", "ad_char2"])
+def test_arms_held_out_beside_the_trunk_get_no_layer(name, monkeypatch):
+    """The bundled drawings hold their arms out to the sides, paper in the armpits: no limb
+    overlaps (a layer would replace the drawn trunk under the shoulder by a completion). On
+    ad_char1 the generous capsules of the upper arms graze the trunk's by 0.13 and 0.08 of
+    the arm's radius; on ad_char2 the way from the arm to the trunk runs inside the arm."""
+    from charanim import data
+    from charanim.image import read_image
+    from charanim.joints import read_joints
+    from charanim.shapes import limbs
+    from charanim.shapes.measure import measure_widths
+
+    joints = read_joints(data.character_joints(name))
+    j = np.asarray(joints.to_array(JOINTS), dtype=np.float64)
+    mask = read_image(data.character_dir(name) / "mask.png")
+    sil = (np.asarray(mask)[..., 0] > 127).astype(np.float32)
+    radii = part_radii(j, measure_widths(sil, j))
+    assert not any(limb_overlaps(j, radii, sil).values())
+    assert front_layers(j, radii, silhouette=sil) == ("body",)
+    # The oracle can fail: counting capsules that merely touch (the former criterion), or
+    # looking along the arm for the gap, gave both arms a layer.
+    with monkeypatch.context() as m:
+        m.setattr(limbs, "PENETRATION", 0.0)
+        m.setattr(limbs, "ACROSS_COS", 1.0)
+        hits = limb_overlaps(j, radii, sil)
+    assert hits["l_arm"] and hits["r_arm"]

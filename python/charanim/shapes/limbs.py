@@ -11,12 +11,17 @@ in the order of their 3D depth in every frame (:func:`limb_behind_margin`,
 :class:`charanim.animate.order.DepthOrder`).
 
 A limb gets a layer when, with the picture's joints and the part radii, its capsules (the
-outer half of the upper arm or thigh, the forearm or shin, the hand or foot) overlap the
-trunk band, the head, the shoulder or hip bones, or another limb; or, for an arm, when the
-silhouette has no background between the arm and the trunk (a sleeve pressed against the
-shirt). The legs are split together, either both or neither, when one lies over the other
-(closer than :data:`LEG_OVERLAP` of their summed radii: legs side by side touch) or over the
-trunk.
+outer half of the upper arm or thigh, the forearm or shin, the hand or foot) reach into the
+trunk band, the head, the shoulder or hip bones, or another limb by at least
+:data:`PENETRATION` of the limb's own radius; or, for an arm, when the silhouette has no
+background between the arm and the trunk (a sleeve pressed against the shirt), looking
+across the arm's side towards the trunk. The part radii are generous (a drawing's outline
+and a garment's folds are inside them), so capsules that merely touch -- an arm held out to
+the side, whose upper arm grazes the trunk's capsule near the shoulder while the picture
+shows paper in the armpit -- are no overlap: such an arm is drawn beside the trunk, and a
+layer of its own would only replace the drawn trunk under the shoulder by a completion. The
+legs are split together, either both or neither, when one lies over the other (closer than
+:data:`LEG_OVERLAP` of their summed radii: legs side by side touch) or over the trunk.
 """
 
 from __future__ import annotations
@@ -30,7 +35,15 @@ from charanim.errors import InputError
 from charanim.shapes.templates import FRONT_LIMBS, PART_RADIUS, segment_distance
 from charanim.skeleton import INDEX, JOINTS
 
-__all__ = ["LIMB_LAYER_MODES", "front_layers", "limb_behind_margin", "limb_overlaps"]
+__all__ = [
+    "LEG_OVERLAP",
+    "LIMB_LAYER_MODES",
+    "PENETRATION",
+    "TOUCH_SHARE",
+    "front_layers",
+    "limb_behind_margin",
+    "limb_overlaps",
+]
 
 F64 = NDArray[np.float64]
 
@@ -46,6 +59,19 @@ TOUCH_SHARE: Final[float] = 0.34
 #: Two legs overlap (one is over the other, not just beside it) when their bones are closer
 #: than this share of the sum of their radii.
 LEG_OVERLAP: Final[float] = 0.6
+
+#: A limb's probe overlaps another part when its capsule reaches into that part's by at
+#: least this share of the limb's radius (``r_part + r_limb - distance >= PENETRATION *
+#: r_limb``). On the bundled drawing ad_char1 (arms held out, paper in the armpits) the
+#: upper arms graze the trunk's capsule by 0.13 and 0.08 of their radius; the arms hanging
+#: against the trunk of the fidelity benchmark's front cases reach 0.8 to 3.1 into it, the
+#: street man's sleeves over his shirt 1.6 and 2.0.
+PENETRATION: Final[float] = 0.5
+
+#: The gap test looks towards the trunk across an arm's side only: a probe whose way to the
+#: trunk runs more along the arm than this cosine (an arm held out to the side, where that
+#: way runs inside the arm to the shoulder) is no evidence of touching.
+ACROSS_COS: Final[float] = 0.5
 
 _ARM_T = np.array([0.5, 0.75, 1.0])  # along the upper arm or thigh
 _FORE_T = np.array([0.25, 0.5, 0.75, 1.0])  # along the forearm or shin
@@ -66,8 +92,11 @@ def _band_hits(points: F64, chain: F64, half_width: F64) -> NDArray[np.bool_]:
     return ((d < half_width[:, None]) & within).any(axis=1)
 
 
-def _probes(j: F64, k: str, limb: str, radii: dict[str, float]) -> tuple[F64, F64]:
-    """Points along a limb away from its root, and the limb's radius at each."""
+def _probes(
+    j: F64, k: str, limb: str, radii: dict[str, float], *, directions: bool = False
+) -> tuple[F64, ...]:
+    """Points along a limb away from its root, the limb's radius at each and, with
+    ``directions``, the unit direction of the bone each lies on, ``(N, 2)``."""
     names = ("shoulder", "elbow", "wrist") if limb == "arm" else ("hip", "knee", "ankle")
     parts = ("upper_arm", "forearm", "hand") if limb == "arm" else ("thigh", "shin", "foot")
     a, b, c = (j[INDEX[f"{k}_{n}"]] for n in names)
@@ -75,7 +104,11 @@ def _probes(j: F64, k: str, limb: str, radii: dict[str, float]) -> tuple[F64, F6
     tip = c + d / max(float(np.linalg.norm(d)), 1e-9) * radii[parts[2]]
     pts = np.vstack([a + _ARM_T[:, None] * (b - a), b + _FORE_T[:, None] * (c - b), tip[None]])
     r = np.array([radii[parts[0]]] * 3 + [radii[parts[1]]] * 4 + [radii[parts[2]]])
-    return pts, r
+    if not directions:
+        return pts, r
+    bones = np.array([b - a, c - b])
+    bones /= np.maximum(np.linalg.norm(bones, axis=1, keepdims=True), 1e-9)
+    return pts, r, bones[[0] * 3 + [1] * 5]
 
 
 def _limb_segments(j: F64, k: str, limb: str, radii: dict[str, float]) -> tuple[F64, F64, F64]:
@@ -113,9 +146,10 @@ def limb_overlaps(
     out: dict[str, bool] = {}
     for k in "lr":
         o = "r" if k == "l" else "l"
-        pts, r = _probes(j, k, "arm", radii)
-        hit = _band_hits(pts, chain, radii["torso"] + r)
-        hit |= np.linalg.norm(pts - head, axis=1) < radii["head"] + r
+        pts, r, along = _probes(j, k, "arm", radii, directions=True)
+        reach = (1.0 - PENETRATION) * r  # how far the probe must be inside the other's radius
+        hit = _band_hits(pts, chain, radii["torso"] + reach)
+        hit |= np.linalg.norm(pts - head, axis=1) < radii["head"] + reach
         hip_r = np.full(2, radii["thigh"])
         others = [
             (j[[INDEX["neck"]]], j[[INDEX[f"{o}_shoulder"]]], np.array([radii["upper_arm"]])),
@@ -125,17 +159,17 @@ def limb_overlaps(
             _limb_segments(j, "r", "leg", radii),
         ]
         for a, b, rs in others:
-            hit |= (segment_distance(pts, a, b) < rs[None] + r[:, None]).any(axis=1)
+            hit |= (segment_distance(pts, a, b) < rs[None] + reach[:, None]).any(axis=1)
         touch = False
         if silhouette is not None and not hit.any():
-            touch = _touches_trunk(pts[:-1], r[:-1], chain, radii["torso"], silhouette)
+            touch = _touches_trunk(pts[:-1], r[:-1], along[:-1], chain, radii["torso"], silhouette)
         out[f"{k}_arm"] = bool(hit.any() or touch)
     legs = False
     for k in "lr":
         o = "r" if k == "l" else "l"
         pts, r = _probes(j, k, "leg", radii)
         pts, r = pts[1:], r[1:]  # the top of the thigh always meets the other at the crotch
-        hit = _band_hits(pts, chain, radii["torso"] + r)
+        hit = _band_hits(pts, chain, radii["torso"] + (1.0 - PENETRATION) * r)
         a, b, rs = _limb_segments(j, o, "leg", radii)
         # Legs side by side touch (feet together); one over the other overlaps by more.
         hit |= (segment_distance(pts, a, b) < LEG_OVERLAP * (rs[None] + r[:, None])).any(axis=1)
@@ -145,10 +179,20 @@ def limb_overlaps(
 
 
 def _touches_trunk(
-    pts: F64, r: F64, chain: F64, torso: float, silhouette: NDArray, samples: int = 6
+    pts: F64,
+    r: F64,
+    along: F64,
+    chain: F64,
+    torso: float,
+    silhouette: NDArray,
+    samples: int = 6,
 ) -> bool:
     """Whether the silhouette is foreground all across the gap between enough of an arm's
-    probes and the trunk band (the arm pressed against the body, or a wide garment)."""
+    probes and the trunk band (the arm pressed against the body, or a wide garment).
+
+    ``along`` (N, 2) is the unit direction of each probe's bone: a probe whose way to the
+    trunk runs along its bone (cosine above :data:`ACROSS_COS`) looks through the arm
+    itself, not across a gap, and counts as not touching."""
     sil = np.asarray(silhouette) > 0.5
     hgt, wid = sil.shape
     a, b = chain[0], chain[-1]
@@ -158,6 +202,7 @@ def _touches_trunk(
     v = q - pts
     dist = np.linalg.norm(v, axis=1)
     u = v / np.maximum(dist, 1e-9)[:, None]
+    across = np.abs((u * along).sum(axis=1)) <= ACROSS_COS
     start, stop = r, dist - torso
     s = np.linspace(0.0, 1.0, samples)
     along = start[:, None] + s[None] * np.maximum(stop - start, 0.0)[:, None]
@@ -165,7 +210,7 @@ def _touches_trunk(
     ok = (xy[..., 0] >= 0) & (xy[..., 0] < wid) & (xy[..., 1] >= 0) & (xy[..., 1] < hgt)
     fg = np.zeros(ok.shape, dtype=bool)
     fg[ok] = sil[xy[ok][:, 1], xy[ok][:, 0]]
-    return bool(fg.all(axis=1).mean() >= TOUCH_SHARE)
+    return bool((fg.all(axis=1) & across).mean() >= TOUCH_SHARE)
 
 
 def limb_behind_margin(pose: F64) -> float:
