@@ -116,6 +116,7 @@ def test_legs_brought_together_are_drawn_whole():
     off the thighs' and shins' largest pieces. Part by part: 1 pixel."""
     zombie = load_motion(data.motion_path("zombie_walk_fair"))
     c = charanim.prepare("ad_char1", motion=zombie)
+    assert c.layer_names == ("body",)  # the arms held out need no layer (item 1)
     anim = animate(c, zombie, frames="0:779:130", backend="cpu")
     m = anim.meshes()
     z = (m.vertices_3d[0] - np.asarray(c.C)) @ np.asarray(c.R)[2]

@@ -5,8 +5,10 @@ of ``T_o`` (and the bone vertices onto the projection of ``X_parent + t (X_child
 X_parent)``); the perspectively corrected triangles ``f'`` come from
 :class:`~charanim.animate.targets.TargetBuilder`; one prefactored
 :class:`~charanim.Deformer` on ``T_o`` solves chunks of frames at once
-(:meth:`~charanim.Deformer.solve_many`); the layers are drawn far to near with per-triangle
-depths from the same 3D vertex positions (:mod:`charanim.animate.order`).
+(:meth:`~charanim.Deformer.solve_many`); the layers are drawn far to near, and within a
+layer the parts (trunk, arms, legs) far to near by their bones' depth in the pose, the
+triangles of a part by the bones carrying them, then by their own depth from the same 3D
+vertex positions (:mod:`charanim.animate.order`).
 """
 
 from __future__ import annotations
@@ -20,7 +22,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from charanim._threads import ahead
-from charanim.animate.order import DepthOrder, layer_offset
+from charanim.animate.order import DepthOrder, body_parts, layer_offset
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, guard_targets
 from charanim.character import Character
 from charanim.deform import Deformer, Untangler
@@ -195,7 +197,13 @@ class Animation(Playback):
             feet=bool(feet),
         )
         self._order = DepthOrder(
-            c.triangles, c.triangle_layer, c.n_layers, len(c.start_vertices), layer_offset(c)
+            c.triangles,
+            c.triangle_layer,
+            c.n_layers,
+            len(c.start_vertices),
+            layer_offset(c),
+            c.vertex_bone_weights,
+            *body_parts(c),
         )
         self._rest_triangles = np.asarray(c.start_vertices, np.float64)[c.triangles]
         self._inflated = bool(np.any(np.asarray(c.inflation) != 0))
@@ -377,7 +385,8 @@ class Animation(Playback):
 
     def draw(self, vertices: F64, vertex_depth: F64, frame: int = 0) -> NDArray[np.uint8]:
         """Draw one frame from its ``(V, 2)`` picture-pixel vertices and ``(V,)`` depths
-        (over output frame ``frame``'s view of the background, where it moves)."""
+        (over output frame ``frame``'s view of the background, where it moves; its pose
+        orders the bones, :meth:`bone_depth`)."""
         return next(self._draw_chunk("render", vertices[None], vertex_depth[None], frame))
 
     def _draw_chunk(
@@ -390,11 +399,8 @@ class Animation(Playback):
             self._renderer = self._make_renderer()
         render = getattr(self._renderer, method)
         pos = np.ascontiguousarray((vertices + 0.5) * self.scale - 0.5, dtype=np.float32)
-        tri_depth = self._order.triangle_depth(vertex_depth)
-        layer_depth = [
-            np.ascontiguousarray(tri_depth[:, idx], dtype=np.float32)
-            for idx in self._order.layer_triangles
-        ]
+        key = self.draw_keys(vertex_depth, first)
+        layer_depth = [np.ascontiguousarray(key[:, idx]) for idx in self._order.layer_triangles]
         orders = self._order.layer_order(vertex_depth).tolist()
         moving = self.background_view is not None and not self.transparent
         if moving:
@@ -409,6 +415,20 @@ class Animation(Playback):
                 if method == "render_yuv420p":
                     frame = yuv420p(frame)
             yield frame
+
+    def draw_keys(self, vertex_depth: F64, first: int = 0) -> NDArray[np.float32]:
+        """The depths the renderer draws each layer's triangles by (larger first), for
+        ``(n, V)`` vertex depths of output frames ``first .. first + n - 1``: ranks part by
+        part
+        (:meth:`charanim.animate.order.DepthOrder.draw_key`), ``(n, T)``."""
+        z = np.asarray(vertex_depth, dtype=np.float64)
+        return self._order.draw_key(z, self.bone_depth(first, first + len(z)))
+
+    def bone_depth(self, start: int = 0, stop: int | None = None) -> F64:
+        """``(n, B)`` camera depth of every bone of output frames ``start:stop``: the mean of
+        its two joints' (the flat bones the triangles are ordered by)."""
+        z = self._builder.depth(self.poses[start:stop])
+        return 0.5 * (z[:, BONE_PARENT] + z[:, BONE_CHILD])
 
     def _background_canvas(self) -> tuple[NDArray[np.uint8], F64]:
         """The background extended as far as the views reach, and the offset (x, y) of
