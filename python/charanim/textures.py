@@ -24,6 +24,10 @@ character's silhouette:
    pixels only, never from the front layer's (a strip of ``band_px`` along the front
    layers is left out too, as the mesh's outline is only as exact as the fit), and so is
    a margin around the layer so that bilinear sampling at its edge does not fetch black.
+   A drawn layer (paper and thin ink strokes, :func:`charanim.paper.paper_and_ink`) is
+   completed from its paper alone and its outline drawn on along the hidden part's edge
+   (:func:`charanim.paper.continue_outline`): Telea from every visible pixel smeared the
+   strokes' ink into the paper.
 """
 
 from __future__ import annotations
@@ -47,6 +51,7 @@ from charanim.matting import (
     poisson_matte,
     trimap_from_mask,
 )
+from charanim.paper import continue_outline, paper_and_ink
 
 __all__ = ["MATTE_MODES", "character_matte", "cut_layers", "default_band_px"]
 
@@ -321,6 +326,8 @@ def cut_layers(
     # 5. One texture per layer.
     textures: list[NDArray[np.uint8]] = []
     margin = int(np.ceil(band)) + 4
+    rows = np.flatnonzero(sil.max(axis=1) > 0.5)
+    height = float(rows[-1] - rows[0] + 1)  # the figure's height, for the strokes' width
     for k, ck in enumerate(cov):
         visible = owner == k
         hidden = ck & (owner >= 0) & (owner < k)
@@ -343,13 +350,21 @@ def cut_layers(
             source = visible[box]
         # A layer hidden entirely has no colours of its own; it keeps the picture's.
         colours = fg_u8[box]
-        if source.any() and not source.all():
+        # A drawn layer's hidden part is paper: completed from the paper alone, and the
+        # outline drawn on along its edge (:mod:`charanim.paper`).
+        ink = paper_and_ink(colours, source, height) if hidden.any() else None
+        own = source if ink is None else ink.paper
+        if own.any() and not source.all():
             # Fill everything in the box that is not the layer's own colour: the hidden
             # part and the margin, from the layer's visible pixels alone.
-            colours = complete(colours, ~source, method=layer_method, dilate_px=0)
+            filled = complete(colours, ~own, method=layer_method, dilate_px=0)
+            colours = np.where(source[..., None], colours, filled)
         part_map = part_maps[k]
         if part_map is not None and hidden.any():
-            colours = _complete_by_part(colours, source, hidden[box], part_map[box], layer_method)
+            colours = _complete_by_part(colours, own, hidden[box], part_map[box], layer_method)
+        if ink is not None:
+            region = layer_alpha[box] > 0.5
+            colours = continue_outline(colours, region, region & ~source, ink)
         tex[box][..., :3] = colours
         tex[..., 3] = np.clip(np.rint(layer_alpha * 255.0), 0, 255).astype(np.uint8)
         textures.append(tex)
