@@ -348,6 +348,7 @@ def prepare_character(
                 trim_hidden=layered,
                 uncertainty_px=unsure,
                 parts=_body_parts(shape, (size[1], size[0])) if layered else None,
+                by_colour=layered,
             )
             background = np.array(background, dtype=np.uint8)
             background[..., 3] = 255

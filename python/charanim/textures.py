@@ -51,6 +51,7 @@ from charanim.matting import (
     poisson_matte,
     trimap_from_mask,
 )
+from charanim.ownership import give_back_by_colour
 from charanim.paper import continue_outline, paper_and_ink
 
 __all__ = ["MATTE_MODES", "character_matte", "cut_layers", "default_band_px"]
@@ -207,6 +208,7 @@ def cut_layers(
     trim_hidden: bool = False,
     uncertainty_px: float = 0.0,
     parts: Any = None,
+    by_colour: bool = False,
 ) -> tuple[list[NDArray[np.uint8]], NDArray[np.uint8]]:
     """Per-layer RGBA textures and the completed background of a picture (paper §6).
 
@@ -254,6 +256,11 @@ def cut_layers(
         then completed from its visible pixels of part ``p`` alone, so the thigh under a
         hanging forearm is completed with the thigh's colours, not the trunk's. A part
         with no visible pixels keeps the layer's completion from all of them.
+    by_colour : bool
+        Give the pixels of a front layer that show the colours of a layer behind it (and not
+        its own) to that layer (:func:`charanim.ownership.give_back_by_colour`): a front
+        layer's outline over another is only a guess (the layered front template's limbs
+        over the trunk), and a rim of the trunk's colour on an arm's layer goes with the arm.
 
     Returns
     -------
@@ -306,6 +313,10 @@ def cut_layers(
 
     # 2. Depth peeling, front to back.
     owner = _owner(alpha, nearest.result())
+    if by_colour:
+        for k in range(len(cov) - 1):
+            for j in range(k + 1, len(cov)):
+                owner = give_back_by_colour(rgb, owner, cov, k, j)
 
     # 3. The background: the character grown by the band, completed.
     character = (alpha > 0.5 / 255.0) | (sil > 0.5)
