@@ -8,13 +8,14 @@ thigh beside it, and depth peeling gave those pixels to the limb: on the fidelit
 label pictures a quarter of each arm layer's pixels were trunk or thigh colour, carried away
 with the arm when it rose. :func:`give_back_by_colour` hands such pixels to the layer behind
 when their colour is clearly the one that layer shows around the limb and clearly not the
-limb's own. The limb's colours are sampled on its core (the middle of its coverage: the
-k-means colours of at least :data:`CORE_LEAST` of it), the layer behind's on its visible
-pixels in a ring around the limb (all its k-means colours). A pixel moves when it is at
-least :data:`COLOUR_MARGIN` (RGB units) from every limb colour and at most
-:data:`COLOUR_RATIO` of that distance from a colour of the layer behind, and connects to
-that layer's visible pixels through other such pixels. Where limb and trunk look alike (a
-sleeve over the same shirt, ink outlines on paper) nothing moves.
+limb's own. The limb's colours are sampled on its core (the middle of its coverage, relative
+to its local width: the k-means colours of at least :data:`CORE_LEAST` of it, and the core's
+mean colour near each pixel, so that a hand's skin counts where the hand is), the layer
+behind's on its visible pixels in a ring around the limb (all its k-means colours). A
+pixel moves when it is at least :data:`COLOUR_MARGIN` (RGB units) from every limb colour and
+at most :data:`COLOUR_RATIO` of that distance from a colour of the layer behind, and
+connects to that layer's visible pixels through other such pixels. Where limb and trunk look
+alike (a sleeve over the same shirt, ink outlines on paper) nothing moves.
 """
 
 from __future__ import annotations
@@ -91,7 +92,10 @@ def give_back_by_colour(
         return owner
     depth = cv2.distanceTransform(coverage[front].astype(np.uint8), cv2.DIST_L2, 3)
     reach = float(depth.max())
-    core = mine & (depth >= CORE_SHARE * reach)
+    # The core: the middle of the coverage, relative to its local width (a hand is narrower
+    # than the upper arm, and its middle is the hand's).
+    window = cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (2 * int(reach) + 1,) * 2)
+    core = mine & (depth >= CORE_SHARE * cv2.dilate(depth, window)) & (depth >= 2.0)
     near = cv2.distanceTransform((~coverage[front]).astype(np.uint8), cv2.DIST_L2, 3)
     ring = (owner == behind) & (near > 2.0) & (near <= 3.0 * reach)
     candidates = mine & ~core & coverage[behind]
@@ -100,6 +104,14 @@ def give_back_by_colour(
     own_palette, their_palette = _palette(rgb[core], CORE_LEAST), _palette(rgb[ring])
     px = rgb[candidates]
     d_own, d_their = _nearest(px, own_palette), _nearest(px, their_palette)
+    # ... and the core's mean colour nearby (a hand's skin, too rare in the whole limb's
+    # core to make its palette, is the limb's own where the hand is).
+    weight = cv2.GaussianBlur(core.astype(np.float32), (0, 0), max(reach, 1.0))
+    local = cv2.GaussianBlur(rgb.astype(np.float32) * core[..., None], (0, 0), max(reach, 1.0))
+    local = local[candidates] / np.maximum(weight[candidates], 1e-6)[:, None]
+    near_core = weight[candidates] > 1e-3
+    d_local = np.linalg.norm(px.astype(np.float64) - local, axis=1)
+    d_own = np.where(near_core, np.minimum(d_own, d_local), d_own)
     theirs = np.zeros(owner.shape, dtype=bool)
     theirs[candidates] = (d_own >= COLOUR_MARGIN) & (d_their <= COLOUR_RATIO * d_own)
     # Only pieces that reach the layer behind's visible pixels (not a stain in the limb).

@@ -50,7 +50,7 @@ def _foreign_share(c) -> float:
 
 
 def test_arm_layers_give_the_trunks_pixels_back(label_case, monkeypatch):
-    """Measured: 3.5 % of the arm layers' pixels are not the arms' (the shoulders' trunk
+    """Measured: 5 % of the arm layers' pixels are not the arms' (the shoulders' trunk
     under the arm's root); depth peeling alone gave them 24 % (the trunk and the thigh beside
     the arm, inside its generous outline)."""
     picture, joints, mask, motion = label_case
@@ -58,8 +58,42 @@ def test_arm_layers_give_the_trunks_pixels_back(label_case, monkeypatch):
     c = prepare_character(picture, joints, motion, **kw)
     assert {"l_arm", "r_arm"} <= set(c.layer_names)
     share = _foreign_share(c)
-    assert share < 0.06, share
+    assert share < 0.08, share
     # The oracle can fail: without it a quarter of the arms' pixels are the trunk's.
     monkeypatch.setattr(textures, "give_back_by_colour", lambda rgb, owner, *a: owner)
     former = _foreign_share(prepare_character(picture, joints, motion, **kw))
     assert former > 0.15, former
+
+
+def _hand_pixels(c, joints) -> dict[str, int]:
+    """Opaque pixels of each arm layer within half a forearm of its wrist."""
+    out = {}
+    for k in "lr":
+        alpha = np.asarray(c.textures[c.layer_names.index(f"{k}_arm")])[..., 3] > 127
+        w, e = (np.array(joints.joints[f"{k}_{n}"]) for n in ("wrist", "elbow"))
+        yy, xx = np.mgrid[: alpha.shape[0], : alpha.shape[1]]
+        out[k] = int((alpha & (np.hypot(xx - w[0], yy - w[1]) <= 0.5 * np.hypot(*(w - e)))).sum())
+    return out
+
+
+def test_a_photos_hands_stay_with_their_arms(monkeypatch):
+    """The street man's hands (skin, a small share of the arms' cores, beside his trousers
+    and belt): measured 285 and 276 of the 297 and 284 pixels the arm layers hold at the
+    wrists without the colour ownership (from the whole arm's core colours alone: 153 of the
+    left hand's)."""
+    from charanim import data
+    from charanim.image import read_image
+    from charanim.joints import read_joints
+
+    pic = read_image(data.character_picture("photo_street_man_usgov"))[..., :3]
+    joints = read_joints(data.character_dir("photo_street_man_usgov") / "joints.json")
+    motion = load_motion(motion_path("jumping_jacks_cmu14"))
+    c = prepare_character(pic, joints, motion, template="front", progress=False)
+    assert {"l_arm", "r_arm"} <= set(c.layer_names)
+    kept = _hand_pixels(c, joints)
+    monkeypatch.setattr(textures, "give_back_by_colour", lambda rgb, owner, *a: owner)
+    whole = _hand_pixels(
+        prepare_character(pic, joints, motion, template="front", progress=False), joints
+    )
+    for k in "lr":
+        assert whole[k] > 150 and kept[k] >= 0.9 * whole[k], (kept, whole)
