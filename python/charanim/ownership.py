@@ -15,7 +15,10 @@ behind's on its visible pixels in a ring around the limb (all its k-means colour
 pixel moves when it is at least :data:`COLOUR_MARGIN` (RGB units) from every limb colour and
 at most :data:`COLOUR_RATIO` of that distance from a colour of the layer behind, and
 connects to that layer's visible pixels through other such pixels. Where limb and trunk look
-alike (a sleeve over the same shirt, ink outlines on paper) nothing moves.
+alike (a sleeve over the same shirt) nothing moves. A drawing's limbs and trunk share their
+paper and ink, the ink of a limb's outline being a small share of its core: the caller leaves
+drawings out (:func:`charanim.textures.cut_layers`; on ad_char1 with every limb in a layer the
+arms' outlines went to the trunk).
 """
 
 from __future__ import annotations

@@ -261,6 +261,8 @@ def cut_layers(
         its own) to that layer (:func:`charanim.ownership.give_back_by_colour`): a front
         layer's outline over another is only a guess (the layered front template's limbs
         over the trunk), and a rim of the trunk's colour on an arm's layer goes with the arm.
+        Not on a drawing (:func:`charanim.paper.paper_and_ink`), whose parts share their
+        paper and ink.
 
     Returns
     -------
@@ -313,7 +315,10 @@ def cut_layers(
 
     # 2. Depth peeling, front to back.
     owner = _owner(alpha, nearest.result())
-    if by_colour:
+    rows = np.flatnonzero(sil.max(axis=1) > 0.5)
+    height = float(rows[-1] - rows[0] + 1)  # the figure's height, for the strokes' width
+    # On a drawing limb and trunk are the same paper and ink: colour tells them not apart.
+    if by_colour and paper_and_ink(rgb, (sil > 0.5) & (alpha >= 0.5), height) is None:
         for k in range(len(cov) - 1):
             for j in range(k + 1, len(cov)):
                 owner = give_back_by_colour(rgb, owner, cov, k, j)
@@ -337,8 +342,6 @@ def cut_layers(
     # 5. One texture per layer.
     textures: list[NDArray[np.uint8]] = []
     margin = int(np.ceil(band)) + 4
-    rows = np.flatnonzero(sil.max(axis=1) > 0.5)
-    height = float(rows[-1] - rows[0] + 1)  # the figure's height, for the strokes' width
     for k, ck in enumerate(cov):
         visible = owner == k
         hidden = ck & (owner >= 0) & (owner < k)

@@ -66,6 +66,8 @@ def test_the_trunk_under_the_limbs_is_paper_with_its_outline(monkeypatch):
     assert on_paper > 0.98 and on_outline > 0.9, (on_paper, on_outline)
     # The oracle can fail: completed from every visible pixel, the ink smears.
     monkeypatch.setattr(textures, "paper_and_ink", lambda *a: None)
+    # (A drawing is no picture for the colour ownership either, which this leaves as it was.)
+    monkeypatch.setattr(textures, "give_back_by_colour", lambda rgb, owner, *a: owner)
     former_paper, former_outline = _shares(_prepare(), paper, ink)
     assert former_paper < 0.9 and former_outline < 0.8, (former_paper, former_outline)
 
