@@ -110,7 +110,8 @@ def continue_outline(
     ink: Ink,
 ) -> NDArray[np.uint8]:
     """``colours`` with the ink drawn over the hidden pixels within a stroke's width of the
-    layer's edge (the outline continued under the front layer).
+    layer's edge, smoothed over a stroke's width (the outline continued under the front
+    layer).
 
     Parameters
     ----------
@@ -121,8 +122,12 @@ def continue_outline(
         The pixels that may be drawn on.
     ink : Ink
     """
-    inside = cv2.distanceTransform(region.astype(np.uint8), cv2.DIST_L2, 3)
-    stroke = hidden & region & (inside <= ink.width)
+    # The outline follows the layer's edge smoothed over a stroke's width (the hidden part's
+    # edge is the mesh's, ragged where depth peeling trimmed it).
+    sigma = max(ink.width, 1.0)
+    smooth = cv2.GaussianBlur(region.astype(np.float32), (0, 0), sigma) > 0.5
+    inside = cv2.distanceTransform(smooth.astype(np.uint8), cv2.DIST_L2, 3)
+    stroke = hidden & region & smooth & (inside <= ink.width)
     out = colours.copy()
     out[stroke] = ink.colour
     return out
