@@ -46,6 +46,7 @@ with the same settings. GIF, PNG frames and sprite sheets use only Pillow.
 
 from __future__ import annotations
 
+import functools
 import logging
 import os
 from collections.abc import Callable, Iterable
@@ -205,9 +206,10 @@ def write_video(
         Consumed lazily, one frame at a time. An iterable that also has a ``size``
         (width, height) and a ``yuv420p_frames()`` method (a
         :class:`~charanim.animate.Animation`) is read through that method instead when the
-        output is an opaque MP4 or WebM of even size written with PyAV: the frames then
+        output is an opaque MP4, or WebM of even size, written with PyAV: the frames then
         arrive converted (:meth:`FrameWriter.write_yuv420p`), which spares a colour
-        conversion and two copies of every frame.
+        conversion and two copies of every frame (an odd-sized MP4's frames arrive padded
+        to even, the padding drawn by the renderer in ``background``).
     fps : float
     transparent : bool
     progress : bool or callable, optional
@@ -234,9 +236,17 @@ def write_video(
     total = len(frames) if hasattr(frames, "__len__") else None  # type: ignore[arg-type]
     # An animation can hand its frames over in the encoder's own pixel format.
     planar = getattr(frames, "yuv420p_frames", None)
+    size = getattr(frames, "size", None)
     write: Callable[[np.ndarray], None] = writer.write
-    if callable(planar) and not transparent and writer.takes_yuv420p(getattr(frames, "size", None)):
-        frames, write = planar(), writer.write_yuv420p
+    if callable(planar) and not transparent and writer.takes_yuv420p(size):
+        assert size is not None
+        if size[0] % 2 or size[1] % 2:
+            # An MP4 stores an odd size padded with the background: the renderer draws
+            # the padding, so that the frames still arrive converted.
+            frames = planar(padding=tuple(int(v) for v in writer.background))
+            write = functools.partial(writer.write_yuv420p, size=size)
+        else:
+            frames, write = planar(), writer.write_yuv420p
     bar = None
     if progress is True:
         from tqdm.auto import tqdm

@@ -30,7 +30,9 @@ def test_planes_decode_to_their_colour(tmp_path, suffix, size):
     rgb = [(255, 0, 0), (0, 255, 0), (0, 0, 255)] * 2
     w, h = size
     with open_writer(tmp_path / f"rgb{suffix}", fps=10) as writer:
-        assert writer.takes_yuv420p(size) and not writer.takes_yuv420p((w - 1, h))
+        # H.264 takes an odd size too (as planes padded to even); VP9 stores it unpadded.
+        assert writer.takes_yuv420p(size)
+        assert writer.takes_yuv420p((w - 1, h)) == (suffix == ".mp4")
         for y, u, v in codes:
             writer.write_yuv420p(planes(w, h, y, u, v))
     assert writer.report.n_frames == 6 and writer.report.size == size
@@ -77,3 +79,17 @@ def test_a_change_of_size_is_refused(tmp_path):
     sized = open_writer(tmp_path / "b.mp4", fps=10, size=(32, 48))
     with pytest.raises(InputError, match="frame 0: is 64x48 but the writer was opened for 32x48"):
         sized.write_yuv420p(planes(64, 48))
+
+
+def test_padded_planes_of_an_odd_frame_are_checked_and_reported(tmp_path):
+    w = open_writer(tmp_path / "a.mp4", fps=10)
+    with pytest.raises(InputError, match="planes of 64x48 are not a 61x47 frame padded"):
+        w.write_yuv420p(planes(64, 48), size=(61, 47))
+    assert list(tmp_path.iterdir()) == []
+    with open_writer(tmp_path / "b.mp4", fps=10, size=(63, 47)) as w:
+        w.write_yuv420p(planes(64, 48), size=(63, 47))
+        w.write_yuv420p(planes(64, 48), size=(63, 47))
+    assert w.report.size == (64, 48) and w.report.input_size == (63, 47)
+    assert w.report.notes[0].startswith("padded: 63x47 padded to 64x48")
+    frames = decode(w.report.path)
+    assert len(frames) == 2 and frames[0].shape == (48, 64, 3)

@@ -77,6 +77,43 @@ def yuv420p(rgba: NDArray[np.uint8]) -> NDArray[np.uint8]:
     return out
 
 
+def _colour3(value: Any) -> tuple[int, int, int]:
+    """An (r, g, b) colour of 0..255 integers."""
+    rgb = tuple(int(v) for v in np.asarray(value).ravel())
+    if len(rgb) != 3 or not all(0 <= v <= 255 for v in rgb):
+        raise InputError(f"padding must be an (r, g, b) colour of 0..255 values, got {value!r}")
+    return rgb  # type: ignore[return-value]
+
+
+def _pad_layer(width: int, height: int, texture: int) -> tuple[Any, ...]:
+    """The layer that paints the padding of an odd-sized frame: one quad over the column
+    right of ``width`` and one over the row below ``height`` (each reaching past the padded
+    canvas), sampling the centre of ``texture``, a solid (2, 2) texture of the padding
+    colour. A pixel is drawn when its centre is inside a triangle, and the quads' inner
+    edges lie half a pixel outside the frame (``width - 0.5``, ``height - 0.5``), so they
+    cover the padding exactly and no pixel of the frame.
+
+    Returns
+    -------
+    (texture, (N, 2) float32 positions, (N, 2) float32 uvs, (M, 3) uint32 triangles, None)
+    """
+    x1, y1 = width + 1.5, height + 1.5
+    quads = []
+    if width % 2:
+        quads.append((width - 0.5, -1.0, x1, y1))
+    if height % 2:
+        quads.append((-1.0, height - 0.5, x1, y1))
+    pos = np.array(
+        [[(a, b), (c, b), (c, d), (a, d)] for a, b, c, d in quads], dtype=np.float32
+    ).reshape(-1, 2)
+    tris = np.array(
+        [[4 * q, 4 * q + 1, 4 * q + 2, 4 * q, 4 * q + 2, 4 * q + 3] for q in range(len(quads))],
+        dtype=np.uint32,
+    ).reshape(-1, 3)
+    uvs = np.full_like(pos, 1.0)  # the middle of the (2, 2) texture: its one colour
+    return (texture, pos, uvs, tris, None)
+
+
 @dataclass(frozen=True, eq=False)
 class AnimationMeshes:
     """The deformed meshes of a whole animation (for rig export and analysis).
@@ -221,6 +258,7 @@ class Animation(Playback):
         self._solver: Deformer | None = None
         self._untangler: Untangler | None = None
         self._renderer: Any = None
+        self._padded_renderer: tuple[tuple[int, int, int], Any] | None = None
         #: Per deformed frame, filled as frames are deformed: ``{output frame: (folded
         #: before repair, folded after)}`` (triangle counts; "after" is 0 unless a fold
         #: could not be mended locally).
@@ -336,11 +374,15 @@ class Animation(Playback):
 
     # -- drawing -----------------------------------------------------------------------
 
-    def _make_renderer(self) -> Any:
+    def _make_renderer(self, padding: tuple[int, int, int] | None = None) -> Any:
+        """The renderer of this animation's frames; with ``padding`` (an opaque still
+        background only) one whose frames are padded to an even size (see :func:`_pad_layer`),
+        which draws the padding in ``padding``'s colour with one more texture."""
         from charanim.render import Renderer
 
         c = self.character
         w, h = self.size
+        textures = list(c.textures)
         background = None
         moving = self.background_view is not None and not self.transparent
         if not self.transparent and not moving:
@@ -351,10 +393,18 @@ class Animation(Playback):
                 background = np.asarray(
                     Image.fromarray(background).resize((w, h), Image.Resampling.BILINEAR)
                 )
+        if padding is not None:
+            assert background is not None, "only an opaque still background is padded"
+            ph, pw = h % 2, w % 2
+            full = np.empty((h + ph, w + pw, 4), dtype=np.uint8)
+            full[...] = (*padding, 255)
+            full[:h, :w, : background.shape[2]] = background
+            background, w, h = full, w + pw, h + ph
+            textures.append(np.full((2, 2, 4), (*padding, 255), dtype=np.uint8))
         r = Renderer(
             w,
             h,
-            list(c.textures),
+            textures,
             background=background,
             transparent=self.transparent or moving,
             backend=self.backend,
@@ -381,14 +431,31 @@ class Animation(Playback):
         return next(self._draw_chunk("render", vertices[None], vertex_depth[None], frame))
 
     def _draw_chunk(
-        self, method: str, vertices: F64, vertex_depth: F64, first: int = 0
+        self,
+        method: str,
+        vertices: F64,
+        vertex_depth: F64,
+        first: int = 0,
+        padding: tuple[int, int, int] | None = None,
     ) -> Iterator[NDArray[np.uint8]]:
         """Draw ``(F, V, 2)`` vertices with ``(F, V)`` depths, frame by frame, with the
         renderer's ``method``; what the frames share (output positions, the layers' triangle
-        depths and order) is worked out for all of them at once."""
-        if self._renderer is None:
-            self._renderer = self._make_renderer()
-        render = getattr(self._renderer, method)
+        depths and order) is worked out for all of them at once. With ``padding`` (r, g, b),
+        frames of an odd size come padded to even (:meth:`yuv420p_frames`)."""
+        moving = self.background_view is not None and not self.transparent
+        w, h = self.size
+        pad = padding is not None and (w % 2 or h % 2)
+        pad_layer: tuple[Any, ...] | None = None
+        if pad and not moving:
+            if self._padded_renderer is None or self._padded_renderer[0] != padding:
+                self._padded_renderer = (padding, self._make_renderer(padding))
+            renderer = self._padded_renderer[1]
+            pad_layer = _pad_layer(w, h, len(self.character.textures))
+        else:
+            if self._renderer is None:
+                self._renderer = self._make_renderer()
+            renderer = self._renderer
+        render = getattr(renderer, method)
         pos = np.ascontiguousarray((vertices + 0.5) * self.scale - 0.5, dtype=np.float32)
         tri_depth = self._order.triangle_depth(vertex_depth)
         layer_depth = [
@@ -396,16 +463,23 @@ class Animation(Playback):
             for idx in self._order.layer_triangles
         ]
         orders = self._order.layer_order(vertex_depth).tolist()
-        moving = self.background_view is not None and not self.transparent
         if moving:
-            render = self._renderer.render
+            render = renderer.render
         for f, order in enumerate(orders):
             # (texture, ...) tuples: layer k samples texture k, drawn in this frame's order.
-            frame = render(
-                [(k, pos[f], self._uvs, self._layer_tris[k], layer_depth[k][f]) for k in order]
-            )
+            layers = [(k, pos[f], self._uvs, self._layer_tris[k], layer_depth[k][f]) for k in order]
+            if pad_layer is not None:
+                layers.append(pad_layer)  # last: over everything the layers drew there
+            frame = render(layers)
             if moving:
                 frame = self._over_background(frame, first + f)
+                if pad:
+                    assert padding is not None
+                    frame = np.pad(
+                        frame[..., :3], ((0, h % 2), (0, w % 2), (0, 0)), constant_values=0
+                    )
+                    frame[h:, :] = padding
+                    frame[:, w:] = padding
                 if method == "render_yuv420p":
                     frame = yuv420p(frame)
             yield frame
@@ -473,32 +547,47 @@ class Animation(Playback):
             yield from self._draw_chunk("render", vertices, self._builder.depth(lifted), first)
             first += len(vertices)
 
-    def yuv420p_frames(self) -> Iterator[NDArray[np.uint8]]:
+    def yuv420p_frames(
+        self, padding: tuple[int, int, int] | None = None
+    ) -> Iterator[NDArray[np.uint8]]:
         """The frames as the video encoders take them: planar YUV 4:2:0, BT.709 limited range.
 
         The renderer converts each frame itself (:meth:`charanim.render.Renderer.render_yuv420p`),
         which is how :func:`charanim.video.write_video` writes an opaque animation to MP4 or
         WebM without an RGBA copy and a colour conversion per frame.
 
+        Parameters
+        ----------
+        padding : (r, g, b), optional
+            For an odd width or height: pad each frame to even with one column on the right
+            and/or one row at the bottom of this colour, as an MP4 stores an odd-sized frame
+            (:func:`charanim.video.open_writer`). The renderer draws the padding (an opaque
+            quad over the layers, on a canvas one pixel larger), so the frame is converted
+            in the renderer like an even-sized one. Ignored for an even size.
+
         Yields
         ------
-        (3 * H // 2, W) uint8 array
-            Luma rows, then the Cb and Cr planes.
+        (3 * H' // 2, W') uint8 array
+            Luma rows, then the Cb and Cr planes; ``W'``, ``H'`` the size, padded to even.
 
         Raises
         ------
         InputError
-            The animation is transparent (4:2:0 has no alpha) or its size is odd.
+            The animation is transparent (4:2:0 has no alpha) or its size is odd and no
+            ``padding`` is given.
         """
         w, h = self.size
         if self.transparent:
             raise InputError("a transparent animation has no yuv420p frames: they carry no alpha")
-        if w % 2 or h % 2:
-            raise InputError(f"yuv420p frames need an even width and height, not {w}x{h}")
+        if (w % 2 or h % 2) and padding is None:
+            raise InputError(
+                f"yuv420p frames need an even width and height, not {w}x{h} (or a padding colour)"
+            )
+        colour = None if padding is None else _colour3(padding)
         first = 0
         for vertices, lifted in self._chunks_ahead():
             depth = self._builder.depth(lifted)
-            yield from self._draw_chunk("render_yuv420p", vertices, depth, first)
+            yield from self._draw_chunk("render_yuv420p", vertices, depth, first, colour)
             first += len(vertices)
 
     def rig(self, path: str | os.PathLike[str]) -> RigReport:

@@ -243,10 +243,11 @@ class FrameWriter:
 
     def takes_yuv420p(self, size: tuple[int, int] | None) -> bool:
         """Whether :meth:`write_yuv420p` accepts frames of ``size`` (width, height): only an
-        opaque MP4 or WebM written through PyAV, at an even size."""
+        opaque MP4 (any size: an odd one as planes padded to even) or WebM (an even size)
+        written through PyAV."""
         return False
 
-    def write_yuv420p(self, planes: np.ndarray) -> None:
+    def write_yuv420p(self, planes: np.ndarray, size: tuple[int, int] | None = None) -> None:
         """Append one frame given as planar YUV 4:2:0 (BT.709, limited range).
 
         Parameters
@@ -255,6 +256,11 @@ class FrameWriter:
             ``H`` rows of luma, then the ``Cb`` and ``Cr`` planes, each ``(H // 2, W // 2)``
             stored row after row, as :meth:`charanim.render.Renderer.render_yuv420p` makes
             them. ``W`` and ``H`` must be even; every frame must have the size of the first.
+        size : (width, height), optional
+            The frame's own size, when it is odd and ``planes`` hold it padded to even (one
+            column on the right, one row at the bottom), as an MP4 stores it
+            (:meth:`charanim.animate.Animation.yuv420p_frames` with ``padding``); the report
+            then says so as it does for padded RGBA frames. Default: the planes' size.
 
         Raises
         ------
@@ -265,11 +271,11 @@ class FrameWriter:
         if self._closed:
             raise InputError(f"{self.path}: the writer is closed")
         try:
-            w, h = self._check_planes(planes)
+            w, h = self._check_planes(planes, size)
             if not self.takes_yuv420p((w, h)):
                 raise InputError(
                     f"{self.path}: this writer takes RGBA frames, not yuv420p planes (only an "
-                    "opaque .mp4 or .webm of even size does)"
+                    "opaque .mp4, or .webm of even size, does)"
                 )
             if self._shape is None:
                 self._shape = (h, w, 3)
@@ -280,7 +286,8 @@ class FrameWriter:
             raise
         self.n_frames += 1
 
-    def _check_planes(self, planes: object) -> tuple[int, int]:
+    def _check_planes(self, planes: object, size: tuple[int, int] | None = None) -> tuple[int, int]:
+        """The frame's size (width, height): ``size``, or the planes' own."""
         i = self.n_frames
         if not isinstance(planes, np.ndarray) or planes.dtype != np.uint8 or planes.ndim != 2:
             what = planes.dtype if isinstance(planes, np.ndarray) else type(planes).__name__
@@ -292,6 +299,14 @@ class FrameWriter:
                 "even width W and height H"
             )
         h = rows * 2 // 3
+        if size is not None:
+            sw, sh = (int(v) for v in size)
+            if (w, h) != (sw + sw % 2, sh + sh % 2):
+                raise InputError(
+                    f"frame {i}: yuv420p planes of {w}x{h} are not a {sw}x{sh} frame padded to "
+                    "an even size"
+                )
+            w, h = sw, sh
         if self._shape is not None and (h, w) != self._shape[:2]:
             raise InputError(
                 f"frame {i}: is {w}x{h} but the first frame was {self._shape[1]}x{self._shape[0]}"

@@ -161,11 +161,12 @@ class _AVWriter(_VideoWriter):
         return out
 
     def takes_yuv420p(self, size: tuple[int, int] | None) -> bool:
+        # H.264 stores an odd size padded to even (_start): its planes come padded. VP9
+        # stores odd sizes as they are, which planes of even size cannot give.
         return (
             self._pix_fmt == "yuv420p"
             and size is not None
-            and size[0] % 2 == 0
-            and size[1] % 2 == 0
+            and (self.codec == "h264" or (size[0] % 2 == 0 and size[1] % 2 == 0))
         )
 
     def _write_planes(self, planes: np.ndarray) -> None:
