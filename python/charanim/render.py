@@ -100,7 +100,12 @@ def _points(value: ArrayLike, name: str, n: int | None = None) -> NDArray[np.flo
         raise InputError(f"{name} must have shape (V, 2), got {arr.shape}")
     if n is not None and arr.shape[0] != n:
         raise InputError(f"{name} has {arr.shape[0]} rows for {n} positions; give one per vertex")
-    bad = ~(np.isfinite(arr) & (np.abs(arr) <= _MAX_COORDINATE)).all(axis=1)
+    # The common case in one pass (a NaN makes the comparison false); the row-wise search
+    # for the message only when something is wrong.
+    if arr.size and not (arr.dtype.kind == "f" and float(np.abs(arr).max()) <= _MAX_COORDINATE):
+        bad = ~(np.isfinite(arr) & (np.abs(arr) <= _MAX_COORDINATE)).all(axis=1)
+    else:
+        bad = np.zeros(0, bool)
     if bad.any():
         i = int(np.argmax(bad))
         raise InputError(
@@ -118,6 +123,8 @@ def _triangles(value: ArrayLike, name: str, n_vertices: int) -> NDArray[np.uint3
         raise InputError(f"{name} must be an integer array of shape (T, 3), got {arr.dtype}")
     if arr.ndim != 2 or arr.shape[1] != 3:
         raise InputError(f"{name} must have shape (T, 3), got {arr.shape}")
+    if int(arr.min()) >= 0 and int(arr.max()) < n_vertices:  # the common case, two passes
+        return np.ascontiguousarray(arr, dtype=np.uint32)
     bad = ((arr < 0) | (arr >= n_vertices)).any(axis=1)
     if bad.any():
         t = int(np.argmax(bad))

@@ -99,3 +99,21 @@ def test_edit_reports_a_busy_port(capsys, tmp_path, monkeypatch):
         port = s.getsockname()[1]
         assert main(["edit", "ad_char1", "--no-browser", "--port", str(port)]) == 2
     assert capsys.readouterr().err.startswith(f"charanim: error: cannot listen on 127.0.0.1:{port}")
+
+
+def test_the_cli_default_host_is_the_servers_and_the_parser_needs_no_server():
+    # The parser keeps its own copy of the default, so that building it for every command
+    # (animate included) does not import the editor's HTTP server.
+    import subprocess
+    import sys
+
+    from charanim.commands import edit as edit_command
+    from charanim.edit.server import DEFAULT_HOST
+
+    assert edit_command.DEFAULT_HOST == DEFAULT_HOST
+    code = (
+        "import sys, charanim.cli; charanim.cli.build_parser(); "
+        "print('charanim.edit.server' in sys.modules)"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "False"

@@ -94,10 +94,11 @@ def layer_offset(character) -> F64:
     template with limbs in layers of their own (issue 18) has its ``body`` pushed back by the
     trunk's half-thickness (:func:`charanim.shapes.limbs.limb_behind_margin` of the start
     pose); every other character has zeros (the layers' plain mean depths)."""
-    from charanim.shapes.limbs import limb_behind_margin
-
     names = tuple(character.layer_names)
     out = np.zeros(len(names))
     if character.template == "front" and len(names) > 1 and "body" in names:
+        # Imported here: the shape templates are not needed to animate any other character.
+        from charanim.shapes.limbs import limb_behind_margin
+
         out[names.index("body")] = limb_behind_margin(np.asarray(character.start_pose))
     return out

@@ -209,12 +209,12 @@ def _rig_textures(rig: Path, character: Any) -> list[Path]:
 
 
 def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> Any:
+    if not _show_progress(args.quiet):
+        # No bar: tqdm (and the multiprocessing lock it makes) is not even imported.
+        return anim.save(out, sprite_sheet=sheet, preset=getattr(args, "preset", None))
     from tqdm import tqdm
 
-    disable = not _show_progress(args.quiet)
-    with tqdm(
-        total=anim.n_frames, unit="frame", file=sys.stderr, disable=disable, leave=False
-    ) as bar:
+    with tqdm(total=anim.n_frames, unit="frame", file=sys.stderr, leave=False) as bar:
         # Animation.save hands the animation itself to the writer (not a generator over
         # it), so that an MP4/WebM takes its frames as the renderer's yuv420p planes.
         return anim.save(

@@ -15,6 +15,11 @@ from typing import Any
 from charanim import data
 from charanim.errors import InputError
 
+#: ``--host``'s default, :data:`charanim.edit.server.DEFAULT_HOST` (kept equal by a test;
+#: not imported from there, so that building the parser of every command does not import
+#: the editor's HTTP server).
+DEFAULT_HOST = "127.0.0.1"
+
 __all__ = ["add_parser", "browser_available", "cmd_edit"]
 
 
@@ -82,8 +87,6 @@ def _serve(args: argparse.Namespace, session: Any) -> None:
 
 def add_parser(sub: Any) -> None:
     """Add the ``edit`` subcommand to ``charanim``'s subparsers."""
-    from charanim.edit.server import DEFAULT_HOST
-
     p = sub.add_parser(
         "edit",
         help="place the skeleton's joints on a picture in the browser, fit and preview (§4)",
