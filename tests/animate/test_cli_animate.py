@@ -278,3 +278,22 @@ def test_feet_flag_reaches_the_targets(character_dir, tmp_path, capsys):
     rows = np.flatnonzero(diff.any(axis=1))
     ys = np.flatnonzero((shins[-1][..., 3] > 0).any(axis=1))
     assert rows.mean() > ys.min() + 0.5 * (ys.max() - ys.min()), (rows, ys)
+
+
+def test_no_bar_and_no_tqdm_without_a_terminal(character_dir, tmp_path):
+    # stderr is not a terminal here: no bar is drawn, and tqdm is not even imported.
+    import subprocess
+    import sys
+
+    folder, _ = character_dir
+    out = tmp_path / "o.mp4"
+    code = (
+        "import sys; from charanim.cli import main; "
+        f"rc = main(['animate', {str(folder)!r}, '--motion', 'walk_cmu131_01', "
+        f"'--frames', '0:24', '-o', {str(out)!r}]); "
+        "print('tqdm' in sys.modules, rc)"
+    )
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert done.stdout.split()[-2:] == ["False", "0"], done.stdout
+    assert "frame/s" not in done.stderr and "%|" not in done.stderr, done.stderr
+    assert out.is_file()

@@ -211,7 +211,9 @@ def _rig_textures(rig: Path, character: Any) -> list[Path]:
 def _write_frames(out: str, anim: Any, args: argparse.Namespace, sheet: Any) -> Any:
     if not _show_progress(args.quiet):
         # No bar: tqdm (and the multiprocessing lock it makes) is not even imported.
-        return anim.save(out, sprite_sheet=sheet, preset=getattr(args, "preset", None))
+        return anim.save(
+            out, sprite_sheet=sheet, preset=getattr(args, "preset", None), progress=False
+        )
     from tqdm import tqdm
 
     with tqdm(total=anim.n_frames, unit="frame", file=sys.stderr, leave=False) as bar:
