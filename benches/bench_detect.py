@@ -17,7 +17,8 @@ hand mask where there is one (the skier's COCO polygon from ``/work/shared/data`
 drawings' ``mask.png``) and milliseconds per picture (median of ``--runs`` after a warm-up).
 Then the photo path's ablations on the photos (MediaPipe's single letterboxed detector pass
 instead of the added windows; no heatmap refinement), the time of one ~1-megapixel picture
-(the skier upscaled to 1229x816), and with ``--grabcut`` prepare's GrabCut silhouette
+(the skier upscaled to 1229x816; with its detector passes side by side and one after the
+other), and with ``--grabcut`` prepare's GrabCut silhouette
 against the same hand mask, to compare with the detected mask that now seeds it.
 
 Run as ``python benches/bench_detect.py [--runs N] [--threads T] [--grabcut]``; :func:`main`
@@ -145,14 +146,16 @@ def _beside_models(rgb: np.ndarray, runs: int) -> float:
     models' ``invoke`` (each call timed): what the code around the models costs."""
     inside = [0.0]
     saved = {}
-    for name in (model_files.DETECTOR, model_files.LANDMARKER):
-        it = model_files.interpreter(name, 1)  # the ones detect() uses
-        saved[name] = it.invoke
+    # The ones detect() uses: the landmark model and the detector's copies (one per
+    # thread of BlazePose.detect_many); each call timed in its own thread's CPU time.
+    for key in [(model_files.LANDMARKER, 0)] + [(model_files.DETECTOR, k) for k in range(3)]:
+        it = model_files.interpreter(key[0], 1, None, copy=key[1])
+        saved[key] = it.invoke
 
         def timed(invoke=it.invoke) -> None:  # type: ignore[no-untyped-def]
-            c0 = time.process_time()
+            c0 = time.thread_time()
             invoke()
-            inside[0] += time.process_time() - c0
+            inside[0] += time.thread_time() - c0
 
         it.invoke = timed
     try:
@@ -164,8 +167,8 @@ def _beside_models(rgb: np.ndarray, runs: int) -> float:
             charanim.detect(rgb)
             out.append(time.process_time() - c0 - inside[0])
     finally:
-        for name, invoke in saved.items():
-            model_files.interpreter(name, 1).invoke = invoke
+        for (name, k), invoke in saved.items():
+            model_files.interpreter(name, 1, None, copy=k).invoke = invoke
     return statistics.median(out) * 1e3
 
 
@@ -267,14 +270,18 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, object]]:
     one = _time(lambda: model.detect_people(big), args.runs)
     roi = model.detect_people(big)[0].roi
     lm = _time(lambda: model.landmarks(big, roi), args.runs)
-    cpu, cpu_one, cpu_lm = CPU_MS[-3:]
+    serial = blazepose.BlazePose(args.threads, workers=1)
+    ms_serial = _time(lambda: photo.detect_photo(big, model=serial), args.runs)
+    cpu, cpu_one, cpu_lm, cpu_serial = CPU_MS[-4:]
     n = len(photo.windows(1229, 816))
     beside = _beside_models(big, args.runs)
     print(
         f"\n1-megapixel picture (skier upscaled to 1229x816), {args.threads} LiteRT thread(s), "
-        f"wall (CPU) ms: detect {ms:.0f} ({cpu:.0f}); of which one detector pass {one:.0f} "
-        f"({cpu_one:.0f}), run {n} times, and the landmark pass {lm:.0f} ({cpu_lm:.0f}); "
-        f"beside the models (crops, decoding, the mask mapped back) {beside:.1f} CPU ms"
+        f"wall (CPU) ms: detect {ms:.0f} ({cpu:.0f}) with the detector passes side by side "
+        f"on {model.workers} core(s), {ms_serial:.0f} ({cpu_serial:.0f}) one after the other; "
+        f"one detector pass {one:.0f} ({cpu_one:.0f}), run {n} times, and the landmark pass "
+        f"{lm:.0f} ({cpu_lm:.0f}); beside the models (crops, decoding, the mask mapped back) "
+        f"{beside:.1f} CPU ms"
     )
     rows.append(
         {"picture": "1MP skier", "ms": ms, "cpu_ms": cpu, "detector_ms": one, "landmark_ms": lm}

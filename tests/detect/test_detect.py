@@ -73,6 +73,37 @@ def test_the_street_man_is_chosen_over_the_rickshaw_man() -> None:
     assert 290 < boxed.joints.joints["pelvis"][0] < 560 and boxed.people == []
 
 
+def test_the_windows_side_by_side_find_what_they_find_one_after_the_other() -> None:
+    # The street photo's four detector passes (the letterboxed picture and three windows)
+    # run in threads on copies of the detector, and while one thread's copy is busy a
+    # second picture's passes queue on it: every answer is the sequential one.
+    import threading
+
+    from charanim.detect import blazepose, photo
+    from charanim.image import read_image
+
+    rgb = read_image(data.character_picture("photo_street_man_usgov"))[..., :3].copy()
+    one = photo.find_people(blazepose.BlazePose(workers=1), rgb)
+    model = blazepose.BlazePose(workers=3)
+    assert model.workers == 3 and len(photo.windows(rgb.shape[1], rgb.shape[0])) == 4
+    got: list[list[blazepose.PersonBox]] = []
+    others = [
+        threading.Thread(target=lambda: got.append(photo.find_people(model, rgb))) for _ in range(2)
+    ]
+    for t in others:
+        t.start()
+    got.append(photo.find_people(model, rgb))
+    for t in others:
+        t.join()
+    assert len(got) == 3 and len(one) >= 2
+    for people in got:
+        assert len(people) == len(one)
+        for a, b in zip(people, one, strict=True):
+            assert a.score == b.score
+            assert np.array_equal(a.keypoints, b.keypoints)
+            assert np.array_equal(a.face_box, b.face_box)
+
+
 def test_two_copies_side_by_side(skier: np.ndarray) -> None:
     two = np.concatenate([skier, skier[:, ::-1]], axis=1)
     d = charanim.detect(two)

@@ -34,9 +34,12 @@ in :mod:`charanim.detect.blazepose_detector`, the regions of interest and the cr
 
 from __future__ import annotations
 
+import functools
 import math
+import threading
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Final
+from typing import Any, Final
 
 import cv2
 import numpy as np
@@ -239,6 +242,25 @@ class PoseLandmarks:
     roi: RotatedRect
 
 
+@functools.cache
+def _anchors() -> np.ndarray:
+    """:func:`ssd_anchors`, made once (read-only)."""
+    a = ssd_anchors()
+    a.flags.writeable = False
+    return a
+
+
+#: One lock per interpreter (keyed by its ``id``): an interpreter runs one input at a time,
+#: and the cached ones are shared by every :class:`BlazePose` of the process.
+_LOCKS: dict[int, threading.Lock] = {}
+_LOCKS_GUARD = threading.Lock()
+
+
+def _lock_of(it: Any) -> threading.Lock:
+    with _LOCKS_GUARD:
+        return _LOCKS.setdefault(id(it), threading.Lock())
+
+
 class BlazePose:
     """MediaPipe's BlazePose detector and landmark model on one picture at a time.
 
@@ -249,6 +271,10 @@ class BlazePose:
     refine : bool
         Refine the landmarks with the heatmap (as MediaPipe does); false only to measure
         what the step brings.
+    workers : int, optional
+        How many detector passes (:meth:`detect_many`) may run at the same time, each in
+        its own thread on its own copy of the detector (LiteRT releases the GIL while a
+        model runs). Default: one per core this process may use, at most 3.
 
     Raises
     ------
@@ -256,11 +282,18 @@ class BlazePose:
         If a model file is missing or corrupt, or LiteRT is missing.
     """
 
-    def __init__(self, threads: int = 1, *, refine: bool = True) -> None:
+    def __init__(
+        self, threads: int = 1, *, refine: bool = True, workers: int | None = None
+    ) -> None:
+        self._threads = int(threads)
         self._det = model_files.interpreter(model_files.DETECTOR, threads)
+        self._dets = [self._det]
         self._lmk = model_files.interpreter(model_files.LANDMARKER, threads)
-        self._anchors = ssd_anchors()
+        self._anchors = _anchors()
         self.refine = refine
+        self.workers = (
+            min(3, model_files.available_cores()) if workers is None else max(1, int(workers))
+        )
         n = len(self._anchors)
         det_out = {tuple(d["shape"]): d["index"] for d in self._det.get_output_details()}
         self._det_boxes = det_out[(1, n, NUM_COORDS)]
@@ -271,21 +304,34 @@ class BlazePose:
         self._lmk_mask = lmk_out[(1, LANDMARK_SIZE, LANDMARK_SIZE, 1)]
         self._lmk_heat = next(v for k, v in lmk_out.items() if len(k) == 4 and k[3] == 39)
 
-    def detect_people(self, rgb: np.ndarray) -> list[PersonBox]:
+    def _detector(self, copy: int) -> Any:
+        while len(self._dets) <= copy:
+            self._dets.append(
+                model_files.interpreter(
+                    model_files.DETECTOR, self._threads, None, copy=len(self._dets)
+                )
+            )
+        return self._dets[copy]
+
+    def detect_people(self, rgb: np.ndarray, *, copy: int = 0) -> list[PersonBox]:
         """Every person the detector finds on ``rgb``, best score first.
 
         Parameters
         ----------
         rgb : (H, W, 3) uint8 array
+        copy : int
+            Which copy of the detector runs it (threads running at the same time use
+            different copies; each copy also runs one input at a time).
         """
         h, w = rgb.shape[:2]
         roi = full_picture_roi(w, h)
         x = crop(rgb, roi, DETECTOR_SIZE, replicate=False, value_range=(-1.0, 1.0))
-        it = self._det
-        it.set_tensor(it.get_input_details()[0]["index"], x[None])
-        it.invoke()
-        raw_boxes = it.get_tensor(self._det_boxes)[0]
-        raw_scores = it.get_tensor(self._det_scores)[0]
+        it = self._detector(copy)
+        with _lock_of(it):
+            it.set_tensor(it.get_input_details()[0]["index"], x[None])
+            it.invoke()
+            raw_boxes = it.get_tensor(self._det_boxes)[0]
+            raw_scores = it.get_tensor(self._det_scores)[0]
         boxes, kps, scores = decode_detections(raw_boxes, raw_scores, self._anchors)
         boxes, kps, scores = weighted_nms(boxes, kps, scores)
         pad = letterbox_padding(w, h)
@@ -296,6 +342,42 @@ class BlazePose:
             PersonBox(float(s), b, k, detection_roi(k))
             for s, b, k in zip(scores, boxes_px, kps_px, strict=True)
         ]
+
+    def detect_many(self, pictures: Sequence[np.ndarray]) -> list[list[PersonBox]]:
+        """:meth:`detect_people` of each picture, in order; up to :attr:`workers` of them
+        at the same time (the answers are those of running them one after the other).
+
+        Parameters
+        ----------
+        pictures : sequence of (H, W, 3) uint8 arrays
+        """
+        n = min(self.workers, len(pictures))
+        if n <= 1:
+            return [self.detect_people(p) for p in pictures]
+        for k in range(n):
+            self._detector(k)  # made here, not in the threads: the cache is not theirs
+        out: list[list[PersonBox] | None] = [None] * len(pictures)
+        errors: list[BaseException] = []
+
+        def run(k: int) -> None:
+            try:
+                for i in range(k, len(pictures), n):
+                    out[i] = self.detect_people(pictures[i], copy=k)
+            except BaseException as exc:  # re-raised in the caller's thread
+                errors.append(exc)
+
+        helpers = [
+            threading.Thread(target=run, args=(k,), name=f"charanim-detect-{k}", daemon=True)
+            for k in range(1, n)
+        ]
+        for t in helpers:
+            t.start()
+        run(0)
+        for t in helpers:
+            t.join()
+        if errors:
+            raise errors[0]
+        return [people for people in out if people is not None]
 
     def landmarks(self, rgb: np.ndarray, roi: RotatedRect) -> PoseLandmarks:
         """Run the landmark model on ``roi`` of ``rgb`` and map its answer to the picture.
@@ -309,12 +391,13 @@ class BlazePose:
         h, w = rgb.shape[:2]
         x = crop(rgb, roi, LANDMARK_SIZE, replicate=True, value_range=(0.0, 1.0))
         it = self._lmk
-        it.set_tensor(it.get_input_details()[0]["index"], x[None])
-        it.invoke()
-        raw = it.get_tensor(self._lmk_points).reshape(NUM_LANDMARKS, 5)
-        flag = float(it.get_tensor(self._lmk_flag).reshape(()))
-        seg = it.get_tensor(self._lmk_mask)[0, :, :, 0]
-        heat = it.get_tensor(self._lmk_heat)[0]
+        with _lock_of(it):
+            it.set_tensor(it.get_input_details()[0]["index"], x[None])
+            it.invoke()
+            raw = it.get_tensor(self._lmk_points).reshape(NUM_LANDMARKS, 5)
+            flag = float(it.get_tensor(self._lmk_flag).reshape(()))
+            seg = it.get_tensor(self._lmk_mask)[0, :, :, 0]
+            heat = it.get_tensor(self._lmk_heat)[0]
         uv = raw[:, :2].astype(np.float64) / LANDMARK_SIZE
         if self.refine:
             uv = refine_from_heatmap(uv, heat)

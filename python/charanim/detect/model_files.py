@@ -72,8 +72,7 @@ def checked_model(name: str, models_dir: str | os.PathLike[str] | None = None) -
     return blob
 
 
-@functools.lru_cache(maxsize=4)
-def interpreter(name: str, threads: int = 1, models_dir: str | None = None) -> Any:
+def interpreter(name: str, threads: int = 1, models_dir: str | None = None, copy: int = 0) -> Any:
     """A LiteRT interpreter of model file ``name``, its tensors allocated (cached).
 
     Parameters
@@ -84,12 +83,21 @@ def interpreter(name: str, threads: int = 1, models_dir: str | None = None) -> A
         CPU threads the interpreter may use.
     models_dir : str, optional
         Where the model files are (default :data:`MODELS_DIR`).
+    copy : int
+        Which of several interpreters of the same model: an interpreter runs one input at a
+        time, so threads that run the model at the same moment each take their own copy.
 
     Raises
     ------
     ModelFileError
         See :func:`checked_model`; also when LiteRT is not installed or cannot load the file.
     """
+    # One cache key however the arguments are passed (positionally or by name).
+    return _interpreter(name, int(threads), None if models_dir is None else str(models_dir), copy)
+
+
+@functools.lru_cache(maxsize=8)
+def _interpreter(name: str, threads: int, models_dir: str | None, copy: int) -> Any:
     blob = checked_model(name, models_dir)
     try:
         from ai_edge_litert.interpreter import Interpreter
@@ -104,6 +112,17 @@ def interpreter(name: str, threads: int = 1, models_dir: str | None = None) -> A
     except (RuntimeError, ValueError) as exc:
         raise ModelFileError(f"LiteRT cannot load the pose model {name}: {exc}") from None
     return it
+
+
+interpreter.cache_clear = _interpreter.cache_clear  # type: ignore[attr-defined]
+
+
+def available_cores() -> int:
+    """The CPU cores this process may run on (its affinity mask where the system has one)."""
+    try:
+        return max(1, len(os.sched_getaffinity(0)))
+    except (AttributeError, OSError):
+        return max(1, os.cpu_count() or 1)
 
 
 @contextlib.contextmanager
@@ -127,4 +146,12 @@ def _quiet_stderr() -> Iterator[None]:
         os.close(saved)
 
 
-__all__ = ["DETECTOR", "LANDMARKER", "MODELS_DIR", "SHA256", "checked_model", "interpreter"]
+__all__ = [
+    "DETECTOR",
+    "LANDMARKER",
+    "MODELS_DIR",
+    "SHA256",
+    "available_cores",
+    "checked_model",
+    "interpreter",
+]

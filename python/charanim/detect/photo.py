@@ -111,11 +111,16 @@ def find_people(model: BlazePose, rgb: np.ndarray) -> list[PersonBox]:
     rgb : (H, W, 3) uint8 array
     """
     h, w = rgb.shape[:2]
+    wins = windows(w, h)
+    # A window is a view: the detector's crop resamples it as it is, with no copy. The
+    # windows' passes run side by side where there are cores for them (detect_many).
+    views = [
+        rgb if (x0, y0, side) == (0, 0, max(w, h)) else rgb[y0 : y0 + side, x0 : x0 + side]
+        for x0, y0, side in wins
+    ]
     found: list[PersonBox] = []
-    for x0, y0, side in windows(w, h):
-        view = rgb if (x0, y0, side) == (0, 0, max(w, h)) else rgb[y0 : y0 + side, x0 : x0 + side]
-        # A window is a view: the detector's crop resamples it as it is, with no copy.
-        found += [_shift(p, x0, y0) for p in model.detect_people(view)]
+    for (x0, y0, _), people in zip(wins, model.detect_many(views), strict=True):
+        found += [_shift(p, x0, y0) for p in people]
     if not found:
         return []
     boxes, kps, scores = weighted_nms(
