@@ -143,21 +143,22 @@ def _time(fn, runs: int) -> float:  # type: ignore[no-untyped-def]
 
 def _beside_models(rgb: np.ndarray, runs: int) -> float:
     """Median CPU milliseconds of ``charanim.detect(rgb)`` less the time inside the two
-    models' ``invoke`` (each call timed): what the code around the models costs."""
+    models' ``invoke`` (each call timed): what the code around the models costs. Measured
+    on one core (``available_cores`` 1: the passes one after the other, one LiteRT thread),
+    so that the process's CPU time inside ``invoke`` is the models' alone."""
+    from ai_edge_litert.interpreter import Interpreter
+
     inside = [0.0]
-    saved = {}
-    # The ones detect() uses: the landmark model and the detector's copies (one per
-    # thread of BlazePose.detect_many); each call timed in its own thread's CPU time.
-    for key in [(model_files.LANDMARKER, 0)] + [(model_files.DETECTOR, k) for k in range(3)]:
-        it = model_files.interpreter(key[0], 1, None, copy=key[1])
-        saved[key] = it.invoke
+    invoke = Interpreter.invoke  # every interpreter's
+    cores = model_files.available_cores
 
-        def timed(invoke=it.invoke) -> None:  # type: ignore[no-untyped-def]
-            c0 = time.thread_time()
-            invoke()
-            inside[0] += time.thread_time() - c0
+    def timed(self) -> None:  # type: ignore[no-untyped-def]
+        c0 = time.process_time()
+        invoke(self)
+        inside[0] += time.process_time() - c0
 
-        it.invoke = timed
+    Interpreter.invoke = timed  # type: ignore[method-assign]
+    model_files.available_cores = lambda: 1  # type: ignore[assignment]
     try:
         charanim.detect(rgb)
         out = []
@@ -167,8 +168,8 @@ def _beside_models(rgb: np.ndarray, runs: int) -> float:
             charanim.detect(rgb)
             out.append(time.process_time() - c0 - inside[0])
     finally:
-        for (name, k), invoke in saved.items():
-            model_files.interpreter(name, 1, None, copy=k).invoke = invoke
+        Interpreter.invoke = invoke  # type: ignore[method-assign]
+        model_files.available_cores = cores  # type: ignore[assignment]
     return statistics.median(out) * 1e3
 
 
@@ -180,7 +181,9 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, object]]:
     """Run the benchmark; print the tables and return the rows."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--threads", type=int, default=1, help="LiteRT threads per model")
+    ap.add_argument(
+        "--threads", type=int, default=None, help="LiteRT threads per model (default: BlazePose's)"
+    )
     ap.add_argument("--grabcut", action="store_true", help="also time and score GrabCut")
     args = ap.parse_args(argv)
     model = blazepose.BlazePose(args.threads)
@@ -276,7 +279,7 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, object]]:
     n = len(photo.windows(1229, 816))
     beside = _beside_models(big, args.runs)
     print(
-        f"\n1-megapixel picture (skier upscaled to 1229x816), {args.threads} LiteRT thread(s), "
+        f"\n1-megapixel picture (skier upscaled to 1229x816), LiteRT threads {args.threads}, "
         f"wall (CPU) ms: detect {ms:.0f} ({cpu:.0f}) with the detector passes side by side "
         f"on {model.workers} core(s), {ms_serial:.0f} ({cpu_serial:.0f}) one after the other; "
         f"one detector pass {one:.0f} ({cpu_one:.0f}), run {n} times, and the landmark pass "

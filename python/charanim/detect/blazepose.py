@@ -266,8 +266,11 @@ class BlazePose:
 
     Parameters
     ----------
-    threads : int
-        CPU threads LiteRT may use per model.
+    threads : int, optional
+        CPU threads LiteRT may use per model run. Default: one for the detector passes that
+        run side by side, :attr:`workers` for a model that runs alone (the landmark pass, a
+        pass left over when the passes do not divide among the workers). The threads do not
+        change the models' answers (XNNPACK splits each layer's outputs among them).
     refine : bool
         Refine the landmarks with the heatmap (as MediaPipe does); false only to measure
         what the step brings.
@@ -283,17 +286,19 @@ class BlazePose:
     """
 
     def __init__(
-        self, threads: int = 1, *, refine: bool = True, workers: int | None = None
+        self, threads: int | None = None, *, refine: bool = True, workers: int | None = None
     ) -> None:
-        self._threads = int(threads)
-        self._det = model_files.interpreter(model_files.DETECTOR, threads)
-        self._dets = [self._det]
-        self._lmk = model_files.interpreter(model_files.LANDMARKER, threads)
-        self._anchors = _anchors()
-        self.refine = refine
         self.workers = (
             min(3, model_files.available_cores()) if workers is None else max(1, int(workers))
         )
+        #: LiteRT threads of a model that runs alone, and of passes side by side.
+        self._alone = self.workers if threads is None else max(1, int(threads))
+        self._side = 1 if threads is None else max(1, int(threads))
+        self._det = model_files.interpreter(model_files.DETECTOR, self._alone)
+        self._dets: list[Any] = []
+        self._lmk = model_files.interpreter(model_files.LANDMARKER, self._alone)
+        self._anchors = _anchors()
+        self.refine = refine
         n = len(self._anchors)
         det_out = {tuple(d["shape"]): d["index"] for d in self._det.get_output_details()}
         self._det_boxes = det_out[(1, n, NUM_COORDS)]
@@ -304,24 +309,28 @@ class BlazePose:
         self._lmk_mask = lmk_out[(1, LANDMARK_SIZE, LANDMARK_SIZE, 1)]
         self._lmk_heat = next(v for k, v in lmk_out.items() if len(k) == 4 and k[3] == 39)
 
-    def _detector(self, copy: int) -> Any:
+    def _detector(self, copy: int | None) -> Any:
+        """The detector that runs alone (``copy`` None), or side-by-side copy ``copy``."""
+        if copy is None:
+            return self._det
         while len(self._dets) <= copy:
             self._dets.append(
                 model_files.interpreter(
-                    model_files.DETECTOR, self._threads, None, copy=len(self._dets)
+                    model_files.DETECTOR, self._side, None, copy=len(self._dets)
                 )
             )
         return self._dets[copy]
 
-    def detect_people(self, rgb: np.ndarray, *, copy: int = 0) -> list[PersonBox]:
+    def detect_people(self, rgb: np.ndarray, *, copy: int | None = None) -> list[PersonBox]:
         """Every person the detector finds on ``rgb``, best score first.
 
         Parameters
         ----------
         rgb : (H, W, 3) uint8 array
-        copy : int
-            Which copy of the detector runs it (threads running at the same time use
-            different copies; each copy also runs one input at a time).
+        copy : int, optional
+            Run it on side-by-side copy ``copy`` of the detector (threads running at the same
+            time use different copies; each copy runs one input at a time); default the
+            detector that runs alone.
         """
         h, w = rgb.shape[:2]
         roi = full_picture_roi(w, h)
@@ -347,6 +356,10 @@ class BlazePose:
         """:meth:`detect_people` of each picture, in order; up to :attr:`workers` of them
         at the same time (the answers are those of running them one after the other).
 
+        The passes that divide evenly among the workers run side by side, one thread each;
+        the ones left over (the third of three on two cores) run after them, alone, on all
+        the workers' cores (LiteRT's own threads), so that no core waits for another.
+
         Parameters
         ----------
         pictures : sequence of (H, W, 3) uint8 arrays
@@ -354,6 +367,7 @@ class BlazePose:
         n = min(self.workers, len(pictures))
         if n <= 1:
             return [self.detect_people(p) for p in pictures]
+        side = len(pictures) // n * n
         for k in range(n):
             self._detector(k)  # made here, not in the threads: the cache is not theirs
         out: list[list[PersonBox] | None] = [None] * len(pictures)
@@ -361,7 +375,7 @@ class BlazePose:
 
         def run(k: int) -> None:
             try:
-                for i in range(k, len(pictures), n):
+                for i in range(k, side, n):
                     out[i] = self.detect_people(pictures[i], copy=k)
             except BaseException as exc:  # re-raised in the caller's thread
                 errors.append(exc)
@@ -377,6 +391,8 @@ class BlazePose:
             t.join()
         if errors:
             raise errors[0]
+        for i in range(side, len(pictures)):
+            out[i] = self.detect_people(pictures[i])
         return [people for people in out if people is not None]
 
     def landmarks(self, rgb: np.ndarray, roi: RotatedRect) -> PoseLandmarks:
