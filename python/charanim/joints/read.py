@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
+import functools
 import os
 from pathlib import Path
-
-import yaml
+from typing import Any
 
 from charanim.errors import JointsError
 from charanim.joints.animated_drawings import is_char_cfg, joints_from_char_cfg
@@ -16,35 +16,40 @@ from charanim.joints.model import MAX_NUMBER_CHARS, Joints2D, parse_json_text
 MAX_BYTES = 512 * 1024 * 1024
 
 
-class _Loader(yaml.SafeLoader):
-    """PyYAML's safe loader, refusing numbers longer than a joints file's."""
+@functools.cache
+def _loader() -> Any:
+    """PyYAML's safe loader, refusing numbers longer than a joints file's (made on first use:
+    most joints files are JSON, and importing PyYAML costs a run that reads one ~20 ms)."""
+    import yaml
 
-    def construct_yaml_int(self, node):
-        _check_number(node)
-        return super().construct_yaml_int(node)
+    def check_number(node: yaml.ScalarNode) -> None:
+        if len(node.value) > MAX_NUMBER_CHARS:
+            raise yaml.constructor.ConstructorError(
+                None,
+                None,
+                f"a number of {len(node.value)} characters (at most {MAX_NUMBER_CHARS})",
+                node.start_mark,
+            )
 
-    def construct_yaml_float(self, node):
-        _check_number(node)
-        return super().construct_yaml_float(node)
+    class Loader(yaml.SafeLoader):
+        def construct_yaml_int(self, node):  # type: ignore[no-untyped-def]
+            check_number(node)
+            return super().construct_yaml_int(node)
 
+        def construct_yaml_float(self, node):  # type: ignore[no-untyped-def]
+            check_number(node)
+            return super().construct_yaml_float(node)
 
-def _check_number(node: yaml.ScalarNode) -> None:
-    if len(node.value) > MAX_NUMBER_CHARS:
-        raise yaml.constructor.ConstructorError(
-            None,
-            None,
-            f"a number of {len(node.value)} characters (at most {MAX_NUMBER_CHARS})",
-            node.start_mark,
-        )
-
-
-_Loader.add_constructor("tag:yaml.org,2002:int", _Loader.construct_yaml_int)
-_Loader.add_constructor("tag:yaml.org,2002:float", _Loader.construct_yaml_float)
+    Loader.add_constructor("tag:yaml.org,2002:int", Loader.construct_yaml_int)
+    Loader.add_constructor("tag:yaml.org,2002:float", Loader.construct_yaml_float)
+    return Loader
 
 
 def _load_yaml(text: str, source: str) -> object:
+    import yaml
+
     try:
-        return yaml.load(text, Loader=_Loader)  # a SafeLoader subclass: no arbitrary objects
+        return yaml.load(text, Loader=_loader())  # a SafeLoader subclass: no arbitrary objects
     except yaml.YAMLError as exc:
         raise JointsError(f"{source}: not valid JSON or YAML ({_one_line(exc)})") from None
     except RecursionError:
