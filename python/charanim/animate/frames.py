@@ -21,6 +21,7 @@ from numpy.typing import NDArray
 
 from charanim._threads import ahead
 from charanim.animate.order import DepthOrder, layer_offset
+from charanim.animate.planes import colour3, pad_layer, yuv420p
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, guard_targets
 from charanim.character import Character
 from charanim.deform import Deformer, Untangler
@@ -42,76 +43,6 @@ CHUNK = 32
 DEFORM_AHEAD = 1
 
 __all__ = ["CHUNK", "DEFORMERS", "Animation", "AnimationMeshes", "yuv420p"]
-
-_KR, _KB = 0.2126, 0.0722
-_KG = 1.0 - _KR - _KB
-# BT.709 limited range, RGB -> (Y, Cb, Cr) as an affine map of 0..255 values.
-_YCC = np.array(
-    [
-        [_KR * 219 / 255, _KG * 219 / 255, _KB * 219 / 255, 16.0],
-        [-_KR / (2 * (1 - _KB)) * 224 / 255, -_KG / (2 * (1 - _KB)) * 224 / 255, 112 / 255, 128.0],
-        [112 / 255, -_KG / (2 * (1 - _KR)) * 224 / 255, -_KB / (2 * (1 - _KR)) * 224 / 255, 128.0],
-    ],
-    dtype=np.float32,
-)
-
-
-def yuv420p(rgba: NDArray[np.uint8]) -> NDArray[np.uint8]:
-    """Planar YUV 4:2:0 (BT.709, limited range) of an opaque ``(H, W, 3|4)`` uint8 frame of
-    even size, laid out as :meth:`charanim.render.Renderer.render_yuv420p` lays it out
-    (chroma from each 2x2 block's mean colour); for frames composed in Python (a moving
-    background). Within 0.5 of the exact values before rounding.
-    """
-    import cv2
-
-    rgb = np.ascontiguousarray(np.asarray(rgba)[..., :3])
-    h, w = rgb.shape[:2]
-    out = np.empty((3 * h // 2, w), dtype=np.uint8)
-    out[:h] = cv2.transform(rgb, _YCC[:1])
-    mean = cv2.resize(rgb.astype(np.float32), (w // 2, h // 2), interpolation=cv2.INTER_AREA)
-    chroma = np.clip(np.rint(cv2.transform(mean, _YCC[1:])), 0, 255).astype(np.uint8)
-    flat = out[h:].reshape(-1)
-    q = (h // 2) * (w // 2)
-    flat[:q] = chroma[..., 0].ravel()
-    flat[q:] = chroma[..., 1].ravel()
-    return out
-
-
-def _colour3(value: Any) -> tuple[int, int, int]:
-    """An (r, g, b) colour of 0..255 integers."""
-    rgb = tuple(int(v) for v in np.asarray(value).ravel())
-    if len(rgb) != 3 or not all(0 <= v <= 255 for v in rgb):
-        raise InputError(f"padding must be an (r, g, b) colour of 0..255 values, got {value!r}")
-    return rgb  # type: ignore[return-value]
-
-
-def _pad_layer(width: int, height: int, texture: int) -> tuple[Any, ...]:
-    """The layer that paints the padding of an odd-sized frame: one quad over the column
-    right of ``width`` and one over the row below ``height`` (each reaching past the padded
-    canvas), sampling the centre of ``texture``, a solid (2, 2) texture of the padding
-    colour. A pixel is drawn when its centre is inside a triangle, and the quads' inner
-    edges lie half a pixel outside the frame (``width - 0.5``, ``height - 0.5``), so they
-    cover the padding exactly and no pixel of the frame.
-
-    Returns
-    -------
-    (texture, (N, 2) float32 positions, (N, 2) float32 uvs, (M, 3) uint32 triangles, None)
-    """
-    x1, y1 = width + 1.5, height + 1.5
-    quads = []
-    if width % 2:
-        quads.append((width - 0.5, -1.0, x1, y1))
-    if height % 2:
-        quads.append((-1.0, height - 0.5, x1, y1))
-    pos = np.array(
-        [[(a, b), (c, b), (c, d), (a, d)] for a, b, c, d in quads], dtype=np.float32
-    ).reshape(-1, 2)
-    tris = np.array(
-        [[4 * q, 4 * q + 1, 4 * q + 2, 4 * q, 4 * q + 2, 4 * q + 3] for q in range(len(quads))],
-        dtype=np.uint32,
-    ).reshape(-1, 3)
-    uvs = np.full_like(pos, 1.0)  # the middle of the (2, 2) texture: its one colour
-    return (texture, pos, uvs, tris, None)
 
 
 @dataclass(frozen=True, eq=False)
@@ -376,8 +307,9 @@ class Animation(Playback):
 
     def _make_renderer(self, padding: tuple[int, int, int] | None = None) -> Any:
         """The renderer of this animation's frames; with ``padding`` (an opaque still
-        background only) one whose frames are padded to an even size (see :func:`_pad_layer`),
-        which draws the padding in ``padding``'s colour with one more texture."""
+        background only) one whose frames are padded to an even size, which draws the
+        padding in ``padding``'s colour with one more texture
+        (:func:`~charanim.animate.planes.pad_layer`)."""
         from charanim.render import Renderer
 
         c = self.character
@@ -445,12 +377,12 @@ class Animation(Playback):
         moving = self.background_view is not None and not self.transparent
         w, h = self.size
         pad = padding is not None and (w % 2 or h % 2)
-        pad_layer: tuple[Any, ...] | None = None
+        cover: tuple[Any, ...] | None = None  # the layer painting the padding
         if pad and not moving:
             if self._padded_renderer is None or self._padded_renderer[0] != padding:
                 self._padded_renderer = (padding, self._make_renderer(padding))
             renderer = self._padded_renderer[1]
-            pad_layer = _pad_layer(w, h, len(self.character.textures))
+            cover = pad_layer(w, h, len(self.character.textures))
         else:
             if self._renderer is None:
                 self._renderer = self._make_renderer()
@@ -468,8 +400,8 @@ class Animation(Playback):
         for f, order in enumerate(orders):
             # (texture, ...) tuples: layer k samples texture k, drawn in this frame's order.
             layers = [(k, pos[f], self._uvs, self._layer_tris[k], layer_depth[k][f]) for k in order]
-            if pad_layer is not None:
-                layers.append(pad_layer)  # last: over everything the layers drew there
+            if cover is not None:
+                layers.append(cover)  # last: over everything the layers drew there
             frame = render(layers)
             if moving:
                 frame = self._over_background(frame, first + f)
@@ -583,7 +515,7 @@ class Animation(Playback):
             raise InputError(
                 f"yuv420p frames need an even width and height, not {w}x{h} (or a padding colour)"
             )
-        colour = None if padding is None else _colour3(padding)
+        colour = None if padding is None else colour3(padding)
         first = 0
         for vertices, lifted in self._chunks_ahead():
             depth = self._builder.depth(lifted)
