@@ -163,18 +163,3 @@ def test_heatmap_refinement() -> None:
 def test_weighted_nms_of_nothing() -> None:
     b, k, s = weighted_nms(np.zeros((0, 4)), np.zeros((0, 4, 2)), np.zeros(0))
     assert b.shape == (0, 4) and k.shape == (0, 4, 2) and s.shape == (0,)
-
-
-@pytest.mark.parametrize(
-    ("cores", "load", "spare"),
-    [(2, 0.3, 2), (2, 1.4, 2), (2, 1.6, 1), (2, 6.0, 1), (4, 2.0, 3), (1, 0.0, 1)],
-)
-def test_spare_cores_are_the_cores_the_load_leaves(
-    monkeypatch: pytest.MonkeyPatch, cores: int, load: float, spare: int
-) -> None:
-    # This process counts as one of the load: on an idle machine every core is spare.
-    from charanim.detect import model_files
-
-    monkeypatch.setattr(model_files, "available_cores", lambda: cores)
-    monkeypatch.setattr(model_files.os, "getloadavg", lambda: (load, load, load))
-    assert model_files.spare_cores() == spare

@@ -268,11 +268,9 @@ class BlazePose:
     ----------
     threads : int, optional
         CPU threads LiteRT may use per model run. Default: one for the detector passes that
-        run side by side; for a model that runs alone (the landmark pass, a pass left over
-        when the passes do not divide among the workers) one per core that other processes
-        leave free (:func:`~charanim.detect.model_files.spare_cores`), at most
-        :attr:`workers`. The threads do not change the models' answers (XNNPACK splits each
-        layer's outputs among them).
+        run side by side, :attr:`workers` for a model that runs alone (the landmark pass, a
+        pass left over when the passes do not divide among the workers). The threads do not
+        change the models' answers (XNNPACK splits each layer's outputs among them).
     refine : bool
         Refine the landmarks with the heatmap (as MediaPipe does); false only to measure
         what the step brings.
@@ -294,11 +292,10 @@ class BlazePose:
             min(3, model_files.available_cores()) if workers is None else max(1, int(workers))
         )
         #: LiteRT threads of a model that runs alone, and of passes side by side.
-        self._alone = (
-            min(self.workers, model_files.spare_cores())
-            if threads is None
-            else max(1, int(threads))
-        )
+        # Not gated on the load average, which says little of the next 100 ms: on this
+        # 2-core machine under other jobs, two threads cost ~4 % more CPU while the other
+        # core is busy and halve a model's time when it is free (docs/detection.md).
+        self._alone = self.workers if threads is None else max(1, int(threads))
         self._side = 1 if threads is None else max(1, int(threads))
         self._det = model_files.interpreter(model_files.DETECTOR, self._alone)
         self._dets: list[Any] = []

@@ -12,7 +12,6 @@ from __future__ import annotations
 import contextlib
 import functools
 import hashlib
-import math
 import os
 import sys
 from collections.abc import Iterator
@@ -126,18 +125,6 @@ def available_cores() -> int:
         return max(1, os.cpu_count() or 1)
 
 
-def spare_cores() -> int:
-    """The cores other processes leave free, as the 1-minute load average tells (this
-    process counted as one of the load): :func:`available_cores` less the load beyond
-    one, at least 1. LiteRT's own threads gain nothing on cores that are already busy."""
-    n = available_cores()
-    try:
-        load = os.getloadavg()[0]
-    except (AttributeError, OSError):
-        return n
-    return max(1, min(n, math.floor(n - max(0.0, load - 1.0) + 0.5)))
-
-
 @contextlib.contextmanager
 def _quiet_stderr() -> Iterator[None]:
     """Send file descriptor 2 to /dev/null for the duration (C++ code writes there directly)."""
@@ -167,5 +154,4 @@ __all__ = [
     "available_cores",
     "checked_model",
     "interpreter",
-    "spare_cores",
 ]
