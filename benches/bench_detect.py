@@ -22,7 +22,8 @@ other), and with ``--grabcut`` prepare's GrabCut silhouette
 against the same hand mask, to compare with the detected mask that now seeds it.
 
 Run as ``python benches/bench_detect.py [--runs N] [--threads T] [--grabcut]``; :func:`main`
-returns the rows.
+returns the rows. ``--cores`` instead times only the 1-MP picture with each way of using the
+cores (:func:`thread_variants`).
 """
 
 from __future__ import annotations
@@ -173,6 +174,28 @@ def _beside_models(rgb: np.ndarray, runs: int) -> float:
     return statistics.median(out) * 1e3
 
 
+def thread_variants(rgb: np.ndarray, runs: int) -> dict[str, tuple[float, float, float]]:
+    """The photo path on ``rgb`` with the ways of using the cores, in turn (A B C D A B ...,
+    so that each sees the machine's same moments): ``{variant: (min wall ms, median wall
+    ms, median CPU ms)}``. On a shared machine the minimum is the figure for free cores."""
+    variants = {
+        "one after the other, 1 thread (before)": blazepose.BlazePose(1, workers=1),
+        "side by side, 1 thread": blazepose.BlazePose(1, workers=2),
+        "as shipped (side by side, alone on all cores)": blazepose.BlazePose(),
+        "one after the other, 2 LiteRT threads": blazepose.BlazePose(2, workers=1),
+    }
+    times: dict[str, tuple[list[float], list[float]]] = {k: ([], []) for k in variants}
+    for m in variants.values():
+        photo.detect_photo(rgb, model=m)  # warm-up
+    for _ in range(runs):
+        for name, m in variants.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            photo.detect_photo(rgb, model=m)
+            times[name][0].append((time.perf_counter() - t0) * 1e3)
+            times[name][1].append((time.process_time() - c0) * 1e3)
+    return {k: (min(w), statistics.median(w), statistics.median(c)) for k, (w, c) in times.items()}
+
+
 def iou(a: np.ndarray, b: np.ndarray) -> float:
     return float((a & b).sum() / max(1, (a | b).sum()))
 
@@ -185,7 +208,24 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, object]]:
         "--threads", type=int, default=None, help="LiteRT threads per model (default: BlazePose's)"
     )
     ap.add_argument("--grabcut", action="store_true", help="also time and score GrabCut")
+    ap.add_argument(
+        "--cores",
+        action="store_true",
+        help="only time the 1-MP photo with each way of using the cores (thread_variants)",
+    )
     args = ap.parse_args(argv)
+    if args.cores:
+        big = cv2.resize(
+            read_image(data.character_picture("photo_skier_coco785"))[..., :3],
+            (1229, 816),
+            interpolation=cv2.INTER_CUBIC,
+        )
+        print("1-MP skier (1229x816): wall min / median, CPU median, ms")
+        out = []
+        for name, (lo, med, cpu) in thread_variants(big, args.runs).items():
+            print(f"  {name:48s} {lo:6.1f} / {med:6.1f}  {cpu:6.1f}")
+            out.append({"variant": name, "min_ms": lo, "ms": med, "cpu_ms": cpu})
+        return out
     model = blazepose.BlazePose(args.threads)
     # detect() builds its own BlazePose; with the interpreters cached per thread count, the
     # same ones are used when the count is the default.
