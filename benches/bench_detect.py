@@ -17,11 +17,13 @@ hand mask where there is one (the skier's COCO polygon from ``/work/shared/data`
 drawings' ``mask.png``) and milliseconds per picture (median of ``--runs`` after a warm-up).
 Then the photo path's ablations on the photos (MediaPipe's single letterboxed detector pass
 instead of the added windows; no heatmap refinement), the time of one ~1-megapixel picture
-(the skier upscaled to 1229x816), and with ``--grabcut`` prepare's GrabCut silhouette
+(the skier upscaled to 1229x816; with its detector passes side by side and one after the
+other), and with ``--grabcut`` prepare's GrabCut silhouette
 against the same hand mask, to compare with the detected mask that now seeds it.
 
 Run as ``python benches/bench_detect.py [--runs N] [--threads T] [--grabcut]``; :func:`main`
-returns the rows.
+returns the rows. ``--cores`` instead times only the 1-MP picture with each way of using the
+cores (:func:`thread_variants`).
 """
 
 from __future__ import annotations
@@ -142,19 +144,22 @@ def _time(fn, runs: int) -> float:  # type: ignore[no-untyped-def]
 
 def _beside_models(rgb: np.ndarray, runs: int) -> float:
     """Median CPU milliseconds of ``charanim.detect(rgb)`` less the time inside the two
-    models' ``invoke`` (each call timed): what the code around the models costs."""
+    models' ``invoke`` (each call timed): what the code around the models costs. Measured
+    on one core (``available_cores`` 1: the passes one after the other, one LiteRT thread),
+    so that the process's CPU time inside ``invoke`` is the models' alone."""
+    from ai_edge_litert.interpreter import Interpreter
+
     inside = [0.0]
-    saved = {}
-    for name in (model_files.DETECTOR, model_files.LANDMARKER):
-        it = model_files.interpreter(name, 1)  # the ones detect() uses
-        saved[name] = it.invoke
+    invoke = Interpreter.invoke  # every interpreter's
+    cores = model_files.available_cores
 
-        def timed(invoke=it.invoke) -> None:  # type: ignore[no-untyped-def]
-            c0 = time.process_time()
-            invoke()
-            inside[0] += time.process_time() - c0
+    def timed(self) -> None:  # type: ignore[no-untyped-def]
+        c0 = time.process_time()
+        invoke(self)
+        inside[0] += time.process_time() - c0
 
-        it.invoke = timed
+    Interpreter.invoke = timed  # type: ignore[method-assign]
+    model_files.available_cores = lambda: 1  # type: ignore[assignment]
     try:
         charanim.detect(rgb)
         out = []
@@ -164,9 +169,31 @@ def _beside_models(rgb: np.ndarray, runs: int) -> float:
             charanim.detect(rgb)
             out.append(time.process_time() - c0 - inside[0])
     finally:
-        for name, invoke in saved.items():
-            model_files.interpreter(name, 1).invoke = invoke
+        Interpreter.invoke = invoke  # type: ignore[method-assign]
+        model_files.available_cores = cores  # type: ignore[assignment]
     return statistics.median(out) * 1e3
+
+
+def thread_variants(rgb: np.ndarray, runs: int) -> dict[str, tuple[float, float, float]]:
+    """The photo path on ``rgb`` with the ways of using the cores, in turn (A B C D A B ...,
+    so that each sees the machine's same moments): ``{variant: (min wall ms, median wall
+    ms, median CPU ms)}``. On a shared machine the minimum is the figure for free cores."""
+    variants = {
+        "one after the other, 1 thread (before)": blazepose.BlazePose(1, workers=1),
+        "side by side, 1 thread": blazepose.BlazePose(1, workers=2),
+        "as shipped (side by side, alone on all cores)": blazepose.BlazePose(),
+        "one after the other, 2 LiteRT threads": blazepose.BlazePose(2, workers=1),
+    }
+    times: dict[str, tuple[list[float], list[float]]] = {k: ([], []) for k in variants}
+    for m in variants.values():
+        photo.detect_photo(rgb, model=m)  # warm-up
+    for _ in range(runs):
+        for name, m in variants.items():
+            t0, c0 = time.perf_counter(), time.process_time()
+            photo.detect_photo(rgb, model=m)
+            times[name][0].append((time.perf_counter() - t0) * 1e3)
+            times[name][1].append((time.process_time() - c0) * 1e3)
+    return {k: (min(w), statistics.median(w), statistics.median(c)) for k, (w, c) in times.items()}
 
 
 def iou(a: np.ndarray, b: np.ndarray) -> float:
@@ -177,9 +204,28 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, object]]:
     """Run the benchmark; print the tables and return the rows."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--runs", type=int, default=5)
-    ap.add_argument("--threads", type=int, default=1, help="LiteRT threads per model")
+    ap.add_argument(
+        "--threads", type=int, default=None, help="LiteRT threads per model (default: BlazePose's)"
+    )
     ap.add_argument("--grabcut", action="store_true", help="also time and score GrabCut")
+    ap.add_argument(
+        "--cores",
+        action="store_true",
+        help="only time the 1-MP photo with each way of using the cores (thread_variants)",
+    )
     args = ap.parse_args(argv)
+    if args.cores:
+        big = cv2.resize(
+            read_image(data.character_picture("photo_skier_coco785"))[..., :3],
+            (1229, 816),
+            interpolation=cv2.INTER_CUBIC,
+        )
+        print("1-MP skier (1229x816): wall min / median, CPU median, ms")
+        out = []
+        for name, (lo, med, cpu) in thread_variants(big, args.runs).items():
+            print(f"  {name:48s} {lo:6.1f} / {med:6.1f}  {cpu:6.1f}")
+            out.append({"variant": name, "min_ms": lo, "ms": med, "cpu_ms": cpu})
+        return out
     model = blazepose.BlazePose(args.threads)
     # detect() builds its own BlazePose; with the interpreters cached per thread count, the
     # same ones are used when the count is the default.
@@ -267,14 +313,18 @@ def main(argv: Sequence[str] | None = None) -> list[dict[str, object]]:
     one = _time(lambda: model.detect_people(big), args.runs)
     roi = model.detect_people(big)[0].roi
     lm = _time(lambda: model.landmarks(big, roi), args.runs)
-    cpu, cpu_one, cpu_lm = CPU_MS[-3:]
+    serial = blazepose.BlazePose(args.threads, workers=1)
+    ms_serial = _time(lambda: photo.detect_photo(big, model=serial), args.runs)
+    cpu, cpu_one, cpu_lm, cpu_serial = CPU_MS[-4:]
     n = len(photo.windows(1229, 816))
     beside = _beside_models(big, args.runs)
     print(
-        f"\n1-megapixel picture (skier upscaled to 1229x816), {args.threads} LiteRT thread(s), "
-        f"wall (CPU) ms: detect {ms:.0f} ({cpu:.0f}); of which one detector pass {one:.0f} "
-        f"({cpu_one:.0f}), run {n} times, and the landmark pass {lm:.0f} ({cpu_lm:.0f}); "
-        f"beside the models (crops, decoding, the mask mapped back) {beside:.1f} CPU ms"
+        f"\n1-megapixel picture (skier upscaled to 1229x816), LiteRT threads {args.threads}, "
+        f"wall (CPU) ms: detect {ms:.0f} ({cpu:.0f}) with the detector passes side by side "
+        f"on {model.workers} core(s), {ms_serial:.0f} ({cpu_serial:.0f}) one after the other; "
+        f"one detector pass {one:.0f} ({cpu_one:.0f}), run {n} times, and the landmark pass "
+        f"{lm:.0f} ({cpu_lm:.0f}); beside the models (crops, decoding, the mask mapped back) "
+        f"{beside:.1f} CPU ms"
     )
     rows.append(
         {"picture": "1MP skier", "ms": ms, "cpu_ms": cpu, "detector_ms": one, "landmark_ms": lm}

@@ -22,9 +22,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from charanim._threads import ahead
+from charanim.animate.drawing import Drawing
 from charanim.animate.order import DepthOrder, body_parts, layer_offset
+from charanim.animate.planes import colour3, yuv420p
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, guard_targets
-from charanim.animate.yuv import yuv420p
 from charanim.character import Character
 from charanim.deform import Deformer, Untangler
 from charanim.errors import InputError
@@ -78,7 +79,7 @@ class AnimationMeshes:
     scale: F64
 
 
-class Animation(Playback):
+class Animation(Drawing, Playback):
     """A character driven by a pose sequence; iterate it for ``(H, W, 4)`` uint8 frames.
 
     Made by :func:`charanim.animate.animate` (or ``character.animate(motion)``); nothing is
@@ -230,6 +231,7 @@ class Animation(Playback):
         self._solver: Deformer | None = None
         self._untangler: Untangler | None = None
         self._renderer: Any = None
+        self._padded_renderer: tuple[tuple[int, int, int], Any] | None = None
         #: Per deformed frame, filled as frames are deformed: ``{output frame: (folded
         #: before repair, folded after)}`` (triangle counts; "after" is 0 unless a fold
         #: could not be mended locally).
@@ -381,36 +383,6 @@ class Animation(Playback):
 
     # -- drawing -----------------------------------------------------------------------
 
-    def _make_renderer(self) -> Any:
-        from charanim.render import Renderer
-
-        c = self.character
-        w, h = self.size
-        background = None
-        moving = self.background_view is not None and not self.transparent
-        if not self.transparent and not moving:
-            background = np.ascontiguousarray(c.background)
-            if (w, h) != (c.width, c.height):
-                from PIL import Image
-
-                background = np.asarray(
-                    Image.fromarray(background).resize((w, h), Image.Resampling.BILINEAR)
-                )
-        r = Renderer(
-            w,
-            h,
-            list(c.textures),
-            background=background,
-            transparent=self.transparent or moving,
-            backend=self.backend,
-        )
-        self._uvs = np.ascontiguousarray(c.rest_vertices, dtype=np.float32)
-        self._layer_tris = [
-            np.ascontiguousarray(c.triangles[idx], dtype=np.uint32)
-            for idx in self._order.layer_triangles
-        ]
-        return r
-
     def frame(self, index: int) -> NDArray[np.uint8]:
         """Deform and draw output frame ``index`` alone, ``(H, W, 4)`` uint8 (to sample a
         few frames of a long animation: a gallery strip, a measure)."""
@@ -419,68 +391,6 @@ class Animation(Playback):
             raise InputError(f"frame {index} is outside the animation's 0..{self.n_frames - 1}")
         vertices, lifted = self.deform(i, i + 1)
         return self.draw(vertices[0], self._builder.depth(lifted)[0], i)
-
-    def draw(self, vertices: F64, vertex_depth: F64, frame: int = 0) -> NDArray[np.uint8]:
-        """Draw one frame from its ``(V, 2)`` picture-pixel vertices and ``(V,)`` depths
-        (over output frame ``frame``'s view of the background, where it moves; its pose
-        orders the bones, :meth:`bone_depth`)."""
-        return next(self._draw_chunk("render", vertices[None], vertex_depth[None], frame))
-
-    def _draw_chunk(
-        self, method: str, vertices: F64, vertex_depth: F64, first: int = 0
-    ) -> Iterator[NDArray[np.uint8]]:
-        """Draw ``(F, V, 2)`` vertices with ``(F, V)`` depths, frame by frame, with the
-        renderer's ``method``; what the frames share (output positions, the layers' triangle
-        depths and order) is worked out for all of them at once."""
-        if self._renderer is None:
-            self._renderer = self._make_renderer()
-        render = getattr(self._renderer, method)
-        if self.view is not None:
-            vertices = vertices @ self.view[:, :2].T + self.view[:, 2]
-        pos = np.ascontiguousarray((vertices + 0.5) * self.scale - 0.5, dtype=np.float32)
-        key = self.draw_keys(vertex_depth, first)
-        layer_depth = [np.ascontiguousarray(key[:, idx]) for idx in self._order.layer_triangles]
-        orders = self._order.layer_order(vertex_depth).tolist()
-        moving = self.background_view is not None and not self.transparent
-        if moving:
-            render = self._renderer.render
-        for f, order in enumerate(orders):
-            # (texture, ...) tuples: layer k samples texture k, drawn in this frame's order.
-            frame = render(
-                [(k, pos[f], self._uvs, self._layer_tris[k], layer_depth[k][f]) for k in order]
-            )
-            if moving:
-                frame = self._over_background(frame, first + f)
-                if method == "render_yuv420p":
-                    frame = yuv420p(frame)
-            yield frame
-
-    def draw_keys(self, vertex_depth: F64, first: int = 0) -> NDArray[np.float32]:
-        """The depths the renderer draws each layer's triangles by (larger first), for
-        ``(n, V)`` vertex depths of output frames ``first .. first + n - 1``: ranks part by
-        part
-        (:meth:`charanim.animate.order.DepthOrder.draw_key`), ``(n, T)``."""
-        z = np.asarray(vertex_depth, dtype=np.float64)
-        return self._order.draw_key(z, self.bone_depth(first, first + len(z)))
-
-    def bone_depth(self, start: int = 0, stop: int | None = None) -> F64:
-        """``(n, B)`` camera depth of every bone of output frames ``start:stop``: the mean of
-        its two joints' (the flat bones the triangles are ordered by)."""
-        z = self._builder.depth(self.poses[start:stop])
-        return 0.5 * (z[:, BONE_PARENT] + z[:, BONE_CHILD])
-
-    def _over_background(self, frame: NDArray[np.uint8], index: int) -> NDArray[np.uint8]:
-        """A transparent frame of the figure laid over this frame's view of the background
-        (the background extended as far as the views reach, made once)."""
-        from charanim.animate.framing import background_canvas, over_background
-
-        assert self.background_view is not None
-        if self._canvas is None:
-            self._canvas = background_canvas(self.character.background, self.background_view)
-        canvas, origin = self._canvas
-        return over_background(
-            frame, canvas, origin, self.background_view[index], self.scale, self.size
-        )
 
     def _chunks_ahead(self) -> Iterator[tuple[F64, F64]]:
         # The next chunk is deformed in a worker thread while this one is drawn.
@@ -492,32 +402,47 @@ class Animation(Playback):
             yield from self._draw_chunk("render", vertices, self._builder.depth(lifted), first)
             first += len(vertices)
 
-    def yuv420p_frames(self) -> Iterator[NDArray[np.uint8]]:
+    def yuv420p_frames(
+        self, padding: tuple[int, int, int] | None = None
+    ) -> Iterator[NDArray[np.uint8]]:
         """The frames as the video encoders take them: planar YUV 4:2:0, BT.709 limited range.
 
         The renderer converts each frame itself (:meth:`charanim.render.Renderer.render_yuv420p`),
         which is how :func:`charanim.video.write_video` writes an opaque animation to MP4 or
         WebM without an RGBA copy and a colour conversion per frame.
 
+        Parameters
+        ----------
+        padding : (r, g, b), optional
+            For an odd width or height: pad each frame to even with one column on the right
+            and/or one row at the bottom of this colour, as an MP4 stores an odd-sized frame
+            (:func:`charanim.video.open_writer`). The renderer draws the padding (an opaque
+            quad over the layers, on a canvas one pixel larger), so the frame is converted
+            in the renderer like an even-sized one. Ignored for an even size.
+
         Yields
         ------
-        (3 * H // 2, W) uint8 array
-            Luma rows, then the Cb and Cr planes.
+        (3 * H' // 2, W') uint8 array
+            Luma rows, then the Cb and Cr planes; ``W'``, ``H'`` the size, padded to even.
 
         Raises
         ------
         InputError
-            The animation is transparent (4:2:0 has no alpha) or its size is odd.
+            The animation is transparent (4:2:0 has no alpha) or its size is odd and no
+            ``padding`` is given.
         """
         w, h = self.size
         if self.transparent:
             raise InputError("a transparent animation has no yuv420p frames: they carry no alpha")
-        if w % 2 or h % 2:
-            raise InputError(f"yuv420p frames need an even width and height, not {w}x{h}")
+        if (w % 2 or h % 2) and padding is None:
+            raise InputError(
+                f"yuv420p frames need an even width and height, not {w}x{h} (or a padding colour)"
+            )
+        colour = None if padding is None else colour3(padding)
         first = 0
         for vertices, lifted in self._chunks_ahead():
             depth = self._builder.depth(lifted)
-            yield from self._draw_chunk("render_yuv420p", vertices, depth, first)
+            yield from self._draw_chunk("render_yuv420p", vertices, depth, first, colour)
             first += len(vertices)
 
     def rig(self, path: str | os.PathLike[str]) -> RigReport:
