@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import shutil
 from pathlib import Path
 
@@ -10,7 +11,7 @@ import pytest
 
 import charanim.prepare
 from charanim import data
-from charanim.cache import cache_root, character_key
+from charanim.cache import cache_root, character_key, code_digest
 from charanim.cli import main
 from charanim.image import read_image
 from charanim.joints import Joints2D, read_joints
@@ -53,6 +54,27 @@ def test_the_key_covers_picture_joints_clip_mask_and_options(tmp_path: Path) -> 
     picture.write_bytes(picture.read_bytes() + b"\0")  # one more byte: another picture
     changed.append(character_key(picture, joints, clip, options={"template": None}))
     assert len({base, *changed}) == 1 + len(changed)
+
+
+def test_the_code_digest_changes_with_the_code(tmp_path: Path) -> None:
+    """A character prepared by other code is not taken from the cache: the key's code part
+    follows every module's path, size and modification time, and nothing else."""
+    pkg = tmp_path / "pkg"
+    (pkg / "sub").mkdir(parents=True)
+    (pkg / "a.py").write_text("x = 1\n")
+    (pkg / "sub" / "b.py").write_text("y = 2\n")
+    (pkg / "notes.txt").write_text("not code")
+    first = code_digest(pkg)
+    assert code_digest(pkg) == first and len(first) == 64
+    (pkg / "notes.txt").write_text("still not code")
+    assert code_digest(pkg) == first
+    st = (pkg / "sub" / "b.py").stat()
+    (pkg / "sub" / "b.py").write_text("y = 3\n")  # same size, later
+    os.utime(pkg / "sub" / "b.py", ns=(st.st_atime_ns, st.st_mtime_ns + 1_000_000))
+    edited = code_digest(pkg)
+    (pkg / "c.py").write_text("")
+    assert len({first, edited, code_digest(pkg)}) == 3
+    assert code_digest() == code_digest()  # the installed package's, computed once
 
 
 @pytest.fixture

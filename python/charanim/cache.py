@@ -5,7 +5,8 @@
 :class:`~charanim.character.Character`, depends only on the picture's bytes, its joints, the
 mask given (or found beside a bundled character), the clip the start pose is fitted to (its
 bytes, the up axis and the joint mapping), the template and the field of view, and on the
-charanim version. A hash of all of these names a folder in the user's cache,
+charanim version and its code (:func:`code_digest`: an edited development checkout prepares
+again). A hash of all of these names a folder in the user's cache,
 ``$XDG_CACHE_HOME/charanim/characters/KEY/`` (``~/.cache/charanim/characters/KEY/`` when
 the variable is unset, or ``$CHARANIM_CACHE_DIR/characters/KEY/``), saved there by
 :func:`charanim.character.save_character` and read back by
@@ -73,6 +74,31 @@ def _part(value: Any) -> str:
     return repr(value)
 
 
+def code_digest(root: str | os.PathLike[str] | None = None) -> str:
+    """A digest of the package's code: the path, size and modification time of every
+    ``.py`` and compiled extension file under ``root`` (default: the installed package).
+
+    Part of every cache key, so that a character prepared by other code -- a development
+    checkout edited since, another build -- is prepared again rather than taken from the
+    cache (the version alone does not change between development builds). Stat calls
+    only: a few milliseconds.
+    """
+    base = Path(__file__).resolve().parent if root is None else Path(root)
+    if root is None and _CODE_DIGEST:
+        return _CODE_DIGEST[0]
+    h = hashlib.sha256()
+    for path in sorted(p for p in base.rglob("*") if p.suffix in (".py", ".so", ".pyd")):
+        st = path.stat()
+        h.update(f"{path.relative_to(base).as_posix()} {st.st_size} {st.st_mtime_ns}\n".encode())
+    digest = h.hexdigest()
+    if root is None:
+        _CODE_DIGEST.append(digest)
+    return digest
+
+
+_CODE_DIGEST: list[str] = []
+
+
 def character_key(
     picture: str | os.PathLike[str],
     joints: Any,
@@ -102,6 +128,7 @@ def character_key(
     parts = [
         KEY_FORMAT,
         f"charanim {__version__}",
+        f"code {code_digest()}",
         f"picture {_file_digest(picture)}",
         f"joints {hashlib.sha256(joints.to_json().encode()).hexdigest()}",
         f"motion {_file_digest(motion_file)}",
