@@ -82,7 +82,6 @@ __all__ = [
     "choose_root_motion",
     "extended_background",
     "follow_offsets",
-    "over_background",
     "shown_share",
 ]
 
@@ -384,41 +383,3 @@ def background_canvas(background: ArrayLike, views: ArrayLike) -> tuple[NDArray[
     bottom = int(np.ceil(np.clip(hi[1] - (h - 1), 0, limit)))
     canvas = extended_background(bg, (left, top, right, bottom))
     return np.ascontiguousarray(canvas), np.array([left, top], np.float64)
-
-
-def over_background(
-    frame: NDArray[np.uint8],
-    canvas: NDArray[np.uint8],
-    origin: F64,
-    view: F64,
-    scale: F64,
-    size: tuple[int, int],
-) -> NDArray[np.uint8]:
-    """A transparent ``(H, W, 4)`` frame of the figure laid over one view of the
-    background canvas (:func:`background_canvas`); opaque ``(H, W, 4)`` uint8.
-
-    ``view`` is that frame's ``(2, 3)`` similarity, ``scale`` the output's pixels per picture
-    pixel ``(sx, sy)``, ``size`` the output's ``(W, H)``.
-    """
-    import cv2
-
-    M = np.asarray(view, dtype=np.float64)
-    sx, sy = (float(v) for v in scale)
-    # canvas pixel v -> picture pixel u = v - origin -> view s u + t -> output pixels
-    # (o + 0.5) = (view + 0.5) * scale.
-    A = np.zeros((2, 3))
-    A[0, 0], A[1, 1] = M[0, 0] * sx, M[1, 1] * sy
-    A[0, 2] = sx * (M[0, 2] - M[0, 0] * origin[0] + 0.5) - 0.5
-    A[1, 2] = sy * (M[1, 2] - M[1, 1] * origin[1] + 0.5) - 0.5
-    w, h = size
-    bg = cv2.warpAffine(canvas, A, (w, h), flags=cv2.INTER_LINEAR, borderMode=cv2.BORDER_REPLICATE)
-    alpha = frame[..., 3].astype(np.float32) * np.float32(1 / 255)
-    out = np.empty((h, w, 4), dtype=np.uint8)
-    out[..., :3] = cv2.blendLinear(
-        np.ascontiguousarray(frame[..., :3]),
-        np.ascontiguousarray(bg[..., :3]),
-        alpha,
-        1 - alpha,
-    )
-    out[..., 3] = 255
-    return out
