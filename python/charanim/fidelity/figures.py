@@ -154,14 +154,7 @@ def strip(case: Case, folder: Path, n_columns: int = 6) -> np.ndarray:
     for d in ("asap", "arap"):
         frames = coverage(read_frames(folder / d))
         rows.append([overlay(scene.silhouettes[k], frames[k]) for k in pick])
-    h, w = picture.shape[:2]
-    pad = 4
-    sheet = np.full((len(rows) * (h + pad) + pad, len(pick) * (w + pad) + pad, 3), 255, np.uint8)
-    for i, row in enumerate(rows):
-        for j, img in enumerate(row):
-            y, x = pad + i * (h + pad), pad + j * (w + pad)
-            sheet[y : y + h, x : x + w] = img
-    return sheet
+    return _sheet(rows, fill=255)
 
 
 def parts_strip(layered: Path, single: Path, scene: Scene, n_columns: int = 6) -> np.ndarray:
@@ -188,9 +181,15 @@ def parts_strip(layered: Path, single: Path, scene: Scene, n_columns: int = 6) -
         a = f[..., 3:] / 255.0
         over = np.clip(np.rint(f[..., :3] * a + 255.0 * (1 - a)), 0, 255).astype(np.uint8)
         rows.append([over[k] for k in pick])
-    h, w = scene.picture.shape[:2]
-    pad = 4
-    sheet = np.full((len(rows) * (h + pad) + pad, len(pick) * (w + pad) + pad, 3), 200, np.uint8)
+    return _sheet(rows, fill=200)
+
+
+def _sheet(rows: list[list[np.ndarray]], fill: int, pad: int = 4) -> np.ndarray:
+    """``rows`` of equally sized (h, w, 3) uint8 pictures tiled ``pad`` pixels apart on a
+    sheet of grey level ``fill``."""
+    h, w = rows[0][0].shape[:2]
+    n = max(len(r) for r in rows)
+    sheet = np.full((len(rows) * (h + pad) + pad, n * (w + pad) + pad, 3), fill, np.uint8)
     for i, row in enumerate(rows):
         for j, img in enumerate(row):
             y, x = pad + i * (h + pad), pad + j * (w + pad)
