@@ -344,7 +344,8 @@ def prepare_character(
             textures, background = cut_layers(
                 image,
                 coverage,
-                shape.silhouette,
+                # The background seen through the figure is no layer's colour.
+                np.where(shape.see_through, np.float32(0.0), shape.silhouette),
                 trim_hidden=layered,
                 uncertainty_px=unsure,
                 parts=_body_parts(shape, (size[1], size[0])) if layered else None,

@@ -52,6 +52,7 @@ from charanim.shapes.silhouette import (
     clean_silhouette,
     grabcut_silhouette,
     rasterize_triangles,
+    see_through,
     silhouette_source,
 )
 from charanim.shapes.snap import EdgeField
@@ -152,6 +153,10 @@ class FittedShape:
         The silhouette the outline was snapped to.
     silhouette_source : str
         ``"mask"``, ``"alpha"`` or ``"grabcut"``.
+    see_through : (H, W) bool array
+        Pixels of ``silhouette`` that are background seen through the figure: holes of the
+        mask or alpha, filled for the fit (:func:`~charanim.shapes.silhouette.see_through`;
+        none for a GrabCut silhouette).
     joints : (16, 2) float array
         The joints used: the user's, missing ones filled from the re-projected start pose,
         and a joint beside which two bones of one layer cross moved off the other bone, by
@@ -187,6 +192,7 @@ class FittedShape:
     template_triangle_layer: I64
     silhouette: NDArray[np.float32]
     silhouette_source: str
+    see_through: NDArray[np.bool_]
     joints: F64
     built_on: str
     start_flipped: int
@@ -406,8 +412,10 @@ def fit_shape(
             widths = measure_widths(sil, j2, layers)
         tmpl, fitted, built_on = _build_and_fit(choice, candidates, j2, widths, toes, layers)
         mesh = tmpl.mesh
+        holes = np.zeros((hgt, wid), dtype=bool)
     else:
         cleaned = clean_silhouette(sil, seeds)
+        holes = see_through(sil, cleaned, h)
         if cleaned.any():
             sil = np.where(cleaned, np.maximum(sil, 0.51), np.minimum(sil, 0.49)).astype(np.float32)
     field = EdgeField(sil)
@@ -474,6 +482,7 @@ def fit_shape(
         template_triangle_layer=mesh.triangle_layer.copy(),
         silhouette=np.ascontiguousarray(sil, dtype=np.float32),
         silhouette_source=source,
+        see_through=holes,
         joints=j2,
         built_on=built_on,
         start_flipped=int(flipped_triangles(start, am.triangles).size),

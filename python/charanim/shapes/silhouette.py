@@ -5,7 +5,11 @@ not all opaque); else a GrabCut segmentation (Rother et al. 2004, ``cv2.grabCut`
 ``GC_INIT_WITH_MASK``) seeded by the fitted template D: its skeleton is sure foreground, the
 inside of its layers probable foreground, a band around it probable background and the
 rest of the picture background. Whatever the source, only the connected components that
-touch the skeleton are kept and their holes are filled.
+touch the skeleton are kept and their holes are filled. A hole of a mask the user gives or
+of the picture's alpha (the background seen between a hand on the hip and the waist) is
+filled for the fit and the snapping, but kept as background for the textures
+(:func:`see_through`): else the matte made it opaque and the body's completion under a limb
+spread the background's colour seen there.
 """
 
 from __future__ import annotations
@@ -19,9 +23,11 @@ from charanim.errors import ImageError, InputError
 
 __all__ = [
     "GRABCUT_UNCERTAINTY",
+    "SEE_THROUGH_SHARE",
     "clean_silhouette",
     "grabcut_silhouette",
     "rasterize_triangles",
+    "see_through",
     "silhouette_source",
 ]
 
@@ -118,6 +124,38 @@ def clean_silhouette(
     keep = touch >= min_touch
     keep[0] = False
     return ndimage.binary_fill_holes(keep[labels])
+
+
+#: A hole of the mask is seen through (:func:`see_through`) when its area is at least the
+#: square of this share of the figure's height: smaller ones are the mask's noise.
+SEE_THROUGH_SHARE = 0.01
+
+
+def see_through(mask: NDArray, filled: NDArray[np.bool_], height: float) -> NDArray[np.bool_]:
+    """The holes of ``mask`` that :func:`clean_silhouette` filled and that are large enough
+    to be background seen through the figure.
+
+    Parameters
+    ----------
+    mask : (H, W) bool or float array
+        The silhouette as given (foreground above 0.5).
+    filled : (H, W) bool array
+        Its cleaned, filled silhouette.
+    height : float
+        The figure's height in pixels.
+
+    Returns
+    -------
+    (H, W) bool array
+        Holes of at least ``(SEE_THROUGH_SHARE * height) ** 2`` pixels.
+    """
+    holes = np.asarray(filled, dtype=bool) & ~(np.asarray(mask) > 0.5)
+    labels, n = ndimage.label(holes)
+    if n == 0:
+        return holes
+    keep = np.bincount(labels.ravel(), minlength=n + 1) >= (SEE_THROUGH_SHARE * height) ** 2
+    keep[0] = False
+    return np.asarray(keep[labels])
 
 
 def grabcut_silhouette(
