@@ -32,6 +32,30 @@ def test_outline_reaches_a_disc(start, snake):
     assert np.abs(radius - 30.0).max() < 1.0
 
 
+def test_an_edge_beyond_another_layer_is_no_evidence():
+    """A disc (the trunk) with a bar against its right side (an arm hanging beside it, on
+    a layer of its own): the trunk's outline, started inside, finds the disc's edge all
+    round but on the right, where the silhouette's edge is the bar's outer one. Told where
+    the bar's layer lies, those vertices keep their place instead of snapping to it."""
+    sil = disc(120, 140, (60.0, 60.0), 30.0)
+    sil[40:80, 88:104] = 1.0  # the arm: the silhouette's edge at x = 104 there
+    ring = circle((60.0, 60.0), 26.0)
+    inward, outward = np.full(80, 18.0), np.full(80, 22.0)
+    free, free_ok = snap_loop(ring, sil, inward, outward, snake=False)
+    through = np.zeros(sil.shape, dtype=bool)
+    through[42:78, 90:102] = True  # the arm's layer, eroded
+    kept, kept_ok = snap_loop(ring, sil, inward, outward, through=through, snake=False)
+    right = (ring[:, 0] > 80.0) & (np.abs(ring[:, 1] - 60.0) < 8.0)
+    assert right.any()
+    assert (free[right, 0] > 100.0).all() and free_ok[right].all()  # to the arm's edge
+    assert not kept_ok[right].any()
+    np.testing.assert_array_equal(kept[right], ring[right])
+    # Elsewhere both reach the disc.
+    elsewhere = ring[:, 0] < 70.0
+    radius = np.linalg.norm(kept[elsewhere] - 60.0, axis=1)
+    assert kept_ok[elsewhere].all() and np.abs(radius - 30.0).max() < 1.0
+
+
 def test_normals_point_outwards():
     ring = circle((0.0, 0.0), 10.0)
     n = outline_normals(ring)

@@ -57,6 +57,29 @@ def _other_layers(
     return [covered] * n_layers
 
 
+def _beyond_layers(
+    vertices: F64, mesh_triangles: I64, triangle_layer: I64, n_layers: int, shape: tuple[int, int]
+) -> list[NDArray[np.bool_] | None]:
+    """Per layer, where the *other* layers lie (their coverage eroded by 2 px), or None for
+    a single layer: an edge that an outline's search reaches only through them is theirs
+    (:func:`charanim.shapes.snap.snap_loop`'s ``through``)."""
+    if n_layers < 2:
+        return [None]
+    kernel = np.ones((5, 5), np.uint8)
+    covers = [
+        rasterize_triangles(vertices, mesh_triangles[triangle_layer == k], shape)
+        for k in range(n_layers)
+    ]
+    out: list[NDArray[np.bool_] | None] = []
+    for k in range(n_layers):
+        rest = np.zeros(shape, dtype=bool)
+        for j, c in enumerate(covers):
+            if j != k:
+                rest |= c
+        out.append(cv2.erode(rest.astype(np.uint8), kernel) > 0)
+    return out
+
+
 def _targets(
     template: Template, fitted: F64, joints: F64, field: EdgeField, snake: bool
 ) -> tuple[list[F64], list[NDArray[np.bool_]]]:
@@ -69,6 +92,7 @@ def _targets(
     shape = field.silhouette.shape
     n_layers = mesh.n_layers
     others = _other_layers(fitted, mesh.triangles, mesh.triangle_layer, n_layers, shape)
+    beyond = _beyond_layers(fitted, mesh.triangles, mesh.triangle_layer, n_layers, shape)
     h = figure_height(joints)
     targets, valids = [], []
     for k, loop in enumerate(template.outline):
@@ -87,7 +111,8 @@ def _targets(
         inside = (xy[:, 0] >= 0) & (xy[:, 0] < shape[1]) & (xy[:, 1] >= 0) & (xy[:, 1] < shape[0])
         blocked = np.zeros(len(p), dtype=bool)
         blocked[inside] = others[k][xy[inside, 1], xy[inside, 0]]
-        t, v = snap_loop(p, field, inward, outward, blocked=blocked, snake=snake)
+        through = beyond[k] if len(beyond) > 1 else None
+        t, v = snap_loop(p, field, inward, outward, blocked=blocked, through=through, snake=snake)
         targets.append(t)
         valids.append(v)
     return targets, valids

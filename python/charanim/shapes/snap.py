@@ -304,6 +304,7 @@ def snap_loop(
     outward: F64,
     *,
     blocked: NDArray[np.bool_] | None = None,
+    through: NDArray[np.bool_] | None = None,
     snake: bool = True,
     step: float = 0.5,
 ) -> tuple[F64, NDArray[np.bool_]]:
@@ -319,6 +320,9 @@ def snap_loop(
         How far (pixels) each vertex may move inwards and outwards along its normal.
     blocked : (N,) bool array, optional
         Vertices without evidence from the start (over another layer).
+    through : (H, W) bool array, optional
+        Where other layers lie: an edge found outwards beyond them is theirs (the outer
+        edge of an arm hanging beside the trunk), not this outline's, and gives no evidence.
     snake : bool
         Refine with an active contour (step 2); ``False`` projects the search result.
     step : float
@@ -351,6 +355,15 @@ def snap_loop(
     if blocked is not None:
         valid &= ~blocked
     offset = np.where(valid, pos[np.arange(n), best], 0.0)
+    if through is not None and valid.any():
+        h, w = through.shape
+        ij = np.round(xy).astype(np.int64)
+        ok = (ij[..., 0] >= 0) & (ij[..., 0] < w) & (ij[..., 1] >= 0) & (ij[..., 1] < h)
+        theirs = np.zeros(ok.shape, dtype=bool)
+        theirs[ok] = through[ij[ok][:, 1], ij[ok][:, 0]]
+        # On the way out to the edge, past the outline's first pixel.
+        way = (s[None] > 1.0) & (s[None] < offset[:, None] - 1.0)
+        valid &= ~(theirs & way).any(axis=1)
     # Outliers against their neighbours carry no evidence (a gap, another limb's edge).
     if valid.sum() >= 5:
         med = _median_periodic(offset, valid, 3)
