@@ -54,7 +54,9 @@ def test_the_hole_beside_the_hip_stays_background(zombie_front):
 
     scene = zombie_front
     w, h = scene.view.size
-    joints = Joints2D(w, h, {n: (float(x), float(y)) for n, (x, y) in zip(JOINTS, scene.joints)})
+    joints = Joints2D(
+        w, h, {n: (float(x), float(y)) for n, (x, y) in zip(JOINTS, scene.joints, strict=True)}
+    )
     seeds_filled = clean_silhouette(scene.mask, scene.mask)
     hole = seeds_filled & ~scene.mask
     assert hole.sum() >= 20  # the picture has the gap this test is about

@@ -14,6 +14,7 @@ target triangles ``f'`` (:mod:`~charanim.animate.targets`) fitted by the prefact
 from __future__ import annotations
 
 import logging
+from dataclasses import replace
 from typing import Literal
 
 import numpy as np
@@ -29,6 +30,7 @@ from charanim.animate.clip import (
 )
 from charanim.animate.clip import blend_in as _blend_in
 from charanim.animate.clip import keep_heading as _keep_heading
+from charanim.animate.feet import foot_references as _foot_references
 from charanim.animate.feet import foot_turns as _foot_turns
 from charanim.animate.frames import DEFORMERS, Animation, AnimationMeshes
 from charanim.animate.framing import (
@@ -38,6 +40,7 @@ from charanim.animate.framing import (
     follow_offsets,
 )
 from charanim.animate.order import DepthOrder
+from charanim.animate.sides import plan_sides
 from charanim.animate.targets import TargetBuilder, bone_frames
 from charanim.animate.twist import PROJECTIONS, check_projection, twisted_poses
 from charanim.animate.view import FRAMINGS, animation_window
@@ -167,17 +170,21 @@ def _same_clip(character: Character, motion: Motion) -> bool:
     return bool(np.allclose(motion.positions[f], X_o, rtol=0.0, atol=1e-6 * scale))
 
 
-def _clip_foot_turns(character: Character, motion: Motion, sel: FrameRange) -> np.ndarray | None:
+def _clip_foot_turns(
+    character: Character, motion: Motion, sel: FrameRange
+) -> tuple[np.ndarray, np.ndarray] | None:
     """The selected frames' :func:`~charanim.animate.feet.foot_turns` (``(N, 2, 3)``),
-    against the start frame's feet where the start pose is a frame of this clip, or None
-    where the clip has no toe joints (the feet then turn with the heading alone)."""
+    against the start frame's feet where the start pose is a frame of this clip, with those
+    reference feet (``(2, 3)``); or None where the clip has no toe joints (the feet then
+    turn with the heading alone)."""
     if not all(f"{s}_toe" in motion.extras for s in ("l", "r")):
         return None
     toes = np.stack([motion.extras["l_toe"], motion.extras["r_toe"]], axis=1)
     if not np.isfinite(toes).all():
         return None
     ref = int(character.start_frame) if _same_clip(character, motion) else None
-    return _foot_turns(motion.positions, toes, ref)[sel.indices]
+    turns = _foot_turns(motion.positions, toes, ref)[sel.indices]
+    return turns, _foot_references(motion.positions, toes, ref)
 
 
 def _blend_turns(turns: np.ndarray, n_blend: int) -> np.ndarray:
@@ -210,6 +217,7 @@ def animate(
     feet: bool | None = None,
     projection: str | None = None,
     framing: str = "fit",
+    swap_sides: bool | None = None,
 ) -> Animation:
     """Animate ``character`` with ``motion`` (paper §7).
 
@@ -290,6 +298,13 @@ def animate(
         (a tight drawing raising its arms), the output zooms out, the same in every frame,
         to show the whole figure over the picture's background extended beyond its borders,
         with a note (:mod:`~charanim.animate.view`). ``"picture"``: the picture's frame.
+    swap_sides : bool or None
+        Where the clip turns the figure past its profile, away from the side the picture
+        shows, drive the drawing with the pose's left and right exchanged
+        (:mod:`~charanim.animate.sides`): the body seen at ``180° - ψ`` has the silhouette
+        of the picture's side, while the plain pose would turn the mesh inside out. ``None``
+        (default) and True: on, with a note where it happens (never for a profile
+        start); False: the paper's plain pose.
 
     Returns
     -------
@@ -379,7 +394,8 @@ def animate(
     source = sel.start + sel.step * np.arange(len(X), dtype=np.float64)
     if feet is None:
         feet = character.template != "front"
-    turns = _clip_foot_turns(character, motion, sel) if feet else None
+    clip_feet = _clip_foot_turns(character, motion, sel) if feet else None
+    turns, references = (None, None) if clip_feet is None else clip_feet
     if not np.isclose(out_fps, rate, rtol=1e-9, atol=0.0):
         X = resample(X, rate, out_fps)
         turns = None if turns is None else resample(turns, rate, out_fps)
@@ -414,6 +430,17 @@ def animate(
         X = _blend_in(X, character.start_pose, n_blend)
         if turns is not None:  # from the picture's flat feet into the clip's, as the poses
             turns = _blend_turns(turns, n_blend)
+    sides = None
+    if swap_sides is None or swap_sides:
+        sides = replace(plan_sides(X, character.start_pose, C), foot_references=references)
+        if sides.any:
+            turned = int((sides.exchanged | sides.mirrored).sum())
+            notes.append(
+                f"in {turned} of {len(X)} frames clip {motion.name} shows the figure's other "
+                "side, which the picture does not: drawn there mirrored or with left and "
+                "right exchanged, keeping the picture's side (--no-swap-sides follows the "
+                "clip)"
+            )
     for note in notes:
         _log.info("%s", note)
     _check_in_front(X, character, source, mode != "keep")
@@ -431,6 +458,7 @@ def animate(
         notes=notes,
         feet=feet,
         foot_turns=turns,
+        sides=sides,
     )
     anim.root_motion = mode
     anim.projection = projection

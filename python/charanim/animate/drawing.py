@@ -203,5 +203,9 @@ class Drawing:
     def bone_depth(self, start: int = 0, stop: int | None = None) -> F64:
         """``(n, B)`` camera depth of every bone of output frames ``start:stop``: the mean of
         its two joints' (the flat bones the triangles are ordered by)."""
-        z = self._builder.depth(self.poses[start:stop])
+        X = self.poses[start:stop]
+        sides = getattr(self, "sides", None)
+        if sides is not None:  # the drawn limbs follow the joints of their own side
+            X = sides.part(start, stop).labelled(X)
+        z = self._builder.depth(X)
         return 0.5 * (z[:, BONE_PARENT] + z[:, BONE_CHILD])

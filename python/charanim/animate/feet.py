@@ -55,7 +55,15 @@ YAW_FADE = 0.5
 #: The sides, in the order of the second axis of :func:`foot_turns`.
 SIDES = ("l", "r")
 
-__all__ = ["FLAT_QUANTILE", "SIDES", "YAW_FADE", "foot_turns", "rotation_matrices"]
+__all__ = [
+    "FLAT_QUANTILE",
+    "SIDES",
+    "YAW_FADE",
+    "foot_references",
+    "foot_turns",
+    "rotation_matrices",
+    "turns_between",
+]
 
 
 def _wrap(a: F64) -> F64:
@@ -117,6 +125,79 @@ def _stance(ankle: F64, toe: F64) -> NDArray[np.bool_]:
     return low & (speed <= np.quantile(speed[low], FLAT_QUANTILE))
 
 
+def _directions(poses: ArrayLike, toes: ArrayLike) -> tuple[F64, F64, F64]:
+    """The clip's ankles ``A``, toes ``T`` and unit ankle-to-toe directions in the body's
+    frame ``u``, all ``(F, 2, 3)``, validated."""
+    X = np.asarray(poses, dtype=np.float64)
+    T = np.asarray(toes, dtype=np.float64)
+    if X.ndim != 3 or X.shape[1:] != (len(JOINTS), 3) or len(X) == 0:
+        raise InputError(f"poses must have shape (F, {len(JOINTS)}, 3), F > 0, got {X.shape}")
+    if T.shape != (len(X), 2, 3):
+        raise InputError(f"toes must have shape ({len(X)}, 2, 3), got {T.shape}")
+    A = X[:, [INDEX["l_ankle"], INDEX["r_ankle"]]]  # (F, 2, 3)
+    if not (np.isfinite(A).all() and np.isfinite(T).all()):
+        raise InputError("the ankles and toes must have finite positions in every frame")
+    d = T - A
+    length = np.linalg.norm(d, axis=-1, keepdims=True)
+    if (length <= 0).any():
+        f, s = np.argwhere(length[..., 0] <= 0)[0]
+        raise InputError(f"frame {f}: the {SIDES[s]} toe lies on its ankle")
+    return A, T, _unyaw(d / length, heading(X))
+
+
+def foot_references(poses: ArrayLike, toes: ArrayLike, reference: int | None = None) -> F64:
+    """The reference feet of :func:`foot_turns`: ``(2, 3)`` unit ankle-to-toe directions in
+    the body's frame, left and right (the ``reference`` frame's, else the flat stance's)."""
+    A, T, u = _directions(poses, toes)
+    if reference is not None:
+        if not 0 <= int(reference) < len(u):
+            raise InputError(f"reference frame {reference} is outside the clip's 0..{len(u) - 1}")
+        return np.array(u[int(reference)])
+    ref = np.stack([u[_stance(A[:, s], T[:, s]), s].mean(axis=0) for s in range(2)])
+    return ref / np.linalg.norm(ref, axis=-1, keepdims=True)
+
+
+def turns_between(directions: ArrayLike, references: ArrayLike) -> F64:
+    """The turns (pitch, then yaw: the module doc) that take each reference foot onto the
+    foot's direction in every frame.
+
+    Parameters
+    ----------
+    directions : (F, 2, 3) float array
+        Unit ankle-to-toe directions in the body's frame, left and right.
+    references : (2, 3) float array
+        The reference feet, likewise.
+
+    Returns
+    -------
+    (F, 2, 3) float array
+        Rotation vectors (:func:`rotation_matrices`).
+    """
+    u = np.asarray(directions, dtype=np.float64)
+    ref = np.asarray(references, dtype=np.float64)
+    if u.ndim != 3 or u.shape[1:] != (2, 3) or ref.shape != (2, 3):
+        raise InputError(f"directions must be (F, 2, 3) and references (2, 3), got {u.shape}")
+
+    def azimuth(v: F64) -> F64:
+        return np.arctan2(v[..., 0], v[..., 2])
+
+    horizontal = np.hypot(u[..., 0], u[..., 2])
+    a_ref = azimuth(ref)  # (2,)
+    yaw = _wrap(azimuth(u) - a_ref)
+    back = np.abs(yaw) > np.pi / 2  # read as a pitch past 90 degrees, not a half turn
+    yaw = np.where(back, _wrap(yaw - np.pi), yaw)
+    pitch = np.arctan2(-u[..., 1], np.where(back, -horizontal, horizontal))
+    pitch = _wrap(pitch - np.arctan2(-ref[..., 1], np.hypot(ref[..., 0], ref[..., 2])))
+    fade = np.clip(horizontal / YAW_FADE, 0.0, 1.0)
+    yaw = yaw * fade * fade * (3.0 - 2.0 * fade)
+    # Pitch about the reference foot's left (horizontal, perpendicular to its azimuth; a
+    # positive turn brings its forward direction down), then yaw about +Y.
+    left = np.stack([np.cos(a_ref), np.zeros(2), -np.sin(a_ref)], axis=-1)  # (2, 3)
+    P = rotation_matrices(pitch[..., None] * left)
+    Y = rotation_matrices(yaw[..., None] * np.array([0.0, 1.0, 0.0]))
+    return _rotation_vectors(Y @ P)
+
+
 def foot_turns(poses: ArrayLike, toes: ArrayLike, reference: int | None = None) -> F64:
     """Every foot's rotation against the reference foot, in every frame of a clip.
 
@@ -144,44 +225,5 @@ def foot_turns(poses: ArrayLike, toes: ArrayLike, reference: int | None = None) 
         Mismatched shapes, non-finite positions, a toe on its ankle, or a reference
         frame outside the clip.
     """
-    X = np.asarray(poses, dtype=np.float64)
-    T = np.asarray(toes, dtype=np.float64)
-    if X.ndim != 3 or X.shape[1:] != (len(JOINTS), 3) or len(X) == 0:
-        raise InputError(f"poses must have shape (F, {len(JOINTS)}, 3), F > 0, got {X.shape}")
-    if T.shape != (len(X), 2, 3):
-        raise InputError(f"toes must have shape ({len(X)}, 2, 3), got {T.shape}")
-    A = X[:, [INDEX["l_ankle"], INDEX["r_ankle"]]]  # (F, 2, 3)
-    if not (np.isfinite(A).all() and np.isfinite(T).all()):
-        raise InputError("the ankles and toes must have finite positions in every frame")
-    d = T - A
-    length = np.linalg.norm(d, axis=-1, keepdims=True)
-    if (length <= 0).any():
-        f, s = np.argwhere(length[..., 0] <= 0)[0]
-        raise InputError(f"frame {f}: the {SIDES[s]} toe lies on its ankle")
-    u = _unyaw(d / length, heading(X))  # (F, 2, 3), the body's frame
-    if reference is not None:
-        if not 0 <= int(reference) < len(X):
-            raise InputError(f"reference frame {reference} is outside the clip's 0..{len(X) - 1}")
-        ref = u[int(reference)]
-    else:
-        ref = np.stack([u[_stance(A[:, s], T[:, s]), s].mean(axis=0) for s in range(2)])
-        ref /= np.linalg.norm(ref, axis=-1, keepdims=True)
-
-    def azimuth(v: F64) -> F64:
-        return np.arctan2(v[..., 0], v[..., 2])
-
-    horizontal = np.hypot(u[..., 0], u[..., 2])
-    a_ref = azimuth(ref)  # (2,)
-    yaw = _wrap(azimuth(u) - a_ref)
-    back = np.abs(yaw) > np.pi / 2  # read as a pitch past 90 degrees, not a half turn
-    yaw = np.where(back, _wrap(yaw - np.pi), yaw)
-    pitch = np.arctan2(-u[..., 1], np.where(back, -horizontal, horizontal))
-    pitch = _wrap(pitch - np.arctan2(-ref[..., 1], np.hypot(ref[..., 0], ref[..., 2])))
-    fade = np.clip(horizontal / YAW_FADE, 0.0, 1.0)
-    yaw = yaw * fade * fade * (3.0 - 2.0 * fade)
-    # Pitch about the reference foot's left (horizontal, perpendicular to its azimuth; a
-    # positive turn brings its forward direction down), then yaw about +Y.
-    left = np.stack([np.cos(a_ref), np.zeros(2), -np.sin(a_ref)], axis=-1)  # (2, 3)
-    P = rotation_matrices(pitch[..., None] * left)
-    Y = rotation_matrices(yaw[..., None] * np.array([0.0, 1.0, 0.0]))
-    return _rotation_vectors(Y @ P)
+    _, _, u = _directions(poses, toes)
+    return turns_between(u, foot_references(poses, toes, reference))

@@ -25,6 +25,7 @@ from charanim._threads import ahead
 from charanim.animate.drawing import Drawing
 from charanim.animate.order import DepthOrder, body_parts, layer_offset
 from charanim.animate.planes import colour3, yuv420p
+from charanim.animate.sides import Sides, map_points
 from charanim.animate.targets import BONE_CHILD, BONE_PARENT, TargetBuilder, guard_targets
 from charanim.character import Character
 from charanim.deform import Deformer, Untangler
@@ -127,6 +128,11 @@ class Animation(Drawing, Playback):
         The output window's similarity (picture pixels to picture-sized output pixels,
         :func:`~charanim.animate.view.fit_view`) the figure is drawn through; the
         background's goes in ``background_view``. Meshes stay in picture pixels.
+    sides : Sides, optional
+        Per frame, whether the drawing is deformed to the pose with left and right
+        exchanged and/or reflected, so that it keeps the side the picture shows where the
+        clip turns the figure away from it (:mod:`~charanim.animate.sides`); ``poses`` and
+        ``foot_turns`` stay the clip's. Default: the poses as they are.
     """
 
     def __init__(
@@ -146,6 +152,7 @@ class Animation(Drawing, Playback):
         feet: bool = False,
         foot_turns: F64 | None = None,
         view: F64 | None = None,
+        sides: Sides | None = None,
     ) -> None:
         if deformer not in DEFORMERS:
             raise InputError(f"deformer must be one of {DEFORMERS}, got {deformer!r}")
@@ -175,6 +182,12 @@ class Animation(Drawing, Playback):
             c.vertex_bone_weights,
             c.inflation,
             feet=bool(feet),
+        )
+        if sides is not None and sides.n_frames != len(X):
+            raise InputError(f"sides must plan {len(X)} frames, got {sides.n_frames}")
+        self.sides: Sides | None = sides if sides is not None and sides.any else None
+        self._image_maps = (
+            None if self.sides is None else self.sides.image_maps(character.K, character.R)
         )
         self.foot_turns: F64 | None = None
         if foot_turns is not None and feet:
@@ -294,10 +307,17 @@ class Animation(Drawing, Playback):
         """
         X = self.poses[start:stop]
         turns = None if self.foot_turns is None else self.foot_turns[start:stop]
-        lifted = self._builder.lift(X, foot_turns=turns)
+        sides = None if self.sides is None else self.sides.part(start, stop)
+        round_ = None
+        if sides is not None:  # the drawing keeps its side: deformed to the drawn poses
+            X = sides.drawn_poses(X)
+            turns = None if turns is None else sides.drawn_foot_turns(turns)
+            round_ = sides.turned_round
+        lifted = self._builder.lift(X, foot_turns=turns, turned_round=round_)
         handles = self.handle_targets(X, lifted)
         if self.deformer == "asap":
-            vertices = self._deformer().solve_many(handles, self.targets(X, lifted, turns))
+            targets = self.targets(X, lifted, turns, round_)
+            vertices = self._deformer().solve_many(handles, targets)
         else:
             vertices = self._deformer().solve_many(handles)
         if self.untangle and len(vertices):
@@ -313,6 +333,12 @@ class Animation(Drawing, Playback):
                 {first + i: (int(a), int(b)) for i, (a, b) in enumerate(stats[:, :2].tolist())}
             )
             self.shin_frames.update(first + int(i) for i in left)
+        if sides is not None and sides.mirrored.any():  # reflected back onto the picture
+            m = sides.mirrored
+            maps = self._image_maps[start:stop] if self._image_maps is not None else None
+            vertices = vertices.copy()
+            vertices[m] = map_points(maps[m], vertices[m])
+            lifted = sides.reflect(lifted)
         return vertices, lifted
 
     def _shins(self, X: F64, rows: NDArray[np.int64], vertices: F64, lifted: F64, stats):
@@ -330,7 +356,13 @@ class Animation(Drawing, Playback):
         stats[rows, 1] = [plain.fold_stats[i][1] for i in range(len(rows))]  # folds left
         return vertices, lifted, stats
 
-    def targets(self, poses: F64, lifted: F64 | None = None, foot_turns: F64 | None = None) -> F64:
+    def targets(
+        self,
+        poses: F64,
+        lifted: F64 | None = None,
+        foot_turns: F64 | None = None,
+        turned_round: NDArray[np.bool_] | None = None,
+    ) -> F64:
         """The guarded ASAP targets ``f'`` of some poses (paper §7).
 
         Inflated targets, else the flat template's, else the rest triangle
@@ -344,6 +376,9 @@ class Animation(Drawing, Playback):
             ``TargetBuilder.lift(poses)`` when already at hand.
         foot_turns : (F, 2, 3) float array, optional
             The feet's turns of these poses (see the class's ``foot_turns``).
+        turned_round : (F,) bool array, optional
+            Which of these poses read their heading half a turn round
+            (:attr:`~charanim.animate.sides.Sides.turned_round`).
 
         Returns
         -------
@@ -352,11 +387,12 @@ class Animation(Drawing, Playback):
         """
         b, tris = self._builder, self.character.triangles
         if lifted is None:
-            lifted = b.lift(poses, foot_turns=foot_turns)
+            lifted = b.lift(poses, foot_turns=foot_turns, turned_round=turned_round)
         targets = b.project(lifted)[:, tris]
         flat = None
         if self._inflated:
-            flat = b.project(b.lift(poses, flat=True, foot_turns=foot_turns))[:, tris]
+            lift_flat = b.lift(poses, flat=True, foot_turns=foot_turns, turned_round=turned_round)
+            flat = b.project(lift_flat)[:, tris]
         expected = (self._start_depth / b.depth(lifted)[:, tris].mean(axis=-1)) ** 2
         return guard_targets(targets, self._rest_triangles, flat, expected=expected)
 

@@ -389,7 +389,12 @@ class TargetBuilder:
         self._sum_starts = np.searchsorted(vertex_sorted, self._sum_vertices)
 
     def lift(
-        self, poses: ArrayLike, *, flat: bool = False, foot_turns: ArrayLike | None = None
+        self,
+        poses: ArrayLike,
+        *,
+        flat: bool = False,
+        foot_turns: ArrayLike | None = None,
+        turned_round: ArrayLike | None = None,
     ) -> F64:
         """3D positions of every vertex carried to each pose, ``V_t = Σ_b w_b (L_t V_o + X_i,t)``.
 
@@ -405,6 +410,10 @@ class TargetBuilder:
             stand flat in the start pose, is turned by it in the start pose's body frame,
             then about the vertical by the change of heading. Default: no toe, the
             heading's turn alone.
+        turned_round : (F,) bool array, optional
+            Poses whose heading reads half a turn from the figure's facing (left and right
+            exchanged, or the pose mirrored: :attr:`charanim.animate.sides.Sides.
+            turned_round`), which the foot frames take back.
 
         Returns
         -------
@@ -423,6 +432,11 @@ class TargetBuilder:
         if self._feet:
             scale = self._lengths(X)[:, 0] / self._start_lengths[0]  # (F,)
             yaw = _heading(X) - self._start_heading  # (F,)
+            if turned_round is not None:
+                flip = np.asarray(turned_round, dtype=bool)
+                if flip.shape != (len(X),):
+                    raise InputError(f"turned_round must be ({len(X)},) bool, got {flip.shape}")
+                yaw = yaw + np.pi * flip
             if foot_turns is not None:
                 turns = np.asarray(foot_turns, dtype=np.float64)
                 if turns.shape != (len(X), 2, 3) or not np.isfinite(turns).all():

@@ -280,6 +280,7 @@ def _run(args: argparse.Namespace, character_from: Any) -> int:
         feet=getattr(args, "feet", None),
         projection=getattr(args, "projection", None),
         framing=getattr(args, "framing", None) or FIRST_FRAMING,
+        swap_sides=getattr(args, "swap_sides", None),
     )
     refuse_clashes(_outputs(args, anim), inputs)
     if not args.quiet:
@@ -399,6 +400,15 @@ def _common(p: argparse.ArgumentParser) -> None:
         help="drawn feet follow the clip's toe joints (where it has none, they stay flat and "
         "turn with the body's heading); --no-feet: they ride the shins, as in the paper "
         "(default: --feet for half and side characters, --no-feet for front ones)",
+    )
+    p.add_argument(
+        "--swap-sides",
+        action=argparse.BooleanOptionalAction,
+        default=None,
+        help="where the clip turns the figure past its profile, away from the side the "
+        "picture shows, draw it with its left and right exchanged, which keeps the picture's "
+        "side and silhouette instead of turning the mesh inside out (default: on, with a "
+        "note; never for a profile picture); --no-swap-sides turns it as the clip does",
     )
     p.add_argument(
         "--blend-in", type=float, default=0.0, metavar="SECONDS", help="ease in from the picture"

@@ -61,6 +61,9 @@ class Case:
         ``animate --keep-heading``, and the truth is the clip with its heading removed the
         same way (:func:`~charanim.fidelity.scene.make_scene`); default ``--no-keep-heading``
         and the clip as it turns.
+    swap_sides : bool or None
+        ``animate --swap-sides`` (True) or ``--no-swap-sides`` (False); None: the command's
+        default (:mod:`charanim.animate.sides`).
     """
 
     clip: str
@@ -76,6 +79,7 @@ class Case:
     picture_pose: str = "clip"
     feet: bool | None = None
     keep_heading: bool = False
+    swap_sides: bool | None = None
 
     @property
     def label(self) -> str:
@@ -89,6 +93,7 @@ class Case:
         name += "" if self.picture_pose == "clip" else f" {self.picture_pose}"
         name += "" if self.feet is None else (" feet" if self.feet else " no-feet")
         name += " facing" if self.keep_heading else ""
+        name += "" if self.swap_sides is None else (" swap" if self.swap_sides else " no-swap")
         return name + ("" if self.limb_layers == "auto" else f" layers={self.limb_layers}")
 
     def frames(self, motion: Motion) -> NDArray[np.int64]:

@@ -234,6 +234,11 @@ def run_case(
                         *(("--in-place",) if case.in_place else ()),
                         *(() if case.feet is None else ("--feet" if case.feet else "--no-feet",)),
                         *(
+                            ()
+                            if case.swap_sides is None
+                            else ("--swap-sides" if case.swap_sides else "--no-swap-sides",)
+                        ),
+                        *(
                             ("--root-motion", "keep")
                             if not case.in_place and case.root_motion == "keep"
                             else ()
