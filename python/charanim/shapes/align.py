@@ -92,7 +92,16 @@ def _targets(
     shape = field.silhouette.shape
     n_layers = mesh.n_layers
     others = _other_layers(fitted, mesh.triangles, mesh.triangle_layer, n_layers, shape)
-    beyond = _beyond_layers(fitted, mesh.triangles, mesh.triangle_layer, n_layers, shape)
+    # Half and side templates: a trunk edge found beyond the arm hanging beside it is the
+    # arm's. The layered front template gives a limb a layer only where it lies *over* the
+    # trunk, whose edge under it is unseen either way; reaching out to the limb's edge there
+    # completes more of the trunk under it, which the part labels measure better (0.945
+    # against 0.942, docs/fidelity.md).
+    beyond = (
+        [None]
+        if template.name == "front"
+        else _beyond_layers(fitted, mesh.triangles, mesh.triangle_layer, n_layers, shape)
+    )
     h = figure_height(joints)
     targets, valids = [], []
     for k, loop in enumerate(template.outline):
