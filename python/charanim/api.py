@@ -391,6 +391,7 @@ def animate(
     feet: bool | None = None,
     projection: str | None = None,
     framing: str = "fit",
+    swap_sides: bool | None = None,
     up_axis: str | None = None,
     mapping: str | os.PathLike[str] | Mapping[str, Any] | None = None,
 ) -> Animation:
@@ -409,7 +410,7 @@ def animate(
         Output size; default the picture's.
     deformer : {"asap", "arap"}
     blend_in, in_place, root_motion, keep_heading, align, anchor, transparent, backend
-    untangle, feet, projection, framing
+    untangle, feet, projection, framing, swap_sides
         As :func:`charanim.animate.animate` (``charanim animate``'s flags of those names).
     up_axis, mapping
         For a clip read from a file (:func:`charanim.motion.load_motion`).
@@ -454,6 +455,7 @@ def animate(
         feet=feet,
         projection=projection,
         framing=framing,
+        swap_sides=swap_sides,
     )
 
 
