@@ -143,7 +143,17 @@ def strip(case: Case, folder: Path, n_columns: int = 6) -> np.ndarray:
     from charanim.prepare import over_checkerboard
 
     motion = load_clip(case.clip)
-    scene = make_scene(motion, case.frames(motion), case.view, in_place=case.in_place)
+    # The truth the case's run is scored against (as run_case makes it: the root motion's
+    # rule too, so a followed figure is drawn against a followed truth).
+    scene = make_scene(
+        motion,
+        case.frames(motion),
+        case.view,
+        in_place=case.in_place,
+        root_motion=case.root_motion,
+        picture_pose=case.picture_pose,
+        keep_heading=case.keep_heading,
+    )
     run_case(case, workdir=folder, scene=scene)
     pick = np.unique(np.linspace(0, len(scene.frames) - 1, n_columns).round().astype(int))
     rows = []
