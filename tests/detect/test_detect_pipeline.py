@@ -23,8 +23,13 @@ FRAMES = "0:400:100"
 
 
 def _silhouettes(character, motion) -> list[np.ndarray]:  # type: ignore[no-untyped-def]
+    """The figure's outline per frame, its holes filled: the detected mask keeps the gaps it
+    sees between an arm and the trunk or the legs as background (see-through), the hand
+    joints' GrabCut silhouette fills them, and the test is about where the figures are."""
+    from scipy import ndimage
+
     anim = animate(character, motion, frames=FRAMES, fps="clip", transparent=True, backend="cpu")
-    return [frame[..., 3] > 127 for frame in anim]
+    return [ndimage.binary_fill_holes(frame[..., 3] > 127) for frame in anim]
 
 
 @pytest.mark.slow
