@@ -17,11 +17,11 @@ and, per frame, the deformed vertex positions and the 2D joints::
 Positions (vertices, joints) are image pixels, x right and y down, rounded to 0.01 px
 to keep files small. Draw the triangles without back-face culling: a deformed triangle may
 turn over, and in the frames where the drawing is mirrored to keep the picture's side
-(:mod:`charanim.animate.sides`) every triangle is wound the other way. Texture coordinates are in [0, 1] of each layer's texture, u right
-and v down, rounded to 1e-6. Triangles index ``uvs`` and each frame's ``vertices``;
-layers are listed bottom (drawn first) to top, as in the saved character. Texture paths
-are stored as given (with ``/`` separators); give them relative to the JSON's folder so
-that the rig can be moved.
+(:mod:`charanim.animate.sides`) every triangle is wound the other way. Texture coordinates
+are in [0, 1] of each layer's texture, u right and v down, rounded to 1e-6. Triangles
+index ``uvs`` and each frame's ``vertices``; layers are listed bottom (drawn first) to top,
+as in the saved character. Texture paths are stored as given (with ``/`` separators); give
+them relative to the JSON's folder so that the rig can be moved.
 
 The file is streamed: frames are consumed one at a time and written to a temporary
 beside the output, which is renamed into place only when every frame was written, so an
