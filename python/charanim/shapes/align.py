@@ -43,41 +43,42 @@ _PARENT_IDX = np.array([INDEX[p] for p, _ in BONES])
 _CHILD_IDX = np.array([INDEX[c] for _, c in BONES])
 
 
-def _other_layers(
-    vertices: F64, mesh_triangles: I64, triangle_layer: I64, n_layers: int, shape: tuple[int, int]
-) -> list[NDArray[np.bool_]]:
-    """Per layer, where its outline has no silhouette evidence: the coverage of all the
-    layers, eroded by 2 px. An outline vertex inside it lies over another layer or over
-    another part of its own layer (an arm hanging over the trunk in the ``front``
-    template); a vertex on the figure's outer edge is never 2 px inside it."""
-    del triangle_layer
-    cover = rasterize_triangles(vertices, mesh_triangles, shape)
-    kernel = np.ones((5, 5), np.uint8)
-    covered = cv2.erode(cover.astype(np.uint8), kernel) > 0
-    return [covered] * n_layers
+def _evidence_maps(
+    vertices: F64,
+    mesh_triangles: I64,
+    triangle_layer: I64,
+    n_layers: int,
+    shape: tuple[int, int],
+    beyond: bool,
+) -> tuple[list[NDArray[np.bool_]], list[NDArray[np.bool_] | None]]:
+    """Per layer, where its outline has no silhouette evidence, and where the other layers
+    lie.
 
-
-def _beyond_layers(
-    vertices: F64, mesh_triangles: I64, triangle_layer: I64, n_layers: int, shape: tuple[int, int]
-) -> list[NDArray[np.bool_] | None]:
-    """Per layer, where the *other* layers lie (their coverage eroded by 2 px), or None for
-    a single layer: an edge that an outline's search reaches only through them is theirs
-    (:func:`charanim.shapes.snap.snap_loop`'s ``through``)."""
-    if n_layers < 2:
-        return [None]
+    The first is the coverage of all the layers, eroded by 2 px: an outline vertex inside
+    it lies over another layer or over another part of its own layer (an arm hanging over
+    the trunk in the ``front`` template); a vertex on the figure's outer edge is never 2 px
+    inside it. The second, with ``beyond`` and several layers, is the coverage of the
+    *other* layers, eroded likewise: an edge that an outline's search reaches only through
+    them is theirs (:func:`charanim.shapes.snap.snap_loop`'s ``through``); else None.
+    """
     kernel = np.ones((5, 5), np.uint8)
+
+    def eroded(mask: NDArray[np.bool_]) -> NDArray[np.bool_]:
+        return np.asarray(cv2.erode(mask.astype(np.uint8), kernel) > 0)
+
+    if not beyond or n_layers < 2:
+        covered = eroded(rasterize_triangles(vertices, mesh_triangles, shape))
+        return [covered] * n_layers, [None] * n_layers
     covers = [
         rasterize_triangles(vertices, mesh_triangles[triangle_layer == k], shape)
         for k in range(n_layers)
     ]
-    out: list[NDArray[np.bool_] | None] = []
-    for k in range(n_layers):
-        rest = np.zeros(shape, dtype=bool)
-        for j, c in enumerate(covers):
-            if j != k:
-                rest |= c
-        out.append(cv2.erode(rest.astype(np.uint8), kernel) > 0)
-    return out
+    covered = eroded(np.logical_or.reduce(covers))
+    others = [
+        eroded(np.logical_or.reduce([c for j, c in enumerate(covers) if j != k]))
+        for k in range(n_layers)
+    ]
+    return [covered] * n_layers, list(others)
 
 
 def _targets(
@@ -91,16 +92,13 @@ def _targets(
     mesh = template.mesh
     shape = field.silhouette.shape
     n_layers = mesh.n_layers
-    others = _other_layers(fitted, mesh.triangles, mesh.triangle_layer, n_layers, shape)
     # Half and side templates: a trunk edge found beyond the arm hanging beside it is the
     # arm's. The layered front template gives a limb a layer only where it lies *over* the
     # trunk, whose edge under it is unseen either way; reaching out to the limb's edge there
     # completes more of the trunk under it, which the part labels measure better (0.945
     # against 0.942, docs/fidelity.md).
-    beyond = (
-        [None]
-        if template.name == "front"
-        else _beyond_layers(fitted, mesh.triangles, mesh.triangle_layer, n_layers, shape)
+    others, beyond = _evidence_maps(
+        fitted, mesh.triangles, mesh.triangle_layer, n_layers, shape, template.name != "front"
     )
     h = figure_height(joints)
     targets, valids = [], []
@@ -120,8 +118,7 @@ def _targets(
         inside = (xy[:, 0] >= 0) & (xy[:, 0] < shape[1]) & (xy[:, 1] >= 0) & (xy[:, 1] < shape[0])
         blocked = np.zeros(len(p), dtype=bool)
         blocked[inside] = others[k][xy[inside, 1], xy[inside, 0]]
-        through = beyond[k] if len(beyond) > 1 else None
-        t, v = snap_loop(p, field, inward, outward, blocked=blocked, through=through, snake=snake)
+        t, v = snap_loop(p, field, inward, outward, blocked=blocked, through=beyond[k], snake=snake)
         targets.append(t)
         valids.append(v)
     return targets, valids
