@@ -186,9 +186,6 @@ class Animation(Drawing, Playback):
         if sides is not None and sides.n_frames != len(X):
             raise InputError(f"sides must plan {len(X)} frames, got {sides.n_frames}")
         self.sides: Sides | None = sides if sides is not None and sides.any else None
-        self._image_maps = (
-            None if self.sides is None else self.sides.image_maps(character.K, character.R)
-        )
         self.foot_turns: F64 | None = None
         if foot_turns is not None and feet:
             turns = np.asarray(foot_turns, dtype=np.float64)
@@ -335,7 +332,7 @@ class Animation(Drawing, Playback):
             self.shin_frames.update(first + int(i) for i in left)
         if sides is not None and sides.mirrored.any():  # reflected back onto the picture
             m = sides.mirrored
-            maps = self._image_maps[start:stop] if self._image_maps is not None else None
+            maps = sides.image_maps(self.character.K, self.character.R)
             vertices = vertices.copy()
             vertices[m] = map_points(maps[m], vertices[m])
             lifted = sides.reflect(lifted)

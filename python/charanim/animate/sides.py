@@ -154,10 +154,7 @@ class Sides:
     def drawn_poses(self, poses: ArrayLike) -> F64:
         """``(F, J, 3)`` poses as the drawing is deformed to: reflected where mirrored,
         left and right exchanged where exchanged."""
-        X = self.reflect(poses)
-        e = self.exchanged
-        X[e] = X[e][:, np.asarray(MIRROR)]
-        return X
+        return self.labelled(self.reflect(poses))
 
     def labelled(self, poses: ArrayLike) -> F64:
         """``(F, J, 3)`` poses with left and right exchanged where exchanged, not
