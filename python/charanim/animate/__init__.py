@@ -299,12 +299,13 @@ def animate(
         to show the whole figure over the picture's background extended beyond its borders,
         with a note (:mod:`~charanim.animate.view`). ``"picture"``: the picture's frame.
     swap_sides : bool or None
-        Where the clip turns the figure past its profile, away from the side the picture
-        shows, drive the drawing with the pose's left and right exchanged
-        (:mod:`~charanim.animate.sides`): the body seen at ``180° - ψ`` has the silhouette
-        of the picture's side, while the plain pose would turn the mesh inside out. ``None``
-        (default) and True: on, with a note where it happens (never for a profile
-        start); False: the paper's plain pose.
+        Where the clip shows the figure's other side (its chest pointing the other way on
+        the picture, or its other shoulder nearer the camera), deform the drawing to the
+        pose with left and right exchanged, or mirrored in the vertical plane through the
+        camera and the pelvis and reflected back on the picture, or both
+        (:mod:`~charanim.animate.sides`), so that it keeps the picture's side instead of
+        turning inside out. ``None`` (default) and True: on, with a note where it happens;
+        False: the paper's plain pose.
 
     Returns
     -------

@@ -30,7 +30,7 @@ class Drawing:
     """The drawing half of :class:`~charanim.animate.frames.Animation` (a mixin).
 
     It uses the animation's ``character``, ``size``, ``scale``, ``transparent``,
-    ``backend``, ``poses``, ``background_view``, ``view``, ``_order`` (a
+    ``backend``, ``poses``, ``sides``, ``background_view``, ``view``, ``_order`` (a
     :class:`~charanim.animate.order.DepthOrder`), ``_builder`` (a
     :class:`~charanim.animate.targets.TargetBuilder`) and keeps its renderers and the
     extended background in ``_renderer``, ``_padded_renderer`` and ``_canvas``.
@@ -42,6 +42,7 @@ class Drawing:
     transparent: bool
     backend: str
     poses: F64
+    sides: Any
     background_view: F64 | None
     view: F64 | None
     _order: Any
@@ -204,8 +205,7 @@ class Drawing:
         """``(n, B)`` camera depth of every bone of output frames ``start:stop``: the mean of
         its two joints' (the flat bones the triangles are ordered by)."""
         X = self.poses[start:stop]
-        sides = getattr(self, "sides", None)
-        if sides is not None:  # the drawn limbs follow the joints of their own side
-            X = sides.part(start, stop).labelled(X)
+        if self.sides is not None:  # the drawn limbs follow the joints of their own side
+            X = self.sides.part(start, stop).labelled(X)
         z = self._builder.depth(X)
         return 0.5 * (z[:, BONE_PARENT] + z[:, BONE_CHILD])

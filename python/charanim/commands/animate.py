@@ -405,10 +405,10 @@ def _common(p: argparse.ArgumentParser) -> None:
         "--swap-sides",
         action=argparse.BooleanOptionalAction,
         default=None,
-        help="where the clip turns the figure past its profile, away from the side the "
-        "picture shows, draw it with its left and right exchanged, which keeps the picture's "
-        "side and silhouette instead of turning the mesh inside out (default: on, with a "
-        "note; never for a profile picture); --no-swap-sides turns it as the clip does",
+        help="where the clip shows the figure's other side, draw it mirrored and/or with its "
+        "left and right exchanged, which keeps the picture's side and silhouette instead of "
+        "turning the mesh inside out (default: on, with a note); --no-swap-sides turns it "
+        "as the clip does",
     )
     p.add_argument(
         "--blend-in", type=float, default=0.0, metavar="SECONDS", help="ease in from the picture"
